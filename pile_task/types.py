@@ -1,0 +1,125 @@
+"""Data types shared by perception, agents, interaction, training and evaluation.
+
+Everything here is plain numpy: no simulator objects, so a real robot can produce the same
+records.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: The four parameterised controllers of the paper (section VI).
+ACTIONS: tuple[str, ...] = ("grasp_p", "grasp_s", "push", "pull")
+GRASPS: tuple[str, ...] = ("grasp_p", "grasp_s")
+
+#: The five affordance classes of Table II, in order.
+AFFORDANCES: tuple[str, ...] = ("actionable", "push", "pull", "grasp_p", "grasp_s")
+
+#: Outcome status values of one attempt.
+SUCCESS = "success"
+EXECUTION_FAILURE = "execution_failure"
+PLANNING_FAILURE = "planning_failure"
+STATUSES: tuple[str, ...] = (SUCCESS, EXECUTION_FAILURE, PLANNING_FAILURE)
+
+#: Table I feature names, in order: 9 scalar features then 32 freeSpace counts
+#: (4 axis ends x 8 cylinders). End order: principal +, principal -, secondary +, secondary -.
+AXIS_ENDS: tuple[str, ...] = ("p_pos", "p_neg", "s_pos", "s_neg")
+FEATURE_NAMES: tuple[str, ...] = (
+    "cloudSize",
+    "facetArea",
+    "distance",
+    "height",
+    "length",
+    "width",
+    "LWratio",
+    "surfaceAngle",
+    "moveMatch",
+) + tuple(f"freeSpace_{end}_{k}" for end in AXIS_ENDS for k in range(8))
+N_FEATURES = len(FEATURE_NAMES)
+assert N_FEATURES == 41
+
+
+def check_action(action: str) -> str:
+    """Return ``action`` if it is one of :data:`ACTIONS`, else raise ``ValueError``."""
+    if action not in ACTIONS:
+        raise ValueError(f"expected an action in {ACTIONS}, got {action!r}")
+    return action
+
+
+@dataclass
+class Facet:
+    """One hypothesised object surface found in one RGB-D frame.
+
+    Attributes
+    ----------
+    mask : (H, W) bool
+        Pixels of the facet in the depth image.
+    points_world : (N, 3) float
+        The facet's 3-D points in the world frame, metres.
+    cog : (3,) float
+        Centre of gravity (mean of ``points_world``), metres, world frame.
+    axes : (2, 3) float
+        Principal then secondary axis, unit vectors in the world frame.
+    lengths : (2,) float
+        Length along each axis, metres.
+    normal : (3,) float
+        Unit surface normal pointing away from the support surface.
+    frame_id : int
+        Identifier of the frame it came from (so a facet from another frame is refused).
+    """
+
+    mask: np.ndarray
+    points_world: np.ndarray
+    cog: np.ndarray
+    axes: np.ndarray
+    lengths: np.ndarray
+    normal: np.ndarray
+    frame_id: int = 0
+    index: int = 0
+
+    @property
+    def pixel_count(self) -> int:
+        return int(self.mask.sum())
+
+
+@dataclass
+class CandidateSet:
+    """What an agent sees of one frame: the facets, their features and the graspable zone.
+
+    Attributes
+    ----------
+    facets : list of Facet
+    features : (N, 41) float
+        Table I features of each facet, :data:`FEATURE_NAMES` order.
+    in_graspable_zone : (N,) bool
+        Whether each facet's COG lies inside the graspable zone (the paper's white line).
+    frame_id : int
+    """
+
+    facets: list
+    features: np.ndarray
+    in_graspable_zone: np.ndarray
+    frame_id: int = 0
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.features = np.asarray(self.features, dtype=np.float64)
+        n = len(self.facets)
+        if self.features.shape != (n, N_FEATURES):
+            raise ValueError(
+                f"expected features of shape ({n}, {N_FEATURES}), got {self.features.shape}"
+            )
+        self.in_graspable_zone = np.asarray(self.in_graspable_zone, dtype=bool)
+        if self.in_graspable_zone.shape != (n,):
+            raise ValueError(
+                f"expected in_graspable_zone of shape ({n},), got {self.in_graspable_zone.shape}"
+            )
+
+    def __len__(self) -> int:
+        return len(self.facets)
+
+    def pairs(self) -> list[tuple[int, str]]:
+        """All (facet index, action) pairs in a fixed order."""
+        return [(i, a) for i in range(len(self.facets)) for a in ACTIONS]
