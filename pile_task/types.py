@@ -123,3 +123,74 @@ class CandidateSet:
     def pairs(self) -> list[tuple[int, str]]:
         """All (facet index, action) pairs in a fixed order."""
         return [(i, a) for i in range(len(self.facets)) for a in ACTIONS]
+
+
+@dataclass
+class Frame:
+    """One RGB-D frame with its calibration, as a real sensor (or the simulator) gives it.
+
+    Attributes
+    ----------
+    rgb : (H, W, 3) uint8
+    depth_m : (H, W) float32
+        Depth in metres along the camera z axis; 0 or NaN = missing.
+    K : (3, 3) float
+        Pinhole intrinsics.
+    cam2world : (4, 4) float
+        Camera-to-world transform, OpenCV camera axes (x right, y down, z forward).
+    support_plane : (4,) float or None
+        Plane ``n . x + d = 0`` of the support surface in the world frame, ``n`` unit, up.
+    robot_base_world : (3,) float
+        Position of the robot base in the world frame, metres.
+    object_ids : (H, W) int32 or None
+        Ground truth (simulator only): index of the object seen at each pixel, -1 elsewhere.
+        For judging and labelling only, never for a policy.
+    frame_id : int
+    """
+
+    rgb: np.ndarray
+    depth_m: np.ndarray
+    K: np.ndarray
+    cam2world: np.ndarray
+    support_plane: np.ndarray | None = None
+    robot_base_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    object_ids: np.ndarray | None = None
+    frame_id: int = 0
+
+
+@dataclass
+class Outcome:
+    """The judged result of one attempted (facet, action).
+
+    ``status`` is one of :data:`STATUSES`. ``target`` is the index of the object owning most
+    of the facet's pixels (ground truth, for judging only), or -1.
+    """
+
+    status: str
+    action: str
+    reason: str = ""
+    target: int = -1
+    displacement_m: float = 0.0
+    toward_robot_m: float = 0.0
+    peak_force_n: float = 0.0
+    sim_steps: int = 0
+    wall_s: float = 0.0
+    objects_in_bin: int = 0
+
+    @property
+    def success(self) -> bool:
+        return self.status == SUCCESS
+
+    def to_dict(self) -> dict:
+        return {
+            "status": self.status,
+            "action": self.action,
+            "reason": self.reason,
+            "target": int(self.target),
+            "displacement_m": float(self.displacement_m),
+            "toward_robot_m": float(self.toward_robot_m),
+            "peak_force_n": float(self.peak_force_n),
+            "sim_steps": int(self.sim_steps),
+            "wall_s": float(self.wall_s),
+            "objects_in_bin": int(self.objects_in_bin),
+        }
