@@ -1,0 +1,325 @@
+"""Compare action-selection agents on paired piles (the paper's section VII-A experiment).
+
+Trial ``i`` of every agent uses the pile seed ``args.seed + i``, so all agents face the same
+piles. A work unit is one (agent, trial); units run in-process (``workers=1``) or spread over
+``workers`` spawned processes, and each depends only on its agent and seed, so results do
+not depend on the number of workers.
+
+Output folder (``args.out``)::
+
+    config.json              the settings that determine results (checked on resume)
+    attempts/{agent}-{trial:03d}.jsonl   one attempt log per unit (its own file)
+    trials.jsonl             one TrialResult per finished unit, written by the parent only
+    summary.json, summary.md, table3.md, fig6.png, fig7.png
+
+Resume: units already in ``trials.jsonl`` are skipped (a truncated last line from a killed
+run is repaired first); a unit with an attempt log but no trial line is rerun from scratch.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import logging
+import multiprocessing
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .episode import EpisodeConfig, TrialResult, run_episode
+from .logs import AttemptLog, JsonlWriter, read_jsonl, repair_jsonl
+from .report import plot_fig6, plot_fig7, summary_markdown, write_summary, write_table3
+from .stats import summarize
+
+__all__ = ["EvalArgs", "main", "DEFAULT_KNOWN_AGENTS", "default_session_factory",
+           "default_agent_factory", "attempt_log_path", "run_unit"]
+
+log = logging.getLogger(__name__)
+
+#: Agent names accepted when the agents registry offers no ``known_agents()``.
+DEFAULT_KNOWN_AGENTS: tuple[str, ...] = (
+    "all_random", "random_grasp", "heuristic", "svm", "svm_online", "oracle", "rl",
+)
+
+#: EvalArgs fields that change results; a resumed run must match them.
+_RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "action_cap",
+                                   "stall_limit", "model")
+
+
+@dataclass
+class EvalArgs:
+    """Settings of one evaluation run.
+
+    Attributes
+    ----------
+    agents : str
+        Comma-separated agent names, in report order.
+    trials : int
+        Trials per agent (>= 1); trial ``i`` uses the pile seed ``seed + i`` for every agent.
+    seed : int
+        Seed of trial 0.
+    objects : str
+        Object set given to the session factory (``"paper10"``: the default 10 objects).
+    num_objects : int or None
+        Objects per pile; None: all of the object set.
+    workers : int
+        Worker processes (>= 1); 1 runs every unit in this process.
+    out : Path
+        Results folder (created; reused for resume).
+    action_cap : int
+        Most actions per trial (the paper: 50).
+    stall_limit : int or None
+        Stop a trial after more than this many consecutive failed actions (VPG: 10);
+        None: no such rule.
+    model : Path or None
+        Model file for the learning agents; must exist when given.
+    video : bool
+        Ask the session factory to record videos (the simulator side writes them).
+    progress : bool
+        Show tqdm progress bars (one per agent).
+    """
+
+    agents: str = "all_random,random_grasp,heuristic,svm,oracle"
+    trials: int = 10
+    seed: int = 0
+    objects: str = "paper10"
+    num_objects: int | None = None
+    workers: int = 1
+    out: Path = Path("results/eval")
+    action_cap: int = 50
+    stall_limit: int | None = 10
+    model: Path | None = None
+    video: bool = False
+    progress: bool = True
+
+    def agent_list(self) -> list[str]:
+        """The agent names of ``agents``, stripped, in order."""
+        return [a.strip() for a in str(self.agents).split(",") if a.strip()]
+
+    def result_config(self) -> dict:
+        """The settings that determine results, as plain JSON values."""
+        d = {k: getattr(self, k) for k in _RESULT_FIELDS}
+        d["model"] = None if self.model is None else str(self.model)
+        return d
+
+
+def default_session_factory(args: EvalArgs) -> Any:
+    """The simulator session: ``pile_task.interaction.make_session(args)`` (imported lazily)."""
+    from pile_task.interaction import make_session
+
+    return make_session(args)
+
+
+def default_agent_factory(name: str, args: EvalArgs) -> Any:
+    """``agents.make(name)``, with ``model_path=args.model`` when a model is given."""
+    import agents
+
+    if args.model is not None:
+        return agents.make(name, model_path=args.model)
+    return agents.make(name)
+
+
+def _known_agents() -> tuple[str, ...]:
+    try:
+        from agents.registry import known_agents
+    except (ImportError, AttributeError):
+        return DEFAULT_KNOWN_AGENTS
+    return tuple(known_agents())
+
+
+def attempt_log_path(out: Path, agent: str, trial: int) -> Path:
+    """Where unit (agent, trial) writes its attempt log."""
+    return Path(out) / "attempts" / f"{agent}-{int(trial):03d}.jsonl"
+
+
+def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
+    names = args.agent_list()
+    if not names:
+        raise ValueError(f"expected at least one agent name in --agents, got {args.agents!r}")
+    dupes = sorted({a for a in names if names.count(a) > 1})
+    if dupes:
+        raise ValueError(f"expected each agent once in --agents, got {dupes} more than once")
+    known = tuple(known_agents) if known_agents is not None else _known_agents()
+    unknown = [a for a in names if a not in known]
+    if unknown:
+        raise ValueError(f"unknown agent(s) {unknown}; known agents: {', '.join(known)}")
+    if isinstance(args.trials, bool) or int(args.trials) < 1:
+        raise ValueError(f"expected --trials >= 1, got {args.trials}")
+    if int(args.workers) < 1:
+        raise ValueError(f"expected --workers >= 1, got {args.workers}")
+    if args.num_objects is not None and int(args.num_objects) < 1:
+        raise ValueError(f"expected --num-objects >= 1 (or None), got {args.num_objects}")
+    EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)  # checks both
+    if args.model is not None and not Path(args.model).is_file():
+        raise FileNotFoundError(f"model file not found: {args.model}")
+    return names
+
+
+def run_unit(args: EvalArgs, agent_name: str, trial: int,
+             session_factory: Callable[[EvalArgs], Any],
+             agent_factory: Callable[[str, EvalArgs], Any]) -> dict:
+    """Run one (agent, trial) unit; write its attempt log; return its TrialResult dict.
+
+    Top-level so that worker processes can run it. Builds its own session and agent, so
+    the result depends only on (agent, seed).
+    """
+    seed = int(args.seed) + int(trial)
+    path = attempt_log_path(args.out, agent_name, trial)
+    if path.exists():
+        path.unlink()  # a partial log from a killed run: start the unit from scratch
+    config = EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)
+    session = session_factory(args)
+    try:
+        agent = agent_factory(agent_name, args)
+        with AttemptLog(path) as alog:
+            result: TrialResult = run_episode(
+                session, agent, seed, config, alog,
+                {"agent": agent_name, "trial": int(trial), "objects": args.objects,
+                 "num_objects": args.num_objects})
+    finally:
+        session.close()
+    return result.to_dict()
+
+
+def _check_resume_config(out: Path, args: EvalArgs) -> None:
+    cfg_path = out / "config.json"
+    want = args.result_config()
+    if cfg_path.exists():
+        have = json.loads(cfg_path.read_text(encoding="utf-8"))
+        diff = {k: (have.get(k), want[k]) for k in want if have.get(k) != want[k]}
+        if diff:
+            raise ValueError(
+                f"{out} holds results of a run with other settings {diff} (stored, requested); "
+                "choose another --out or delete that folder")
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = cfg_path.with_name("config.json.tmp")
+    tmp.write_text(json.dumps(want, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, cfg_path)
+
+
+def _read_done(trials_path: Path) -> dict[tuple[str, int], dict]:
+    done: dict[tuple[str, int], dict] = {}
+    if not trials_path.exists():
+        return done
+    repair_jsonl(trials_path)
+    for rec in read_jsonl(trials_path):
+        key = (str(rec["agent"]), int(rec["trial"]))
+        if key in done:
+            log.warning("%s: unit %s appears twice; keeping the first", trials_path, key)
+            continue
+        done[key] = rec
+    return done
+
+
+def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = None,
+         agent_factory: Callable[[str, EvalArgs], Any] | None = None,
+         known_agents: Sequence[str] | None = None) -> dict:
+    """Run (or resume) an evaluation and write its tables and figures.
+
+    Parameters
+    ----------
+    args : EvalArgs
+    session_factory : callable, optional
+        ``session_factory(args) -> PileSession``, a picklable top-level callable (it is sent
+        to worker processes); default :func:`default_session_factory`.
+    agent_factory : callable, optional
+        ``agent_factory(name, args) -> agent``, picklable; default
+        :func:`default_agent_factory`.
+    known_agents : sequence of str, optional
+        Accepted agent names; default: ``agents.registry.known_agents()`` if the registry has
+        it, else :data:`DEFAULT_KNOWN_AGENTS`.
+
+    Returns
+    -------
+    dict
+        :func:`eval.stats.summarize` of the requested units, agents in ``args.agents``
+        order.
+
+    Raises
+    ------
+    ValueError
+        Bad settings (unknown or repeated agent, trials < 1, workers < 1, bad limits), or an
+        output folder holding a run with other result-affecting settings. Raised before any
+        work starts.
+    FileNotFoundError
+        A model path that does not exist.
+    RuntimeError
+        Some units failed; the others are saved and a rerun resumes with the failed ones.
+    """
+    names = _validate(args, known_agents)
+    session_factory = session_factory or default_session_factory
+    agent_factory = agent_factory or default_agent_factory
+    out = Path(args.out)
+    _check_resume_config(out, args)
+    (out / "attempts").mkdir(parents=True, exist_ok=True)
+    trials_path = out / "trials.jsonl"
+
+    done = _read_done(trials_path)
+    units = [(a, t) for a in names for t in range(int(args.trials))]
+    todo = [u for u in units if u not in done]
+    errors: list[tuple[tuple[str, int], BaseException]] = []
+
+    from tqdm.auto import tqdm
+
+    bars = {
+        a: tqdm(total=int(args.trials), initial=sum((a, t) in done for t in range(args.trials)),
+                desc=a, position=i, leave=True, disable=not args.progress)
+        for i, a in enumerate(names)
+    }
+    try:
+        with JsonlWriter(trials_path) as writer:
+            def finish(unit: tuple[str, int], result: dict) -> None:
+                writer.write(result)  # the parent is the only writer of trials.jsonl
+                done[unit] = result
+                bars[unit[0]].update(1)
+                bars[unit[0]].set_postfix(cleared=sum(
+                    bool(r["cleared"]) for (a, _), r in done.items() if a == unit[0]))
+
+            if int(args.workers) == 1 or len(todo) <= 1:
+                for unit in todo:
+                    try:
+                        finish(unit, run_unit(args, *unit, session_factory, agent_factory))
+                    except Exception as err:  # keep the other units; report at the end
+                        log.exception("unit %s failed", unit)
+                        errors.append((unit, err))
+            else:
+                ctx = multiprocessing.get_context("spawn")
+                n = min(int(args.workers), len(todo))
+                with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
+                    futures = {pool.submit(run_unit, args, a, t, session_factory,
+                                           agent_factory): (a, t) for a, t in todo}
+                    for fut in cf.as_completed(futures):
+                        unit = futures[fut]
+                        try:
+                            finish(unit, fut.result())
+                        except Exception as err:
+                            log.error("unit %s failed: %r", unit, err)
+                            errors.append((unit, err))
+    finally:
+        for bar in bars.values():
+            bar.close()
+
+    if errors:
+        units_txt = ", ".join(f"{a}-{t:03d}" for (a, t), _ in errors)
+        raise RuntimeError(
+            f"{len(errors)} unit(s) failed ({units_txt}); finished units are saved in "
+            f"{trials_path}, rerun to resume. First error: {errors[0][1]!r}") from errors[0][1]
+
+    order = {a: i for i, a in enumerate(names)}
+    trials = sorted((done[u] for u in units), key=lambda r: (order[r["agent"]], r["trial"]))
+    summary = summarize(trials)
+    write_summary(summary, out / "summary.json")
+    write_table3(trials, out / "table3.md")
+    plot_fig6(summary, out / "fig6.png")
+    plot_fig7(summary, out / "fig7.png")
+    (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
+    return summary
+
+
+if __name__ == "__main__":
+    import tyro
+
+    main(tyro.cli(EvalArgs))
