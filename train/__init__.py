@@ -1,1 +1,2 @@
-"""placeholder"""
+"""Learning: the labelled affordance dataset (:mod:`train.dataset`) and fitting the SVM
+affordance classifiers with the paper's Table II report (:mod:`train.fit_svm`)."""

@@ -1,0 +1,115 @@
+"""The one interface every action-selection agent implements.
+
+An agent looks at the :class:`~pile_task.types.CandidateSet` of one frame and returns
+``(facet index, action)`` pairs in the order to try them. The runner (not part of this
+package's ``agents``) walks that list:
+
+* a **planning failure** (no collision-free trajectory, unreachable goal) is not an
+  attempt: the runner moves on to the next pair of the list;
+* the first pair that is **executed** (whether it then succeeds or fails) ends the
+  interaction with this frame; the runner perceives a new frame and asks again.
+
+So an agent should return every pair it is willing to try, best first, not only its
+favourite: the tail is the fall-back list for planning failures. After each try the runner
+calls :meth:`Agent.observe` (planning failures included), which online learners use.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from pile_task.types import ACTIONS, CandidateSet, Outcome
+
+Pair = tuple[int, str]
+
+#: Position of each action in :data:`~pile_task.types.ACTIONS`, the tie-break order.
+ACTION_ORDER: dict[str, int] = {a: i for i, a in enumerate(ACTIONS)}
+
+
+class Agent(abc.ABC):
+    """Base class of action-selection agents.
+
+    Attributes
+    ----------
+    name : str
+        Registry name of the agent (``"heuristic"``, ``"svm"``, ...).
+    """
+
+    name: str = "agent"
+
+    @abc.abstractmethod
+    def rank(self, candidates: CandidateSet) -> list[Pair]:
+        """Return ``(facet index, action)`` pairs in the order the runner should try them.
+
+        Parameters
+        ----------
+        candidates : CandidateSet
+            Facets, features and graspable-zone flags of the current frame.
+
+        Returns
+        -------
+        list of (int, str)
+            Facet indices into ``candidates.facets`` with an action of
+            :data:`~pile_task.types.ACTIONS`; no pair repeats. May be empty when there is
+            no facet.
+        """
+
+    def reset(self, seed: int) -> None:
+        """Start a new episode; random agents re-seed their generator from ``seed``.
+
+        Deterministic agents ignore it. The default does nothing.
+        """
+
+    def observe(
+        self, candidates: CandidateSet, facet_index: int, action: str, outcome: Outcome
+    ) -> None:
+        """Hook called by the runner after each try (planning failures included).
+
+        Parameters
+        ----------
+        candidates : CandidateSet
+            The candidates the tried pair came from.
+        facet_index : int
+            Index of the tried facet in ``candidates``.
+        action : str
+            The tried action.
+        outcome : Outcome
+            Its judged result.
+
+        Notes
+        -----
+        A no-op by default; online learners override it.
+        """
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r})"
+
+
+def check_ranking(pairs: list[Pair], candidates: CandidateSet) -> list[Pair]:
+    """Validate a ranking against its candidates and return it unchanged.
+
+    Raises
+    ------
+    ValueError
+        If a facet index is out of range, an action is unknown or a pair repeats.
+    """
+    n = len(candidates)
+    seen: set[Pair] = set()
+    for i, a in pairs:
+        if not 0 <= int(i) < n:
+            raise ValueError(f"expected a facet index in [0, {n}), got {i}")
+        if a not in ACTION_ORDER:
+            raise ValueError(f"expected an action in {ACTIONS}, got {a!r}")
+        if (i, a) in seen:
+            raise ValueError(f"expected each pair once, got {(i, a)} twice")
+        seen.add((i, a))
+    return pairs
+
+
+def as_rng(seed: int | np.random.Generator | None) -> np.random.Generator:
+    """A numpy Generator from a seed (or the Generator itself)."""
+    if isinstance(seed, np.random.Generator):
+        return seed
+    return np.random.default_rng(seed)

@@ -1,0 +1,148 @@
+"""Build agents by name.
+
+``make(name, **kwargs)`` builds any registered agent. More agents are added with
+``register(name, factory)`` (a callable taking the keyword arguments and returning an
+:class:`~agents.base.Agent`), typically at import time of the module that defines them.
+Names listed in :data:`LAZY_MODULES` are imported on first use: ``make("rl")`` imports
+``agents.rl``, which is expected to call ``register("rl", ...)``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from pathlib import Path
+
+from .base import Agent
+
+#: Model used by ``svm`` and ``svm_online`` when no ``model_path`` is given.
+DEFAULT_MODEL_PATH = Path(__file__).resolve().parents[1] / "assets" / "models" / "svm_default.json"
+
+#: Agents whose module is imported on the first ``make`` of their name.
+LAZY_MODULES: dict[str, str] = {"rl": "agents.rl"}
+
+_FACTORIES: dict[str, Callable[..., Agent]] = {}
+
+
+def register(name: str, factory: Callable[..., Agent], overwrite: bool = False) -> None:
+    """Make ``make(name, **kwargs)`` call ``factory(**kwargs)``.
+
+    Parameters
+    ----------
+    name : str
+    factory : callable
+        Returns an :class:`~agents.base.Agent`.
+    overwrite : bool
+        Allow replacing an existing registration.
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"expected a non-empty agent name, got {name!r}")
+    if not callable(factory):
+        raise ValueError(f"expected a callable factory for {name!r}, got {factory!r}")
+    if name in _FACTORIES and not overwrite and _FACTORIES[name] is not factory:
+        raise ValueError(f"agent {name!r} is already registered (pass overwrite=True to replace)")
+    _FACTORIES[name] = factory
+
+
+def available() -> list[str]:
+    """Names ``make`` accepts: the registered ones and the lazily imported ones."""
+    return sorted(set(_FACTORIES) | set(LAZY_MODULES))
+
+
+def _load_svm(model_path):
+    from .svm import load_model
+
+    path = Path(model_path) if model_path is not None else DEFAULT_MODEL_PATH
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"no SVM model at {path}: train one with `pile train-svm --data DATASET.jsonl "
+            f"--out {path}` (or `python -m train.fit_svm`), or pass model_path="
+        )
+    return load_model(path)
+
+
+def _make_svm(model_path=None, **kwargs) -> Agent:
+    from .svm import SVMAgent
+
+    return SVMAgent(_load_svm(model_path), **kwargs)
+
+
+def _make_svm_online(model_path=None, **kwargs) -> Agent:
+    from .svm import OnlineSVMAgent
+
+    return OnlineSVMAgent(_load_svm(model_path), **kwargs)
+
+
+def _make_all_random(**kwargs) -> Agent:
+    from .baselines import AllRandomAgent
+
+    return AllRandomAgent(**kwargs)
+
+
+def _make_random_grasp(**kwargs) -> Agent:
+    from .baselines import RandomGraspAgent
+
+    return RandomGraspAgent(**kwargs)
+
+
+def _make_heuristic(**kwargs) -> Agent:
+    from .baselines import HeuristicAgent
+
+    return HeuristicAgent(**kwargs)
+
+
+def _make_oracle(base: str | Agent | None = None, base_kwargs: dict | None = None, **kwargs) -> Agent:
+    from .oracle import OracleAgent
+
+    if isinstance(base, str):
+        base = make(base, **(base_kwargs or {}))
+    return OracleAgent(base=base, **kwargs)
+
+
+def make(name: str, **kwargs) -> Agent:
+    """Build the agent registered as ``name``.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`available`: ``all_random``, ``random_grasp``, ``heuristic``,
+        ``svm``, ``svm_online``, ``oracle``, ``rl`` (once ``agents/rl.py`` exists) and any
+        name added with :func:`register`.
+    **kwargs
+        Passed to the agent's factory: ``seed`` for the random agents; ``model_path``
+        (default :data:`DEFAULT_MODEL_PATH`) for ``svm``/``svm_online``; ``try_candidate``,
+        ``base`` (an Agent or a name), ``base_kwargs`` and ``budget`` for ``oracle``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name (the message lists the known ones).
+    FileNotFoundError
+        For ``svm``/``svm_online`` without a model file.
+    """
+    if name not in _FACTORIES and name in LAZY_MODULES:
+        try:
+            importlib.import_module(LAZY_MODULES[name])
+        except ModuleNotFoundError as e:
+            if e.name != LAZY_MODULES[name]:
+                raise
+            raise ValueError(
+                f"agent {name!r} needs module {LAZY_MODULES[name]}, which is not installed"
+            ) from None
+    if name not in _FACTORIES:
+        raise ValueError(f"expected an agent name in {available()}, got {name!r}")
+    agent = _FACTORIES[name](**kwargs)
+    if not isinstance(agent, Agent):
+        raise ValueError(f"expected factory of {name!r} to return an Agent, got {type(agent).__name__}")
+    return agent
+
+
+for _name, _factory in {
+    "all_random": _make_all_random,
+    "random_grasp": _make_random_grasp,
+    "heuristic": _make_heuristic,
+    "svm": _make_svm,
+    "svm_online": _make_svm_online,
+    "oracle": _make_oracle,
+}.items():
+    register(_name, _factory)

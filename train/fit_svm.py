@@ -1,0 +1,266 @@
+"""Fit the affordance SVMs on a labelled dataset and report the paper's Table II.
+
+Standalone: ``python -m train.fit_svm --data data.jsonl --out assets/models/svm_default.json``
+(the ``pile train-svm`` command calls :func:`main` the same way).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from agents.svm import AffordanceSVM, save_model
+from pile_task.types import AFFORDANCES
+
+from .dataset import load_dataset
+
+#: The paper's split: 450 training and 100 test facets out of 550 (section V).
+PAPER_TRAIN, PAPER_TEST = 450, 100
+
+#: Display names of the classes in Table II.
+TABLE2_NAMES = {
+    "actionable": "Actionable",
+    "push": "Push",
+    "pull": "Pull",
+    "grasp_p": "Grasp-P",
+    "grasp_s": "Grasp-S",
+}
+
+
+@dataclass
+class TrainSVMArgs:
+    """Options of ``pile train-svm``.
+
+    Attributes
+    ----------
+    data : Path
+        Labelled dataset (JSON lines, :mod:`train.dataset`).
+    out : Path
+        Where to write the model JSON.
+    test_size : float
+        Held-out facets: a count if >= 1 (default 100, as the paper), a fraction if < 1.
+    train_size : int or None
+        Training facets when the data allow (default 450, as the paper); None = all
+        facets not held out.
+    seed : int
+        Seed of the split and of LinearSVC.
+    C : float
+        SVM inverse regularisation strength.
+    balanced : bool
+        Weight each class's labels inversely to their frequency (default False: plain
+        SVMs, as the paper).
+    """
+
+    data: Path
+    out: Path
+    test_size: float = 100
+    train_size: int | None = PAPER_TRAIN
+    seed: int = 0
+    C: float = 1.0
+    balanced: bool = False
+
+
+def split_indices(
+    Y: np.ndarray, test_size: float = PAPER_TEST, train_size: int | None = PAPER_TRAIN, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """Choose training and test rows.
+
+    If the data hold ``train_size + test`` facets, a random ``test``-facet test set and a
+    random ``train_size``-facet training set (the paper's 450/100). Otherwise the facets
+    are split in the same proportion, stratified by the ``actionable`` label (so both
+    parts see both labels), with at least one facet on each side.
+
+    Parameters
+    ----------
+    Y : (n, 5) int
+        Labels (only the actionable column is used, for stratification).
+    test_size : float
+        Count if >= 1, fraction if in (0, 1).
+    train_size : int or None
+        Training count when the data allow; None = everything not held out.
+    seed : int
+
+    Returns
+    -------
+    train : int ndarray
+    test : int ndarray
+    description : str
+        How the split was made, for the report.
+    """
+    n = int(len(Y))
+    if n < 2:
+        raise ValueError(f"expected at least 2 labelled facets to split, got {n}")
+    if not test_size > 0:
+        raise ValueError(f"expected test_size > 0, got {test_size!r}")
+    if train_size is not None and train_size < 1:
+        raise ValueError(f"expected train_size >= 1 or None, got {train_size!r}")
+    fraction = test_size < 1
+    n_test = int(round(test_size * n)) if fraction else int(test_size)
+    n_test = min(max(n_test, 1), n - 1)
+    rng = np.random.default_rng(seed)
+    need = n_test + (train_size if train_size is not None else 1)
+    if not fraction and n >= need:
+        order = rng.permutation(n)
+        test = np.sort(order[:n_test])
+        rest = order[n_test:]
+        train = np.sort(rest if train_size is None else rest[:train_size])
+        desc = f"random split: {len(train)} train / {len(test)} test of {n} facets (seed {seed})"
+        if len(train) + len(test) < n:
+            desc += f", {n - len(train) - len(test)} unused"
+        return train, test, desc
+    # Too few facets for the requested counts: keep the requested proportion.
+    if not fraction:
+        share = test_size / (test_size + (train_size if train_size is not None else n - test_size))
+        n_test = min(max(int(round(share * n)), 1), n - 1)
+    strata = np.asarray(Y)[:, AFFORDANCES.index("actionable")]
+    test_parts = []
+    for value in np.unique(strata):
+        rows = rng.permutation(np.flatnonzero(strata == value))
+        test_parts.append(rows[: int(round(n_test * len(rows) / n))])
+    test = np.concatenate(test_parts) if test_parts else np.zeros(0, int)
+    # Rounding per stratum may miss the target by one or two: fix at random.
+    rest = np.setdiff1d(np.arange(n), test)
+    if len(test) < n_test:
+        test = np.concatenate([test, rng.choice(rest, n_test - len(test), replace=False)])
+    elif len(test) > n_test:
+        test = rng.choice(test, n_test, replace=False)
+    test = np.sort(test)
+    train = np.setdiff1d(np.arange(n), test)
+    desc = (
+        f"stratified (by actionable) split: {len(train)} train / {len(test)} test of {n} "
+        f"facets (seed {seed}); too few facets for "
+        + (f"{train_size} + {int(test_size)}" if not fraction else f"a {test_size:g} test fraction")
+    )
+    return train, test, desc
+
+
+def _pct(a: np.ndarray) -> float:
+    return float(100.0 * np.mean(a)) if a.size else float("nan")
+
+
+def table2(model, X_train, Y_train, X_test, Y_test) -> list[dict]:
+    """Table II of the paper, one row per affordance class.
+
+    Unlabelled entries (-1) are left out of every count of their class.
+
+    Returns
+    -------
+    list of dict
+        Keys: ``class``, ``n_train``, ``n_test``, ``pct_positive``, ``pct_negative`` (of
+        the training labels), ``classification_rate`` (% correct on the test set),
+        ``majority_label`` (the training set's more frequent label; 0 on a tie),
+        ``majority_rate`` (% of test labels equal to it), ``improvement`` (relative drop
+        in misclassification vs always predicting the majority label, %: the paper's
+        "25 % -> 18.8 % = 24.8 %"; None when the majority label is never wrong) and
+        ``improvement_vs_train_balance`` (the same against the training minority share,
+        which is how the paper's numbers come out of Table II).
+    """
+    Y_train, Y_test = np.asarray(Y_train), np.asarray(Y_test)
+    pred = model.predict(X_test) if len(X_test) else np.zeros((0, len(AFFORDANCES)), int)
+    rows = []
+    for c, name in enumerate(AFFORDANCES):
+        ytr = Y_train[:, c][Y_train[:, c] != -1]
+        te = Y_test[:, c] != -1
+        yte, p = Y_test[te, c], pred[te, c]
+        pos = _pct(ytr == 1)
+        majority = 1 if ytr.size and pos > 50.0 else 0
+        rate = _pct(p == yte)
+        maj_rate = _pct(yte == majority)
+        miss, maj_miss = 100.0 - rate, 100.0 - maj_rate
+        improvement = None
+        if yte.size and maj_miss > 0:
+            improvement = 100.0 * (maj_miss - miss) / maj_miss
+        minority = min(pos, 100.0 - pos) if ytr.size else float("nan")
+        vs_train = None
+        if yte.size and minority > 0:
+            vs_train = 100.0 * (minority - miss) / minority
+        rows.append(
+            {
+                "class": name,
+                "n_train": int(ytr.size),
+                "n_test": int(yte.size),
+                "pct_positive": pos,
+                "pct_negative": 100.0 - pos if ytr.size else float("nan"),
+                "classification_rate": rate,
+                "majority_label": majority,
+                "majority_rate": maj_rate,
+                "improvement": improvement,
+                "improvement_vs_train_balance": vs_train,
+            }
+        )
+    return rows
+
+
+def _fmt(v) -> str:
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return "n/a"
+    return f"{v:.1f}"
+
+
+def format_table2_markdown(rows: list[dict]) -> str:
+    """Table II as a markdown table (percentages with one decimal)."""
+    head = (
+        "| class | % positive | % negative | classification rate | majority rate "
+        "| improvement | n train | n test |\n|---|---|---|---|---|---|---|---|"
+    )
+    body = [
+        f"| {TABLE2_NAMES.get(r['class'], r['class'])} | {_fmt(r['pct_positive'])} "
+        f"| {_fmt(r['pct_negative'])} | {_fmt(r['classification_rate'])} "
+        f"| {_fmt(r['majority_rate'])} | {_fmt(r['improvement'])} | {r['n_train']} | {r['n_test']} |"
+        for r in rows
+    ]
+    return "\n".join([head, *body]) + "\n"
+
+
+def _json_safe(rows: list[dict]) -> list[dict]:
+    # NaN is not JSON: the model file must stay loadable by strict parsers.
+    return [
+        {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in r.items()}
+        for r in rows
+    ]
+
+
+def main(args: TrainSVMArgs) -> dict:
+    """Load the dataset, split, fit, write the model and return Table II.
+
+    Returns
+    -------
+    dict
+        ``rows`` (:func:`table2`), ``markdown`` (split line + table), ``split``
+        (description and sizes), ``model_path`` (str).
+    """
+    data = Path(args.data)
+    X, Y, meta = load_dataset(data)
+    if len(X) == 0:
+        raise ValueError(f"expected labelled facets in {data}, got none (no complete scene)")
+    train, test, desc = split_indices(Y, args.test_size, args.train_size, args.seed)
+    model = AffordanceSVM(
+        C=args.C, class_weight="balanced" if args.balanced else None, random_state=args.seed
+    ).fit(X[train], Y[train])
+    rows = _json_safe(table2(model, X[train], Y[train], X[test], Y[test]))
+    split = {"description": desc, "n_train": int(len(train)), "n_test": int(len(test)), "n_total": int(len(X))}
+    summary = {
+        "dataset": str(data),
+        "dataset_sha256": hashlib.sha256(data.read_bytes()).hexdigest(),
+        "n_facets": int(len(X)),
+        "n_scenes": len({m["scene_seed"] for m in meta}),
+        "split": split,
+        "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(args).items()},
+        "per_class": model.training_summary_["per_class"],
+        "notes": dict(model.notes_),
+        "table2": rows,
+    }
+    out = save_model(model, args.out, training=summary)
+    markdown = f"{desc}\n\n" + format_table2_markdown(rows)
+    if model.notes_:
+        markdown += "\n" + "\n".join(f"- {k}: {v}" for k, v in model.notes_.items()) + "\n"
+    return {"rows": rows, "markdown": markdown, "split": split, "model_path": str(out)}
+
+
+if __name__ == "__main__":
+    import tyro
+
+    print(main(tyro.cli(TrainSVMArgs))["markdown"])
