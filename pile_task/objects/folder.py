@@ -231,10 +231,11 @@ def _decompose(mesh: trimesh.Trimesh, key: str, cache_dir: Path, path: Path) -> 
             parts.append(hull)
     if not parts:
         raise ValueError(f"{path}: convex decomposition (CoACD) returned no part with volume")
-    names = [Path(write_mesh(p, cache_dir, "coacd")).name for p in parts]
-    write_atomic(manifest, json.dumps({"source": path.name, "params": COACD_PARAMS, "parts": names},
-                                      indent=1).encode())
-    return parts
+    files = [write_mesh(p, cache_dir, "coacd") for p in parts]
+    write_atomic(manifest, json.dumps({"source": path.name, "params": COACD_PARAMS,
+                                       "parts": [Path(f).name for f in files]}, indent=1).encode())
+    # read the parts back so a first load and a cached one give bit-identical specs
+    return [trimesh.load(f, force="mesh") for f in files]
 
 
 @dataclass
@@ -283,8 +284,9 @@ def load_mesh_file(path: Path, options: MeshOptions, cache_dir: Path,
             f'{{"{path.name}": {{"scale": {suggest:g}}}}}')
     mesh.apply_translation(-(lo + hi) / 2)  # object frame: bounding-box centre
     try:
-        hull = trimesh.convex.convex_hull(mesh.vertices)
-        hull_volume = float(hull.volume)
+        with np.errstate(invalid="ignore", divide="ignore"):  # flat input: 0/0 in trimesh's centroid
+            hull = trimesh.convex.convex_hull(mesh.vertices)
+            hull_volume = float(hull.volume)
     except Exception:  # qhull refuses coplanar points
         hull, hull_volume = None, 0.0
     if hull is None or hull_volume < 1e-6 * largest**3:
