@@ -203,15 +203,19 @@ def _suggest_scale(largest: float) -> float:
     return float(10.0 ** round(math.log10(0.1 / largest)))
 
 
-def _decompose(mesh: trimesh.Trimesh, key: str, cache_dir: Path, path: Path) -> list[trimesh.Trimesh]:
-    """Convex parts of ``mesh`` from CoACD, cached under ``key``."""
+def _decompose(mesh: trimesh.Trimesh, key: str, cache_dir: Path,
+               path: Path) -> tuple[list[str], list[trimesh.Trimesh], bool]:
+    """Convex parts of ``mesh`` from CoACD, cached under ``key``.
+
+    Returns the part files, the parts read back from them, and whether the cache answered.
+    """
     manifest = cache_dir / "coacd" / f"{key}.json"
     if manifest.is_file():
         try:
             names = json.loads(manifest.read_text())["parts"]
             files = [cache_dir / n for n in names]
             if names and all(f.is_file() for f in files):
-                return [trimesh.load(str(f), force="mesh") for f in files]
+                return [str(f) for f in files], [trimesh.load(str(f), force="mesh") for f in files], True
         except (ValueError, KeyError, TypeError):
             pass  # a damaged manifest: decompose again and overwrite it
     import coacd
@@ -231,11 +235,11 @@ def _decompose(mesh: trimesh.Trimesh, key: str, cache_dir: Path, path: Path) -> 
             parts.append(hull)
     if not parts:
         raise ValueError(f"{path}: convex decomposition (CoACD) returned no part with volume")
-    files = [write_mesh(p, cache_dir, "coacd") for p in parts]
+    files = [write_mesh(p, cache_dir, "mesh") for p in parts]
     write_atomic(manifest, json.dumps({"source": path.name, "params": COACD_PARAMS,
                                        "parts": [Path(f).name for f in files]}, indent=1).encode())
     # read the parts back so a first load and a cached one give bit-identical specs
-    return [trimesh.load(f, force="mesh") for f in files]
+    return files, [trimesh.load(f, force="mesh") for f in files], False
 
 
 @dataclass
@@ -295,12 +299,12 @@ def load_mesh_file(path: Path, options: MeshOptions, cache_dir: Path,
 
     if mesh.is_convex:
         parts = [hull]
+        part_files = [write_mesh(hull, cache_dir, "mesh")]
     else:
         key = sha256_hex(json.dumps({"file_sha256": sha256_hex(raw_bytes), "scale": options.scale,
                                      "coacd": COACD_PARAMS, "version": _CACHE_VERSION},
                                     sort_keys=True).encode())
-        hit = (cache_dir / "coacd" / f"{key}.json").is_file()
-        parts = _decompose(mesh, key, cache_dir, path)
+        part_files, parts, hit = _decompose(mesh, key, cache_dir, path)
         if stats is not None:
             (stats.cache_hits if hit else stats.decomposed).append(path.name)
 
@@ -320,7 +324,7 @@ def load_mesh_file(path: Path, options: MeshOptions, cache_dir: Path,
         name=stem,
         kind="mesh",
         natural=options.natural,
-        collision_parts=tuple(write_mesh(p, cache_dir, "mesh") for p in parts),
+        collision_parts=tuple(part_files),
         visual_mesh=write_mesh(mesh, cache_dir, "mesh-visual"),
         mass_kg=float(mass),
         static_friction=options.static_friction,

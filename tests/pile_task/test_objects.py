@@ -228,6 +228,15 @@ def test_folder_loading_and_coacd_cache(user_folder: Path, cache: Path, monkeypa
     assert again == specs
 
 
+def test_damaged_coacd_cache_is_rebuilt(user_folder: Path, cache: Path) -> None:
+    first = {s.name: s for s in load_folder(user_folder, cache)}
+    Path(first["bracket"].collision_parts[0]).unlink()
+    stats = FolderStats()
+    again = {s.name: s for s in load_folder(user_folder, cache, stats)}
+    assert stats.decomposed == ["bracket.stl"]
+    assert again == first and Path(again["bracket"].collision_parts[0]).is_file()
+
+
 def test_folder_set_names_and_cycling(user_folder: Path, cache: Path) -> None:
     specs = load_object_set(str(user_folder), seed=0, cache_dir=cache, num_objects=5)
     assert [s.name for s in specs] == ["ball_0", "box_1", "bracket_2", "ball_3", "box_4"]
