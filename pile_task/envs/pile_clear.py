@@ -1,0 +1,346 @@
+"""PileClear-v1: a Barrett WAM with a BarrettHand clears a pile of unknown objects into a bin."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sapien
+import torch
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.sensors.camera import CameraConfig
+from mani_skill.utils import sapien_utils
+from mani_skill.utils.building.ground import build_ground
+from mani_skill.utils.registration import register_env
+from mani_skill.utils.structs.types import SceneConfig, SimConfig
+
+from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout
+from pile_task.objects import build_actor, load_object_set
+from pile_task.robot.kinematics import graspable_radii_cached
+from pile_task.robot.wam_bhand import WamBHand  # noqa: F401  (registers the agent)
+from pile_task.types import Frame
+
+MAX_EPISODE_STEPS = 100_000
+
+
+class PileExplodedError(RuntimeError):
+    """The simulation produced non-finite or absurd object states."""
+
+
+@register_env("PileClear-v1", max_episode_steps=MAX_EPISODE_STEPS)
+class PileClearEnv(BaseEnv):
+    """**Task:** clear a pile of unknown objects from the table into the bin beside it, with a
+    Barrett WAM arm and a BarrettHand, seeing the scene through a Kinect-like RGB-D camera.
+
+    **Randomisations:** each reset drops the chosen objects (default: the ``paper10`` set,
+    the same 10 objects every episode, as in the paper) one by one, in a random order and
+    random orientation, over a random point of the pile region, and lets each settle before
+    the next falls, so that they overlap and occlude each other. The object set itself is
+    drawn once from ``object_seed``; the pile from the episode seed. Same seed, same pile.
+    Kinect depth noise (``pile_task.sensor``) is seeded per episode and frame.
+
+    **Success:** every object lies in the bin. **Fail:** an object fell to the floor (it has
+    left the workspace for good).
+
+    Options (constructor keyword arguments): ``objects`` ("paper10", "manmade", "natural",
+    "all", or a folder of meshes), ``num_objects``, ``object_seed``, ``depth_noise``,
+    ``camera_eye`` / ``camera_target`` (metres, world frame).
+
+    The graspable zone (the paper's white line): the annulus around the robot base where a
+    palm-down grasp is kinematically possible, from the fingertips at the table up to a
+    0.25 m lift (:func:`pile_task.robot.kinematics.graspable_radii`). Beyond its outer
+    radius the robot can only push or pull. See :meth:`in_graspable_zone`.
+    """
+
+    SUPPORTED_ROBOTS = ["wam_bhand"]
+    SUPPORTED_OBS_MODES = ("none", "state", "state_dict", "rgbd", "rgb", "depth",
+                           "pointcloud", "sensor_data", "rgb+depth+segmentation")
+    agent: WamBHand
+
+    def __init__(self, *args, robot_uids="wam_bhand", objects: str = "paper10",
+                 num_objects: int | None = None, object_seed: int = 0, depth_noise: bool = True,
+                 camera_eye: tuple[float, float, float] | None = None,
+                 camera_target: tuple[float, float, float] | None = None,
+                 settle_max_s: float = 2.0, **kwargs):
+        if num_objects is not None and (not isinstance(num_objects, (int, np.integer)) or num_objects < 1):
+            raise ValueError(f"expected num_objects to be a positive int or None, got {num_objects!r}")
+        if not isinstance(objects, (str, Path)):
+            raise ValueError(f"expected objects to be a set name or a folder path, got {objects!r}")
+        for name, v in (("camera_eye", camera_eye), ("camera_target", camera_target)):
+            if v is not None and (np.shape(v) != (3,) or not np.all(np.isfinite(v))):
+                raise ValueError(f"expected {name} as 3 finite numbers (m), got {v!r}")
+        layout = CellLayout()
+        self.layout = CellLayout(
+            camera_eye_m=tuple(camera_eye) if camera_eye is not None else layout.camera_eye_m,
+            camera_target_m=tuple(camera_target) if camera_target is not None else layout.camera_target_m,
+        )
+        if np.linalg.norm(np.subtract(self.layout.camera_eye_m, self.layout.camera_target_m)) < 0.3:
+            raise ValueError("expected the camera eye at least 0.3 m from its target")
+        # Load (and validate) the object set before the scene exists: bad input fails early.
+        self.object_specs = load_object_set(str(objects), seed=object_seed, num_objects=num_objects)
+        self.objects_option = str(objects)
+        self.depth_noise = bool(depth_noise)
+        self.settle_max_s = float(settle_max_s)
+        self.grasp_r_min_m, self.grasp_r_max_m = graspable_radii_cached()
+        # The pile straddles the white line, as in the paper's Figure 1.
+        self.pile_center_xy = np.array([self.grasp_r_max_m - 0.07, 0.0])
+        self._frame_counter = 0
+        kwargs.setdefault("sim_backend", "physx_cpu")
+        kwargs.setdefault("reconfiguration_freq", 0)
+        super().__init__(*args, robot_uids=robot_uids, **kwargs)
+
+    # ---- configuration hooks ------------------------------------------------------------
+    @property
+    def _default_sim_config(self):
+        # dt = 1/100 s and 20 TGS position iterations hold grasps (maniskill-notes).
+        return SimConfig(sim_freq=100, control_freq=20,
+                         scene_config=SceneConfig(solver_position_iterations=20,
+                                                  solver_velocity_iterations=1,
+                                                  enable_enhanced_determinism=True))
+
+    @property
+    def _default_sensor_configs(self):
+        w, h = KINECT_SIZE
+        pose = sapien_utils.look_at(list(self.layout.camera_eye_m), list(self.layout.camera_target_m))
+        return [CameraConfig("kinect", pose=pose, width=w, height=h, intrinsic=KINECT_K,
+                             near=0.1, far=5.0)]
+
+    @property
+    def _default_human_render_camera_configs(self):
+        pose = sapien_utils.look_at([1.3, 1.1, 1.2], [0.45, -0.1, 0.0])
+        return CameraConfig("render_camera", pose=pose, width=640, height=480, fov=1.0,
+                            near=0.05, far=10.0)
+
+    def _load_agent(self, options: dict):
+        super()._load_agent(options, sapien.Pose(p=list(self.layout.robot_base_m)))
+
+    def _static_box(self, name, half, pos, color):
+        b = self.scene.create_actor_builder()
+        b.add_box_collision(half_size=half)
+        b.add_box_visual(half_size=half, material=sapien.render.RenderMaterial(base_color=color))
+        b.initial_pose = sapien.Pose(p=pos)
+        return b.build_static(name=name)
+
+    def _load_scene(self, options: dict):
+        L = self.layout
+        self.ground = build_ground(self.scene, altitude=-L.table_height_m)
+        x0, x1, y0, y1 = L.table_xy_m
+        th = L.table_height_m
+        self.table = self._static_box(
+            "table", [(x1 - x0) / 2, (y1 - y0) / 2, th / 2],
+            [(x0 + x1) / 2, (y0 + y1) / 2, -th / 2], [0.78, 0.72, 0.62, 1])
+        self.pedestal = self._static_box("pedestal", [0.12, 0.12, th / 2], [0, 0, -th / 2],
+                                         [0.3, 0.3, 0.32, 1])
+        # The white line (visual only): where top-down grasps stop being reachable.
+        arc = self.scene.create_actor_builder()
+        for a in np.linspace(-0.45, 0.45, 19):
+            r = self.grasp_r_max_m
+            arc.add_box_visual(sapien.Pose(p=[r * math.cos(a), r * math.sin(a), 0.0005],
+                                           q=[math.cos(a / 2), 0, 0, math.sin(a / 2)]),
+                               half_size=[0.004, r * 0.027, 0.0005],
+                               material=sapien.render.RenderMaterial(base_color=[1, 1, 1, 1]))
+        self.white_line = arc.build_static(name="white_line")
+        self._build_bin()
+        self.objs = [build_actor(self.scene, spec, name=f"obj{i}_{spec.name}")
+                     for i, spec in enumerate(self.object_specs)]
+
+    def _build_bin(self):
+        L = self.layout
+        cx, cy = L.bin_center_xy_m
+        ix, iy = L.bin_inner_m[0] / 2, L.bin_inner_m[1] / 2
+        t, h, z0 = 0.01, L.bin_wall_height_m, L.bin_floor_z_m
+        b = self.scene.create_actor_builder()
+        mat = sapien.render.RenderMaterial(base_color=[0.2, 0.35, 0.7, 1])
+        parts = [([ix + t, iy + t, t / 2], [cx, cy, z0 - t / 2]),
+                 ([t / 2, iy + t, h / 2], [cx - ix - t / 2, cy, z0 + h / 2]),
+                 ([t / 2, iy + t, h / 2], [cx + ix + t / 2, cy, z0 + h / 2]),
+                 ([ix, t / 2, h / 2], [cx, cy - iy - t / 2, z0 + h / 2]),
+                 ([ix, t / 2, h / 2], [cx, cy + iy + t / 2, z0 + h / 2])]
+        for half, pos in parts:
+            b.add_box_collision(sapien.Pose(p=pos), half_size=half)
+            b.add_box_visual(sapien.Pose(p=pos), half_size=half, material=mat)
+        self.bin = b.build_static(name="bin")
+        # A stand under the bin, down to the floor.
+        self._static_box("bin_stand", [ix, iy, (L.table_height_m + z0 - t) / 2],
+                         [cx, cy, (-L.table_height_m + z0 - t) / 2], [0.35, 0.35, 0.35, 1])
+
+    # ---- episode ------------------------------------------------------------------------
+    @property
+    def episode_seed(self) -> int:
+        return int(self._episode_seed[0])
+
+    def _park_pose(self, i: int) -> sapien.Pose:
+        # Objects not yet dropped wait on the floor far from the cell.
+        return sapien.Pose(p=[-3.0 - 0.4 * (i % 5), -2.0 + 0.4 * (i // 5), -self.layout.table_height_m + 0.15])
+
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
+        rng = np.random.default_rng(self.episode_seed)
+        self._frame_counter = 0
+        qpos = self.agent.keyframes["perceive"].qpos
+        self.agent.reset(torch.as_tensor(qpos, dtype=torch.float32)[None])
+        self.agent.robot.set_joint_drive_targets(torch.as_tensor(qpos, dtype=torch.float32)[None], joints=self.agent.robot.get_active_joints())
+        for i, obj in enumerate(self.objs):
+            obj.set_pose(self._park_pose(i))
+            obj.set_linear_velocity(torch.zeros(1, 3))
+            obj.set_angular_velocity(torch.zeros(1, 3))
+        order = list(rng.permutation(len(self.objs)))
+        self.settle_steps = 0
+        for i in order:
+            self._drop(i, rng)
+        # Balls and cylinders can roll off the table: drop them again, a few rounds at most.
+        for _ in range(3):
+            off = [i for i, s in enumerate(self.object_status()) if s != "table"]
+            if not off:
+                break
+            for i in off:
+                self._drop(i, rng)
+        self._check_sane()
+        self._initial_positions = self.object_positions()
+
+    def _drop(self, i: int, rng: np.random.Generator) -> None:
+        """Drop object i with a random orientation over a random point of the pile region."""
+        r = self.layout.pile_radius_m * math.sqrt(rng.uniform())
+        a = rng.uniform(0, 2 * math.pi)
+        xy = self.pile_center_xy + r * np.array([math.cos(a), math.sin(a)])
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        half_h = 0.5 * float(np.linalg.norm(self.object_specs[i].extents_m))
+        z = max(self._pile_top_z(), 0.0) + half_h + 0.03 + rng.uniform(0, self.layout.drop_height_m - 0.1)
+        self.objs[i].set_pose(sapien.Pose(p=[xy[0], xy[1], z], q=q))
+        self.objs[i].set_linear_velocity(torch.zeros(1, 3))
+        self.objs[i].set_angular_velocity(torch.zeros(1, 3))
+        self.settle_steps += self._settle()
+
+    def _pile_top_z(self) -> float:
+        zs = [o.pose.sp.p[2] for o in self.objs]
+        on = [z for z, o in zip(zs, self.objs) if z > -0.2]
+        return max(on) if on else 0.0
+
+    def _settle(self, lin_tol: float = 0.01, ang_tol: float = 0.1) -> int:
+        """Step physics until every object is at rest (or ``settle_max_s``); return steps."""
+        px = self.scene.px
+        n_max = int(self.settle_max_s * self.sim_freq)
+        calm = 0
+        for n in range(1, n_max + 1):
+            px.step()
+            if n % 5:
+                continue
+            v = max(float(np.linalg.norm(o.linear_velocity.numpy())) for o in self.objs)
+            w = max(float(np.linalg.norm(o.angular_velocity.numpy())) for o in self.objs)
+            calm = calm + 1 if (v < lin_tol and w < ang_tol) else 0
+            if calm >= 3:
+                return n
+        return n_max
+
+    def _check_sane(self):
+        p = self.object_positions()
+        if not np.all(np.isfinite(p)) or np.abs(p).max() > 50:
+            raise PileExplodedError(f"object positions exploded: {p.tolist()}")
+
+    # ---- state queries (privileged: judging and labelling only) --------------------------
+    def object_positions(self) -> np.ndarray:
+        """(n, 3) world positions of the objects' frames."""
+        return np.stack([o.pose.sp.p for o in self.objs]).astype(np.float64)
+
+    def object_speeds(self) -> np.ndarray:
+        return np.array([float(np.linalg.norm(o.linear_velocity.numpy())) for o in self.objs])
+
+    def object_status(self) -> list[str]:
+        """Per object: "bin", "table", "floor" or "other" (held, or on the robot)."""
+        p = self.object_positions()
+        L = self.layout
+        out = []
+        for pi in p:
+            if L.in_bin(pi):
+                out.append("bin")
+            elif L.on_floor(pi):
+                out.append("floor")
+            elif L.on_table(pi):
+                out.append("table")
+            else:
+                out.append("other")
+        return out
+
+    def counts(self) -> dict[str, int]:
+        s = self.object_status()
+        return dict(in_bin=s.count("bin"), on_table=s.count("table"), on_floor=s.count("floor"),
+                    other=s.count("other"), total=len(s))
+
+    def in_graspable_zone(self, points_world: np.ndarray) -> np.ndarray:
+        """Whether points (..., 3) lie inside the graspable zone (horizontal distance test)."""
+        p = np.asarray(points_world, dtype=float)
+        if p.shape[-1] != 3:
+            raise ValueError(f"expected points of shape (..., 3), got {p.shape}")
+        d = np.linalg.norm(p[..., :2] - np.asarray(self.layout.robot_base_m[:2]), axis=-1)
+        return (d >= self.grasp_r_min_m) & (d <= self.grasp_r_max_m)
+
+    def evaluate(self) -> dict[str, Any]:
+        c = self.counts()
+        return dict(
+            success=torch.tensor([c["in_bin"] == c["total"]]),
+            fail=torch.tensor([c["on_floor"] > 0]),
+            objects_in_bin=torch.tensor([c["in_bin"]]),
+            objects_on_table=torch.tensor([c["on_table"]]),
+            objects_on_floor=torch.tensor([c["on_floor"]]),
+        )
+
+    def _get_obs_extra(self, info: dict):
+        obs = dict(tcp_pose=self.agent.tcp.pose.raw_pose)
+        if self.obs_mode_struct.use_state:
+            obs["object_poses"] = torch.cat([o.pose.raw_pose for o in self.objs], dim=-1)
+        return obs
+
+    def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        return info["objects_in_bin"].float() / len(self.objs)
+
+    def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        return self.compute_dense_reward(obs, action, info)
+
+    # ---- perception frames --------------------------------------------------------------
+    @property
+    def camera(self):
+        return self._sensors["kinect"]
+
+    def camera_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """(K (3, 3), cam2world (4, 4) in OpenCV axes) of the Kinect camera."""
+        params = self.camera.get_params()
+        K = params["intrinsic_cv"][0].numpy().astype(np.float64)
+        ext = np.eye(4)
+        ext[:3, :] = params["extrinsic_cv"][0].numpy()
+        return K, np.linalg.inv(ext)
+
+    def capture_frame(self, noise: bool | None = None) -> Frame:
+        """Render one RGB-D frame with ground-truth object ids.
+
+        The minimal shader gives camera-space positions in int16 millimetres (OpenGL axes)
+        with the segmentation id in the fourth channel; depth is converted to float metres
+        here, once, then optionally passed through the Kinect noise model.
+        """
+        self.scene.update_render()
+        cam = self.camera
+        cam.capture()
+        obs = cam.get_obs(rgb=True, depth=False, position=True, segmentation=True,
+                          apply_texture_transforms=False)
+        rgb = np.ascontiguousarray(obs["Color"][0, ..., :3].numpy())
+        ps = obs["PositionSegmentation"][0].numpy()
+        depth_m = (-ps[..., 2].astype(np.float32)) / 1000.0
+        seg = ps[..., 3].astype(np.int32)
+        depth_m[(depth_m <= 0) | (seg == 0)] = 0.0  # nothing hit
+        object_ids = np.full(seg.shape, -1, dtype=np.int32)
+        for i, o in enumerate(self.objs):
+            object_ids[seg == int(o.per_scene_id[0])] = i
+        K, cam2world = self.camera_matrices()
+        use_noise = self.depth_noise if noise is None else bool(noise)
+        if use_noise:
+            from pile_task.sensor import apply_kinect_noise
+
+            rng = np.random.default_rng([self.episode_seed, self._frame_counter])
+            depth_m = apply_kinect_noise(depth_m, K, rng)
+        frame = Frame(rgb=rgb, depth_m=depth_m, K=K, cam2world=cam2world,
+                      support_plane=np.array([0.0, 0.0, 1.0, 0.0]),
+                      robot_base_world=np.asarray(self.layout.robot_base_m, float),
+                      object_ids=object_ids, frame_id=self._frame_counter)
+        self._frame_counter += 1
+        return frame

@@ -1,0 +1,106 @@
+"""Analytic forward kinematics of the WAM + hand TCP and a small numerical IK.
+
+Used to derive the graspable zone without the simulator (so it can be computed, tested and
+documented on its own) and as a cheap reachability pre-check before planning.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from pile_task.robot import description as desc
+
+#: Tool plate (frame 7) to TCP: the F/T disc then the palm.
+FLANGE_TO_TCP_M = desc.FT_DISC_THICK_M + desc.PALM_HEIGHT_M
+
+
+def tcp_pose_in_shoulder(q: np.ndarray) -> np.ndarray:
+    """(4, 4) pose of ``bh_tcp`` in the shoulder frame (DH frame 0) for arm angles ``q`` (7,)."""
+    T = desc.wam_forward_kinematics(q)[-1].copy()
+    T[:3, 3] += T[:3, 2] * FLANGE_TO_TCP_M
+    return T
+
+
+def _shoulder_target(p_base: np.ndarray) -> np.ndarray:
+    return np.asarray(p_base, float) - np.array([0.0, 0.0, desc.SHOULDER_HEIGHT_M])
+
+
+def solve_topdown_ik(p_base: np.ndarray, seeds: int = 6, tol_m: float = 2e-3,
+                     rng: np.random.Generator | None = None) -> np.ndarray | None:
+    """Joint angles putting the TCP at ``p_base`` (base frame) with the palm facing down.
+
+    The yaw about the vertical is left free. Returns None when no solution within the joint
+    limits reaches ``tol_m`` position and 2 degrees orientation error.
+    """
+    target = _shoulder_target(p_base)
+    lo = np.array([a for a, _ in desc.WAM_LIMITS]) + 1e-3
+    hi = np.array([b for _, b in desc.WAM_LIMITS]) - 1e-3
+    rng = rng or np.random.default_rng(0)
+    down = np.array([0.0, 0.0, -1.0])
+
+    def residual(q):
+        T = tcp_pose_in_shoulder(q)
+        return np.concatenate([T[:3, 3] - target, 0.3 * (T[:3, 2] - down)])
+
+    yaw = math.atan2(target[1], target[0])
+    starts = [np.array([yaw, 0.6, 0.0, 1.6, 0.0, 0.9, 0.0])]
+    starts += [rng.uniform(lo, hi) for _ in range(seeds - 1)]
+    for q0 in starts:
+        sol = least_squares(residual, np.clip(q0, lo, hi), bounds=(lo, hi), xtol=1e-10, ftol=1e-10)
+        r = residual(sol.x)
+        if np.linalg.norm(r[:3]) < tol_m and np.linalg.norm(r[3:]) / 0.3 < math.radians(2.0):
+            return sol.x
+    return None
+
+
+def _grasp_reachable(r: float, heights: tuple[float, ...]) -> bool:
+    return all(solve_topdown_ik(np.array([r, 0.0, z])) is not None for z in heights)
+
+
+@functools.lru_cache(maxsize=8)
+def graspable_radii(z_low_m: float = 0.03, z_high_m: float = 0.25, tol_m: float = 0.005
+                    ) -> tuple[float, float]:
+    """Inner and outer horizontal distance from the base within which a top-down grasp works.
+
+    A grasp needs the TCP to reach, palm down, every height from ``z_low_m`` (fingertips at
+    the table) to ``z_high_m`` (lifted) above the table top (base frame z = 0). The WAM's
+    first joint turns the arm about the vertical through the base, so reachability depends
+    only on the horizontal distance r (J1's +-2.6 rad covers the whole table). Reach is one
+    interval in r, so each boundary is found by bisection to ``tol_m`` from r = 0.55 m,
+    which is reachable.
+    """
+    heights = (z_low_m, (z_low_m + z_high_m) / 2, z_high_m)
+    mid = 0.55
+    if not _grasp_reachable(mid, heights):
+        raise RuntimeError("no top-down grasp is reachable at 0.55 m: check the robot description")
+
+    def bisect(good: float, bad: float) -> float:
+        while abs(bad - good) > tol_m:
+            m = (good + bad) / 2
+            if _grasp_reachable(m, heights):
+                good = m
+            else:
+                bad = m
+        return good
+
+    return round(bisect(mid, 0.05), 3), round(bisect(mid, 1.2), 3)
+
+
+def graspable_radii_cached() -> tuple[float, float]:
+    """:func:`graspable_radii` with defaults, cached on disk beside the generated URDF."""
+    import json
+
+    urdf_path = desc.robot_files()[0]
+    cache = urdf_path.with_name(urdf_path.stem + "_zone.json")
+    try:
+        data = json.loads(cache.read_text())
+        return float(data["r_min_m"]), float(data["r_max_m"])
+    except (OSError, ValueError, KeyError):
+        pass
+    r_min, r_max = graspable_radii()
+    desc._write_atomic(cache, json.dumps({"r_min_m": r_min, "r_max_m": r_max}))
+    return r_min, r_max

@@ -1,0 +1,209 @@
+"""The Barrett WAM 7-DOF arm with a BarrettHand BH8-282, as a ManiSkill agent ``wam_bhand``."""
+
+from __future__ import annotations
+
+from copy import deepcopy
+from dataclasses import dataclass
+
+import numpy as np
+import sapien
+from mani_skill.agents.base_agent import BaseAgent, Keyframe
+from mani_skill.agents.controllers import (
+    PDEEPoseControllerConfig,
+    PDJointPosControllerConfig,
+    PDJointPosMimicControllerConfig,
+)
+from mani_skill.agents.registration import register_agent
+
+from pile_task.robot import description as desc
+
+_URDF, _SRDF, PLANNER_SRDF = desc.robot_files()
+
+
+@dataclass(frozen=True)
+class FTSensorSpec:
+    """The Barrett 6-axis wrist force/torque sensor (facts sheet)."""
+
+    force_range_n: tuple[float, float, float] = (80.0, 80.0, 135.0)
+    torque_range_nm: tuple[float, float, float] = (2.75, 2.75, 2.75)
+    force_resolution_n: tuple[float, float, float] = (0.05, 0.05, 0.08)
+    torque_resolution_nm: tuple[float, float, float] = (0.0015, 0.0015, 0.0015)
+
+
+#: Hand links whose contacts load the sensor (the disc itself and the arm do not).
+SENSED_LINKS = tuple(n for n in desc.HAND_LINKS if n not in ("bh_ft", "bh_tcp"))
+
+HOME_QPOS_ARM = np.array([0.0, -1.9, 0.0, 3.1, 0.0, 0.0, 0.0])
+#: Folded up and turned away so that the camera above the pile sees the table.
+PERCEIVE_QPOS_ARM = np.array([-1.35, -1.2, 0.0, 2.6, 0.0, 0.2, 0.0])
+
+
+def hand_qpos(spread: float = 0.0, flex: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict:
+    """Joint targets of the 8 hand joints for a spread and three proximal flexions (rad)."""
+    q = {"bh_j11": spread, "bh_j21": spread}
+    for k, f in zip((1, 2, 3), flex):
+        q[f"bh_j{k}2"] = f
+        q[f"bh_j{k}3"] = min(f / 3.0, desc.DISTAL_LIMIT_RAD)
+    return q
+
+
+@register_agent()
+class WamBHand(BaseAgent):
+    """Barrett WAM + BarrettHand with a wrist F/T sensor.
+
+    Action layout: arm (7 for ``pd_joint_pos`` / ``pd_joint_delta_pos``, 6 for
+    ``pd_ee_delta_pose``) followed by the hand's 4 commands in :attr:`hand_command_order`
+    (absolute radians): spread of F1/F2, and the proximal flexions of F1, F2, F3; each distal
+    joint follows its proximal joint at 1/3 (the BarrettHand's gearing before breakaway).
+    """
+
+    uid = "wam_bhand"
+    urdf_path = str(_URDF)
+    planner_srdf_path = str(PLANNER_SRDF)
+    # Hand links overlap by design and SAPIEN allows at most 31 SRDF pairs; the planner
+    # checks self-collision instead.
+    disable_self_collisions = True
+    urdf_config = dict(
+        _materials=dict(
+            # Rubber-like fingertips (facts sheet: mu about 1.0-1.5 against common materials).
+            finger=dict(static_friction=1.2, dynamic_friction=1.1, restitution=0.0),
+            palm=dict(static_friction=0.9, dynamic_friction=0.8, restitution=0.0),
+        ),
+        link={
+            **{name: dict(material="finger", patch_radius=0.02, min_patch_radius=0.01)
+               for name in desc.FINGER_LINKS},
+            "bh_palm": dict(material="palm"),
+        },
+    )
+
+    arm_joint_names = list(desc.ARM_JOINTS)
+    hand_joint_names = [
+        *desc.HAND_SPREAD_JOINTS, *desc.HAND_PROXIMAL_JOINTS, *desc.HAND_DISTAL_JOINTS,
+    ]
+    ee_link_name = "bh_tcp"
+    ft_link_name = "bh_ft"
+
+    arm_stiffness = [4000.0, 4000.0, 3000.0, 2000.0, 400.0, 400.0, 150.0]
+    arm_damping = [400.0, 400.0, 300.0, 200.0, 40.0, 40.0, 15.0]
+    arm_force_limit = list(desc.WAM_EFFORT_NM)
+    # Force-mode finger drives: soft enough not to sink into objects, strong enough to hold
+    # (maniskill-notes: about 20 / 0.5, 2 N m proximal, 1 N m distal).
+    hand_stiffness = [40.0, 40.0, 20.0, 20.0, 40.0, 20.0, 20.0, 40.0]
+    hand_damping = [2.0, 2.0, 0.5, 0.5, 1.0, 0.5, 0.5, 1.0]
+    # F3 opposes F1 + F2 alone: twice their drive keeps the object centred.
+    hand_force_limit = [3.0, 3.0, 2.0, 2.0, 4.0, 1.0, 1.0, 2.0]
+
+    ft_spec = FTSensorSpec()
+
+    keyframes = dict(
+        home=Keyframe(pose=sapien.Pose(), qpos=np.concatenate([HOME_QPOS_ARM, np.zeros(8)])),
+        perceive=Keyframe(pose=sapien.Pose(), qpos=np.concatenate([PERCEIVE_QPOS_ARM, np.zeros(8)])),
+    )
+
+    @property
+    def _controller_configs(self):
+        lower = [lo for lo, _ in desc.WAM_LIMITS]
+        upper = [hi for _, hi in desc.WAM_LIMITS]
+        arm_pd_joint_pos = PDJointPosControllerConfig(
+            self.arm_joint_names, lower=lower, upper=upper, stiffness=self.arm_stiffness,
+            damping=self.arm_damping, force_limit=self.arm_force_limit, normalize_action=False,
+        )
+        arm_pd_joint_delta_pos = PDJointPosControllerConfig(
+            self.arm_joint_names, lower=-0.1, upper=0.1, stiffness=self.arm_stiffness,
+            damping=self.arm_damping, force_limit=self.arm_force_limit, use_delta=True,
+        )
+        arm_pd_ee_delta_pose = PDEEPoseControllerConfig(
+            joint_names=self.arm_joint_names, pos_lower=-0.1, pos_upper=0.1, rot_lower=-0.1,
+            rot_upper=0.1, stiffness=self.arm_stiffness, damping=self.arm_damping,
+            force_limit=self.arm_force_limit, ee_link=self.ee_link_name, urdf_path=self.urdf_path,
+        )
+        # Bounds of all 8 joints in hand_joint_names order; the 4 commands take theirs.
+        hand_lower = [0.0] * 8
+        hand_upper = [desc.SPREAD_LIMIT_RAD] * 2 + [desc.PROXIMAL_LIMIT_RAD] * 3 + [desc.DISTAL_LIMIT_RAD] * 3
+        mimic = {"bh_j21": {"joint": "bh_j11"}}
+        for k in (1, 2, 3):
+            mimic[f"bh_j{k}3"] = {"joint": f"bh_j{k}2", "multiplier": 1.0 / 3.0}
+        hand = PDJointPosMimicControllerConfig(
+            self.hand_joint_names, lower=hand_lower, upper=hand_upper,
+            stiffness=self.hand_stiffness, damping=self.hand_damping,
+            force_limit=self.hand_force_limit, normalize_action=False, mimic=mimic,
+        )
+        return dict(
+            pd_joint_pos=dict(arm=arm_pd_joint_pos, gripper=hand),
+            pd_joint_delta_pos=dict(arm=arm_pd_joint_delta_pos, gripper=deepcopy(hand)),
+            pd_ee_delta_pose=dict(arm=arm_pd_ee_delta_pose, gripper=deepcopy(hand)),
+        )
+
+    def _after_init(self):
+        self.tcp = self.robot.links_map[self.ee_link_name]
+        self.ft_link = self.robot.links_map[self.ft_link_name]
+        self._sensed_entities = {
+            self.robot.links_map[n]._bodies[0].entity for n in SENSED_LINKS
+        }
+        self._finger_entities = {
+            n: self.robot.links_map[n]._bodies[0].entity for n in desc.FINGER_LINKS
+        }
+
+    # ---- hand command layout ------------------------------------------------------------
+    @property
+    def hand_command_order(self) -> list[str]:
+        """Names of the joints driven by the 4 hand commands, in action order."""
+        ctrl = self.controller.controllers["gripper"]
+        joints = ctrl.joints
+        return [joints[int(i)].name for i in ctrl.control_joint_indices.cpu().numpy()]
+
+    def hand_action(self, spread: float, flex: tuple[float, float, float]) -> np.ndarray:
+        """The 4 hand commands for a spread and the proximal flexions of F1, F2, F3 (rad)."""
+        q = hand_qpos(spread, flex)
+        return np.array([q[name] for name in self.hand_command_order], dtype=np.float32)
+
+    # ---- wrist F/T sensor ---------------------------------------------------------------
+    def _contact_wrench_world(self) -> tuple[np.ndarray, np.ndarray, dict]:
+        px = self.scene.px
+        dt = float(px.timestep)
+        origin = self.ft_link.pose.sp.p
+        force = np.zeros(3)
+        torque = np.zeros(3)
+        finger = {n: 0.0 for n in self._finger_entities}
+        finger_of = {e: n for n, e in self._finger_entities.items()}
+        for contact in px.get_contacts():
+            e0, e1 = contact.bodies[0].entity, contact.bodies[1].entity
+            in0, in1 = e0 in self._sensed_entities, e1 in self._sensed_entities
+            if in0 == in1:  # not touching the hand, or hand touching itself
+                continue
+            sign = 1.0 if in0 else -1.0  # impulses act on the first body
+            ent = e0 if in0 else e1
+            for point in contact.points:
+                f = sign * np.asarray(point.impulse, dtype=float) / dt
+                force += f
+                torque += np.cross(np.asarray(point.position, dtype=float) - origin, f)
+                if ent in finger_of:
+                    finger[finger_of[ent]] += float(np.linalg.norm(f))
+        return force, torque, finger
+
+    def wrist_wrench(self) -> np.ndarray:
+        """The F/T reading (Fx, Fy, Fz, Tx, Ty, Tz) in the sensor (``bh_ft``) frame, N and N m.
+
+        The net contact force and torque that the world exerts on the hand, about the sensor
+        origin, clipped to the sensor's range and quantised to its resolution. The sensor is
+        tared with the hand attached (the robot links carry no gravity in ManiSkill), so free
+        space reads zero. Only the last physics substep's contacts count (impulse / dt).
+        """
+        force_w, torque_w, _ = self._contact_wrench_world()
+        R = self.ft_link.pose.sp.to_transformation_matrix()[:3, :3]
+        f = R.T @ force_w
+        t = R.T @ torque_w
+        s = self.ft_spec
+        f = np.clip(f, -np.array(s.force_range_n), np.array(s.force_range_n))
+        t = np.clip(t, -np.array(s.torque_range_nm), np.array(s.torque_range_nm))
+        f = np.round(f / np.array(s.force_resolution_n)) * np.array(s.force_resolution_n)
+        t = np.round(t / np.array(s.torque_resolution_nm)) * np.array(s.torque_resolution_nm)
+        return np.concatenate([f, t])
+
+    def finger_contact_forces(self) -> dict[str, float]:
+        """Magnitude of the contact force on each finger link (N), for contact detection."""
+        return self._contact_wrench_world()[2]
+
+    def tcp_pose_matrix(self) -> np.ndarray:
+        """World pose of ``bh_tcp`` as a (4, 4) matrix."""
+        return self.tcp.pose.sp.to_transformation_matrix()
