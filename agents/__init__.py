@@ -8,7 +8,7 @@ See :mod:`agents.base` for the interface and how the runner uses a ranking, and
 from .base import Agent, Pair
 from .baselines import AllRandomAgent, HeuristicAgent, RandomGraspAgent
 from .oracle import OracleAgent
-from .registry import DEFAULT_MODEL_PATH, available, make, register
+from .registry import DEFAULT_MODEL_PATH, available, known_agents, make, register
 
 __all__ = [
     "DEFAULT_MODEL_PATH",
@@ -19,6 +19,7 @@ __all__ = [
     "Pair",
     "RandomGraspAgent",
     "available",
+    "known_agents",
     "make",
     "register",
 ]

@@ -49,6 +49,11 @@ def available() -> list[str]:
     return sorted(set(_FACTORIES) | set(LAZY_MODULES))
 
 
+def known_agents() -> list[str]:
+    """Alias of :func:`available` (the name the evaluation looks for)."""
+    return available()
+
+
 def _load_svm(model_path):
     from .svm import load_model
 
@@ -73,29 +78,32 @@ def _make_svm_online(model_path=None, **kwargs) -> Agent:
     return OnlineSVMAgent(_load_svm(model_path), **kwargs)
 
 
-def _make_all_random(**kwargs) -> Agent:
+def _make_all_random(model_path=None, **kwargs) -> Agent:
     from .baselines import AllRandomAgent
 
     return AllRandomAgent(**kwargs)
 
 
-def _make_random_grasp(**kwargs) -> Agent:
+def _make_random_grasp(model_path=None, **kwargs) -> Agent:
     from .baselines import RandomGraspAgent
 
     return RandomGraspAgent(**kwargs)
 
 
-def _make_heuristic(**kwargs) -> Agent:
+def _make_heuristic(model_path=None, **kwargs) -> Agent:
     from .baselines import HeuristicAgent
 
     return HeuristicAgent(**kwargs)
 
 
-def _make_oracle(base: str | Agent | None = None, base_kwargs: dict | None = None, **kwargs) -> Agent:
+def _make_oracle(
+    base: str | Agent | None = None, base_kwargs: dict | None = None, model_path=None, **kwargs
+) -> Agent:
     from .oracle import OracleAgent
 
     if isinstance(base, str):
-        base = make(base, **(base_kwargs or {}))
+        extra = {"model_path": model_path} if model_path is not None else {}
+        base = make(base, **{**extra, **(base_kwargs or {})})
     return OracleAgent(base=base, **kwargs)
 
 
@@ -112,6 +120,9 @@ def make(name: str, **kwargs) -> Agent:
         Passed to the agent's factory: ``seed`` for the random agents; ``model_path``
         (default :data:`DEFAULT_MODEL_PATH`) for ``svm``/``svm_online``; ``try_candidate``,
         ``base`` (an Agent or a name), ``base_kwargs`` and ``budget`` for ``oracle``.
+        The built-in agents without a model accept and ignore ``model_path``, so a caller
+        may pass one model path to every agent it builds (the oracle hands it to a base
+        given by name).
 
     Raises
     ------

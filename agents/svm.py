@@ -119,7 +119,15 @@ class PaperScaler(OneToOneFeatureMixin, TransformerMixin, BaseEstimator):
 
 def _label_matrix(Y, n_rows: int) -> np.ndarray:
     """``Y`` as a float (n, 5) matrix with NaN for unlabelled entries (-1 or NaN in ``Y``)."""
-    Y = np.asarray(Y, dtype=np.float64)
+    if Y is None:
+        raise ValueError(
+            "AffordanceSVM requires y to be passed, but the target y is None; expected an "
+            f"(n, {len(AFFORDANCES)}) label matrix"
+        )
+    try:
+        Y = np.asarray(Y, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"Unknown label type: expected 0/1 labels, got {np.asarray(Y).dtype}") from None
     k = len(AFFORDANCES)
     if Y.shape != (n_rows, k):
         raise ValueError(f"expected Y of shape ({n_rows}, {k}) in {AFFORDANCES} order, got {Y.shape}")
@@ -129,7 +137,7 @@ def _label_matrix(Y, n_rows: int) -> np.ndarray:
     if bad.any():
         r, c = np.argwhere(bad)[0]
         raise ValueError(
-            f"expected labels 0, 1 or unlabelled (-1/NaN), got {Y[r, c]!r} at row {r}, "
+            f"Unknown label type: expected labels 0, 1 or unlabelled (-1/NaN), got {Y[r, c]!r} at row {r}, "
             f"class {AFFORDANCES[c]!r}"
         )
     return Y
@@ -492,6 +500,13 @@ class SVMAgent(Agent):
         self.n_grasps = n_grasps
         self.n_moves = n_moves
         self.last_decision: np.ndarray | None = None
+
+    @property
+    def last_scores(self) -> dict[str, np.ndarray] | None:
+        """Per affordance, the decision value of each facet of the last ranked frame."""
+        if self.last_decision is None:
+            return None
+        return {name: self.last_decision[:, c] for c, name in enumerate(AFFORDANCES)}
 
     def rank(self, candidates: CandidateSet) -> list[Pair]:
         if len(candidates) == 0:
