@@ -1,0 +1,211 @@
+"""The evaluation driver on the FakeSession: outputs, worker independence, resume, errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eval.evaluate import EvalArgs, attempt_log_path, main
+from eval.logs import read_jsonl
+from eval.session import make_fake_session
+from pile_task.types import GRASPS
+
+AGENTS = "all_random,random_grasp,heuristic"
+
+
+class SeededAgent:
+    """A seeded random ranking; ``random_grasp`` ranks grasps only, ``heuristic`` puts grasps
+    on zone facets first (so agents differ). Picklable: built in worker processes."""
+
+    def __init__(self, name: str, crash_marker: Path | None = None) -> None:
+        self.name = name
+        self.crash_marker = crash_marker
+
+    def reset(self, seed: int) -> None:
+        if self.crash_marker is not None and self.crash_marker.exists() and seed == 1:
+            raise RuntimeError("simulated crash")
+        self.rng = np.random.default_rng([seed, len(self.name)])
+
+    def rank(self, cands):
+        pairs = cands.pairs()
+        if self.name == "random_grasp":
+            pairs = [p for p in pairs if p[1] in GRASPS]
+        order = [pairs[k] for k in self.rng.permutation(len(pairs))]
+        if self.name == "heuristic":
+            order.sort(key=lambda p: not (p[1] in GRASPS and cands.in_graspable_zone[p[0]]))
+        return order
+
+    def observe(self, *args) -> None:
+        pass
+
+
+def make_agent(name: str, args: EvalArgs) -> SeededAgent:
+    return SeededAgent(name)
+
+
+def make_flaky_agent(name: str, args: EvalArgs) -> SeededAgent:
+    # crashes on seed 1 while the marker file exists
+    return SeededAgent(name, crash_marker=Path(args.out).parent / "crash")
+
+
+def _args(out: Path, **kw) -> EvalArgs:
+    base = dict(agents=AGENTS, trials=3, seed=0, num_objects=5, out=out, progress=False)
+    base.update(kw)
+    return EvalArgs(**base)
+
+
+def _run(out: Path, agent_factory=make_agent, **kw) -> dict:
+    return main(_args(out, **kw), session_factory=make_fake_session, agent_factory=agent_factory)
+
+
+def _no_wall(rec):
+    if isinstance(rec, dict):
+        return {k: _no_wall(v) for k, v in rec.items() if k not in ("wall_s", "wall_s_mean")}
+    return rec
+
+
+def _trials(out: Path) -> list[dict]:
+    recs = [_no_wall(r) for r in read_jsonl(out / "trials.jsonl")]
+    return sorted(recs, key=lambda r: (r["agent"], r["trial"]))
+
+
+def _attempts(out: Path, agent: str, trial: int) -> list[dict]:
+    return [_no_wall(r) for r in read_jsonl(attempt_log_path(out, agent, trial))]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> tuple[Path, dict]:
+    out = tmp_path_factory.mktemp("ref") / "eval"
+    summary = _run(out, workers=1)
+    return out, summary
+
+
+def test_outputs_and_paired_seeds(reference) -> None:
+    out, summary = reference
+    for name in ("config.json", "trials.jsonl", "summary.json", "summary.md", "table3.md",
+                 "fig6.png", "fig7.png"):
+        assert (out / name).is_file(), name
+    assert sorted(p.name for p in (out / "attempts").iterdir()) == sorted(
+        f"{a}-{t:03d}.jsonl" for a in AGENTS.split(",") for t in range(3))
+    trials = _trials(out)
+    assert len(trials) == 9
+    # trial i of every agent uses seed 0 + i
+    assert all(r["seed"] == r["trial"] for r in trials)
+    assert list(summary) == AGENTS.split(",")
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["agents"] == json.loads(json.dumps(summary))
+    assert "paper" in doc
+    # each trial row can be recomputed from its attempt log
+    from eval.stats import trial_stats
+    for r in read_jsonl(out / "trials.jsonl"):
+        assert trial_stats(read_jsonl(attempt_log_path(out, r["agent"], r["trial"]))) == r
+    # agents differ, so the pairing is not trivially equal results
+    assert summary["all_random"] != summary["heuristic"]
+
+
+def test_results_do_not_depend_on_workers(reference, tmp_path: Path) -> None:
+    ref, ref_summary = reference
+    out = tmp_path / "w2"
+    summary = _run(out, workers=2)
+    assert _trials(out) == _trials(ref)
+    for a in AGENTS.split(","):
+        for t in range(3):
+            assert _attempts(out, a, t) == _attempts(ref, a, t)
+    assert _no_wall(summary) == _no_wall(ref_summary)
+    assert (out / "table3.md").read_text().count("\n") == (ref / "table3.md").read_text().count(
+        "\n")
+
+
+def test_resume_after_killed_run(reference, tmp_path: Path) -> None:
+    ref, _ = reference
+    out = tmp_path / "killed"
+    _run(out, trials=2)
+    survivors = {p.name: p.stat().st_mtime_ns for p in (out / "attempts").iterdir()}
+    # the run dies while the parent writes the last trial line ...
+    tpath = out / "trials.jsonl"
+    lines = tpath.read_bytes().splitlines(keepends=True)
+    lost = json.loads(lines[-1])
+    tpath.write_bytes(b"".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2])
+    # ... while a worker had written part of another unit's attempt log
+    partial = attempt_log_path(out, "all_random", 2)
+    partial.write_bytes(attempt_log_path(ref, "all_random", 2).read_bytes()[:500])
+
+    summary = _run(out, trials=3)
+    trials = _trials(out)
+    keys = [(r["agent"], r["trial"]) for r in trials]
+    assert len(keys) == len(set(keys)) == 9  # none lost, none doubled
+    assert trials == _trials(ref)
+    assert _attempts(out, "all_random", 2) == _attempts(ref, "all_random", 2)
+    assert _attempts(out, lost["agent"], lost["trial"]) == _attempts(ref, lost["agent"],
+                                                                       lost["trial"])
+    # finished units were not rerun: their logs are untouched
+    lost_name = attempt_log_path(out, lost["agent"], lost["trial"]).name
+    for name, mtime in survivors.items():
+        if name != lost_name:
+            assert (out / "attempts" / name).stat().st_mtime_ns == mtime, name
+    assert summary["heuristic"]["n_trials"] == 3
+
+
+def test_failed_unit_is_reported_and_resumed(reference, tmp_path: Path) -> None:
+    ref, _ = reference
+    out = tmp_path / "run" / "eval"
+    out.parent.mkdir()
+    marker = out.parent / "crash"
+    marker.write_text("")
+    with pytest.raises(RuntimeError, match=r"3 unit\(s\) failed.*all_random-001"):
+        _run(out, agent_factory=make_flaky_agent)
+    assert len(read_jsonl(out / "trials.jsonl")) == 6  # the others are saved
+    assert not (out / "summary.json").exists()
+    marker.unlink()
+    _run(out, agent_factory=make_flaky_agent)
+    assert _trials(out) == _trials(ref)
+
+
+def test_more_trials_extend_and_settings_must_match(reference, tmp_path: Path) -> None:
+    ref, _ = reference
+    out = tmp_path / "ext"
+    shutil.copytree(ref, out)
+    summary = _run(out, agents="heuristic", trials=4)
+    assert list(summary) == ["heuristic"] and summary["heuristic"]["n_trials"] == 4
+    assert len(read_jsonl(out / "trials.jsonl")) == 10
+    with pytest.raises(ValueError, match="other settings.*seed"):
+        _run(out, seed=5)
+    with pytest.raises(ValueError, match="other settings.*action_cap"):
+        _run(out, action_cap=20)
+
+
+@pytest.mark.parametrize("kw, exc, match", [
+    (dict(agents="heuristic,dancer"), ValueError, "unknown agent.*dancer"),
+    (dict(agents="heuristic,heuristic"), ValueError, "once"),
+    (dict(agents=" , "), ValueError, "at least one agent"),
+    (dict(trials=0), ValueError, "trials"),
+    (dict(trials=-2), ValueError, "trials"),
+    (dict(workers=0), ValueError, "workers"),
+    (dict(action_cap=0), ValueError, "action_cap"),
+    (dict(stall_limit=-1), ValueError, "stall_limit"),
+    (dict(num_objects=0), ValueError, "num-objects"),
+    (dict(model=Path("/nonexistent/model.json")), FileNotFoundError, "model.json"),
+])
+def test_bad_input_fails_before_any_work(tmp_path: Path, kw, exc, match) -> None:
+    out = tmp_path / "bad"
+    with pytest.raises(exc, match=match):
+        _run(out, **kw)
+    assert not out.exists()
+
+
+def test_known_agents_argument_and_model(tmp_path: Path) -> None:
+    model = tmp_path / "m.json"
+    model.write_text("{}")
+    args = _args(tmp_path / "k", agents="mine", trials=1, model=model, stall_limit=None)
+    summary = main(args, session_factory=make_fake_session, agent_factory=make_agent,
+                   known_agents=("mine",))
+    assert summary["mine"]["n_trials"] == 1
+    assert json.loads((tmp_path / "k" / "config.json").read_text())["model"] == str(model)
+    with pytest.raises(ValueError, match="unknown agent"):
+        main(replace(args, out=tmp_path / "k2"), session_factory=make_fake_session,
+             agent_factory=make_agent)
