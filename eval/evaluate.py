@@ -57,22 +57,23 @@ class EvalArgs:
     agents : str
         Comma-separated agent names, in report order.
     trials : int
-        Trials per agent (>= 1); trial ``i`` uses the pile seed ``seed + i`` for every agent.
+        Trials (piles) per agent, >= 1; trial ``i`` uses the pile seed ``seed + i`` for every
+        agent.
     seed : int
         Seed of trial 0.
     objects : str
         Object set given to the session factory (``"paper10"``: the default 10 objects).
     num_objects : int or None
-        Objects per pile; None: all of the object set.
+        Objects per pile (count); None: all of the object set.
     workers : int
         Worker processes (>= 1); 1 runs every unit in this process.
     out : Path
         Results folder (created; reused for resume).
     action_cap : int
-        Most actions per trial (the paper: 50).
+        Most actions (attempts, planning failures included) per trial; the paper: 50.
     stall_limit : int or None
         Stop a trial after more than this many consecutive failed actions (VPG: 10);
-        None: no such rule.
+        None: no such rule, as in the paper's own runs (use it to compare with Table III).
     model : Path or None
         Model file for the learning agents; must exist when given.
     video : bool

@@ -180,7 +180,7 @@ def summary_markdown(summary: Mapping[str, Mapping[str, Any]]) -> str:
 
 def _bar_figure(summary: Mapping[str, Mapping[str, Any]], ours_key: str, ours_err: str | None,
                 paper_key: str, ylabel: str, title: str, path: str | os.PathLike,
-                missing_text: str) -> Path:
+                missing_text: str, paper_missing_text: str) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -203,15 +203,17 @@ def _bar_figure(summary: Mapping[str, Mapping[str, Any]], ours_key: str, ours_er
     for xi, v in zip(x, ours):
         ax.text(xi - w / 2, 0.02 * top, missing_text if v is None else f"{v:.1f}",
                 ha="center", va="bottom", rotation=90 if v is None else 0, fontsize=8)
-    for xi, v in zip(x, paper):
-        ax.text(xi + w / 2, 0.02 * top, "n/a" if v is None else f"{v:.1f}",
+    for xi, a, v in zip(x, agents, paper):
+        # a method the paper ran but that has no value here (all-random never cleared)
+        miss = paper_missing_text if a in PAPER_RESULTS else "no paper value"
+        ax.text(xi + w / 2, 0.02 * top, miss if v is None else f"{v:.1f}",
                 ha="center", va="bottom", rotation=90 if v is None else 0, fontsize=8)
     ax.set_xticks(x)
     ax.set_xticklabels(agents, rotation=15)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    ax.set_ylim(0, 1.15 * top)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.set_ylim(0, 1.3 * top)  # headroom for the legend above the bars
+    ax.legend(loc="upper center", ncol=2, fontsize=8)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -224,11 +226,12 @@ def plot_fig6(summary: Mapping[str, Mapping[str, Any]], path: str | os.PathLike)
     paper's means beside ours. Agents that never cleared are marked, not drawn. PNG."""
     return _bar_figure(summary, "actions_mean", "actions_std", "actions_mean",
                        "actions to clear the pile", "Fig. 6: average number of actions",
-                       path, "not cleared")
+                       path, "not cleared", "never cleared")
 
 
 def plot_fig7(summary: Mapping[str, Mapping[str, Any]], path: str | os.PathLike) -> Path:
     """Fig. 7: grasp success % (successful / attempted grasps) per agent, with the
     paper's beside ours. PNG."""
     return _bar_figure(summary, "grasp_success_pct", None, "grasp_success_pct",
-                       "% of successful grasps", "Fig. 7: grasp success", path, "no grasp")
+                       "% of successful grasps", "Fig. 7: grasp success", path, "no grasp",
+                       "not reported")
