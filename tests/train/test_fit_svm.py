@@ -1,0 +1,179 @@
+"""Table II on synthetic data with known answers, the split and the training entry point."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.svm import load_model
+from pile_task.types import AFFORDANCES, N_FEATURES
+from train.dataset import DatasetWriter
+from train.fit_svm import TrainSVMArgs, format_table2_markdown, main, split_indices, table2
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def synthetic(n, seed=0):
+    """actionable, push: linearly separable (margin); pull: random; grasp_p: 80 % ones;
+    grasp_s: separable on two features."""
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n, N_FEATURES))
+    X[:, 0] += np.sign(X[:, 0] + 0.5) * 0.5  # an empty band around -0.5
+    X[:, 1] += np.sign(X[:, 1]) * 0.5
+    Y = np.zeros((n, 5), int)
+    Y[:, 0] = X[:, 0] > -0.5  # unbalanced but separable: roughly 70 % positive
+    Y[:, 1] = X[:, 1] > 0
+    Y[:, 2] = rng.random(n) < 0.5
+    Y[:, 3] = rng.random(n) < 0.8
+    s = X[:, 2] + X[:, 3]
+    X[:, 2] += np.sign(s) * 0.4
+    Y[:, 4] = (X[:, 2] + X[:, 3]) > 0
+    return X, Y
+
+
+def write_dataset(path, X, Y, per_scene=10):
+    with DatasetWriter(path) as w:
+        for s, start in enumerate(range(0, len(X), per_scene)):
+            recs = [
+                {
+                    "facet_index": k,
+                    "features": X[start + k],
+                    "labels": {a: int(Y[start + k, c]) for c, a in enumerate(AFFORDANCES)},
+                    "outcomes": {},
+                    "purity": 1.0,
+                }
+                for k in range(min(per_scene, len(X) - start))
+            ]
+            w.write_scene(s, recs)
+    return path
+
+
+class FixedPredictions:
+    def __init__(self, pred):
+        self.pred = pred
+
+    def predict(self, X):
+        return self.pred
+
+
+def test_table2_hand_example_from_the_paper():
+    # actionable: 75 % positive in training; the test set has the same balance, so always
+    # answering "actionable" is right 75 % of the time; the classifier is right 81.2 %.
+    Y_train = np.zeros((400, 5), int)
+    Y_train[:300, 0] = 1
+    Y_test = np.zeros((500, 5), int)
+    Y_test[:375, 0] = 1
+    pred = Y_test.copy()
+    pred[:94, 0] = 0  # 94 wrong of 500 -> 81.2 % correct
+    rows = table2(FixedPredictions(pred), None, Y_train, np.zeros((500, 1)), Y_test)
+    act = rows[0]
+    assert act["class"] == "actionable"
+    assert act["pct_positive"] == pytest.approx(75.0) and act["pct_negative"] == pytest.approx(25.0)
+    assert act["classification_rate"] == pytest.approx(81.2)
+    assert act["majority_label"] == 1 and act["majority_rate"] == pytest.approx(75.0)
+    assert act["improvement"] == pytest.approx(24.8)
+    assert act["improvement_vs_train_balance"] == pytest.approx(24.8)
+    # push: all-negative training and test, predicted perfectly: majority never wrong
+    push = rows[1]
+    assert push["classification_rate"] == 100.0 and push["majority_rate"] == 100.0
+    assert push["improvement"] is None
+
+
+def test_table2_majority_from_training_and_unlabelled_left_out():
+    Y_train = np.array([[0, 1, 1, 0, -1]] * 3 + [[1, 0, -1, 0, -1]])
+    Y_test = np.array([[1, 0, -1, 1, 1], [1, 1, 0, 1, 0]])
+    pred = np.array([[1, 1, 1, 1, 1], [1, 1, 1, 0, 0]])
+    rows = {r["class"]: r for r in table2(FixedPredictions(pred), None, Y_train, np.zeros((2, 1)), Y_test)}
+    a = rows["actionable"]
+    assert a["majority_label"] == 0 and a["majority_rate"] == 0.0 and a["classification_rate"] == 100.0
+    assert a["improvement"] == pytest.approx(100.0)
+    pull = rows["pull"]
+    assert pull["n_train"] == 3 and pull["n_test"] == 1 and pull["classification_rate"] == 0.0
+    assert pull["majority_label"] == 1 and pull["majority_rate"] == 0.0
+    assert pull["improvement"] == pytest.approx(0.0)  # as wrong as always saying "pull"
+    gp = rows["grasp_p"]  # majority 0 right on neither test facet; the model on one
+    assert gp["majority_rate"] == 0.0 and gp["classification_rate"] == 50.0
+    assert gp["improvement"] == pytest.approx(50.0)
+    gs = rows["grasp_s"]
+    assert gs["n_train"] == 0 and np.isnan(gs["pct_positive"])
+    md = format_table2_markdown(list(rows.values()))
+    assert "| Grasp-S | n/a | n/a |" in md and "| Actionable | 25.0 | 75.0 | 100.0 | 0.0 | 100.0 | 4 | 2 |" in md
+
+
+def test_paper_split_when_data_allow():
+    Y = np.zeros((600, 5), int)
+    train, test, desc = split_indices(Y, 100, 450, seed=1)
+    assert len(train) == 450 and len(test) == 100 and not set(train) & set(test)
+    assert "450 train / 100 test of 600" in desc and "50 unused" in desc
+    again = split_indices(Y, 100, 450, seed=1)
+    np.testing.assert_array_equal(again[0], train)
+    train, test, desc = split_indices(Y, 100, None, seed=1)
+    assert len(train) == 500 and "500 train / 100 test" in desc
+
+
+def test_small_data_stratified_split():
+    Y = np.zeros((55, 5), int)
+    Y[:40, 0] = 1
+    train, test, desc = split_indices(Y, 100, 450, seed=0)
+    assert len(test) == 10 and len(train) == 45  # the paper's 100 : 450 proportion
+    assert "stratified" in desc and "too few" in desc
+    assert set(Y[test, 0]) == {0, 1} and set(Y[train, 0]) == {0, 1}
+    assert sorted(np.concatenate([train, test])) == list(range(55))
+    train, test, desc = split_indices(Y, 0.2, 450, seed=0)
+    assert len(test) == 11 and "0.2 test fraction" in desc
+    with pytest.raises(ValueError, match="at least 2"):
+        split_indices(Y[:1])
+    with pytest.raises(ValueError, match="test_size"):
+        split_indices(Y, 0)
+
+
+def test_main_on_synthetic_data(tmp_path):
+    X, Y = synthetic(600)
+    data = write_dataset(tmp_path / "data.jsonl", X, Y)
+    out = tmp_path / "models" / "svm.json"
+    result = main(TrainSVMArgs(data=data, out=out, seed=0))
+    rows = {r["class"]: r for r in result["rows"]}
+    assert result["split"]["n_train"] == 450 and result["split"]["n_test"] == 100
+    assert rows["actionable"]["classification_rate"] >= 98.0
+    assert rows["push"]["classification_rate"] >= 98.0
+    assert rows["grasp_s"]["classification_rate"] >= 95.0
+    assert rows["actionable"]["improvement"] >= 90.0
+    assert rows["pull"]["classification_rate"] < 75.0  # noise cannot be learnt
+    assert 60.0 < rows["grasp_p"]["pct_positive"] < 90.0
+    assert "450 train / 100 test" in result["markdown"] and "| Actionable |" in result["markdown"]
+    model = load_model(out)
+    assert result["model_path"] == str(out)
+    t = model.training_summary_
+    assert t["n_facets"] == 600 and t["n_scenes"] == 60 and t["split"]["n_train"] == 450
+    assert len(t["dataset_sha256"]) == 64 and t["table2"] == result["rows"]
+    json.dumps(result)  # JSON-serialisable for the CLI
+    Xt, Yt = synthetic(300, seed=9)
+    assert (model.predict(Xt)[:, 0] == Yt[:, 0]).mean() > 0.97
+
+
+def test_main_balanced_and_no_complete_scene(tmp_path):
+    X, Y = synthetic(80)
+    data = write_dataset(tmp_path / "data.jsonl", X, Y)
+    result = main(TrainSVMArgs(data=data, out=tmp_path / "m.json", balanced=True, C=0.5))
+    assert result["split"]["n_test"] == 15 and "stratified" in result["split"]["description"]
+    assert load_model(tmp_path / "m.json").class_weight == "balanced"
+    empty = tmp_path / "empty.jsonl"
+    DatasetWriter(empty).close()
+    with pytest.raises(ValueError, match="got none"):
+        main(TrainSVMArgs(data=empty, out=tmp_path / "e.json"))
+
+
+def test_module_runs_standalone(tmp_path):
+    X, Y = synthetic(120)
+    data = write_dataset(tmp_path / "data.jsonl", X, Y)
+    out = tmp_path / "cli.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "train.fit_svm", "--data", str(data), "--out", str(out), "--seed", "3"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "| class | % positive |" in proc.stdout and "| Grasp-P |" in proc.stdout
+    assert load_model(out).training_summary_["args"]["seed"] == 3
