@@ -1,0 +1,294 @@
+"""The ``pile`` command: ``pile info``, ``pile demo`` and the subcommands of later stages.
+
+Every subcommand is one entry of :data:`COMMANDS`: an argument dataclass and a main
+function, both named as ``"module:attribute"`` strings so that nothing is imported until
+that subcommand runs (``pile --help`` stays fast; importing ManiSkill takes seconds). The
+main function takes the parsed dataclass and *returns* its results; library code never
+prints. The CLI prints what comes back: a ``str`` as it is, a dict's ``"markdown"`` entry
+when it has one, otherwise the command's ``render`` function's text, otherwise JSON.
+
+Adding a subcommand (for example ``pile label``) is one entry::
+
+    COMMANDS["label"] = Command(
+        args="train.label:LabelArgs",      # a dataclass; tyro turns its fields into flags
+        main="train.label:main",           # main(args) -> str | dict (with "markdown") | ...
+        help="Self-label facets in simulation (the SVM training set).",
+    )
+
+or, from another module, :func:`register_command` with the same fields. The help line is
+kept here so that ``pile --help`` lists every command without importing it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+__all__ = ["COMMANDS", "Command", "DemoArgs", "InfoArgs", "demo", "info", "main", "register_command", "run"]
+
+
+@dataclass(frozen=True)
+class Command:
+    """One ``pile`` subcommand, imported lazily.
+
+    Attributes
+    ----------
+    args : str
+        ``"module:Class"`` of the argument dataclass.
+    main : str
+        ``"module:function"``; called as ``main(args_instance)``, returns the results.
+    help : str
+        One line for ``pile --help``.
+    render : str or None
+        Optional ``"module:function"`` turning the results into text for the terminal.
+    """
+
+    args: str
+    main: str
+    help: str
+    render: str | None = None
+
+
+def _resolve(ref: str) -> Any:
+    module, _, attr = ref.partition(":")
+    if not attr:
+        raise ValueError(f"expected a reference 'module:attribute', got {ref!r}")
+    return getattr(importlib.import_module(module), attr)
+
+
+# ---- pile info -----------------------------------------------------------------------------
+@dataclass
+class InfoArgs:
+    """Print package versions, the render device, the registered env and robot, and the
+    graspable zone."""
+
+
+#: Distributions whose versions ``pile info`` prints.
+INFO_PACKAGES = ("pile-task", "mani-skill", "sapien", "torch", "numpy", "mplib", "gymnasium",
+                 "opencv-python", "opencv-python-headless")
+
+
+def _version(dist: str) -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def render_device_report() -> dict[str, Any]:
+    """Which device SAPIEN renders with here, and the Vulkan devices it sees.
+
+    ManiSkill asks for CUDA rendering first and falls back to the CPU device (Vulkan through
+    Mesa lavapipe/llvmpipe on a machine without a GPU); this repeats that choice.
+    """
+    import sapien
+
+    summary = sapien.render.get_device_summary()
+    vulkan, supported = [], []
+    name = None
+    for line in summary.splitlines():
+        line = line.strip()
+        if line.startswith("GPU:") or line.startswith("CPU:"):
+            name = line.split(":", 1)[1].strip()
+            vulkan.append(name)
+        elif line.startswith("Supported:") and name is not None and line.split(":")[1].strip() == "1":
+            supported.append(name)
+    try:
+        dev = sapien.Device("cuda")
+        chosen = f"cuda ({dev.name})"
+    except RuntimeError:
+        chosen = "cpu"
+    return {"device": chosen, "vulkan_devices": vulkan, "vulkan_supported": supported,
+            "summary": summary.strip()}
+
+
+def info(args: InfoArgs) -> str:
+    """The ``pile info`` report as Markdown text."""
+    lines = ["# pile info", "", "## Versions", ""]
+    lines += [f"- {d}: {_version(d)}" for d in INFO_PACKAGES]
+    lines.append(f"- python: {sys.version.split()[0]}")
+    rd = render_device_report()
+    lines += ["", "## Rendering", "",
+              f"- render device: {rd['device']}",
+              f"- Vulkan devices SAPIEN accepts: {', '.join(rd['vulkan_supported']) or 'none'}"
+              + ("" if rd["vulkan_supported"] else
+                 " (no rendering: run `make setup`, which installs Mesa lavapipe on Debian 12)")]
+    import pile_task  # registers the env and the robot
+    from mani_skill.agents.registration import REGISTERED_AGENTS
+    from mani_skill.utils.registration import REGISTERED_ENVS
+
+    envs = sorted(k for k, v in REGISTERED_ENVS.items()
+                  if getattr(v.cls, "__module__", "").startswith("pile_task"))
+    robots = sorted(k for k, v in REGISTERED_AGENTS.items()
+                    if getattr(v.agent_cls, "__module__", "").startswith("pile_task"))
+    from pile_task.robot.kinematics import graspable_radii_cached
+    from pile_task.robot.wam_bhand import WamBHand
+
+    r_min, r_max = graspable_radii_cached()
+    lines += ["", "## Registered", "",
+              f"- envs: {', '.join(envs)}",
+              f"- robots: {', '.join(robots)}",
+              f"- robot URDF: {WamBHand.urdf_path}",
+              f"- graspable zone (top-down grasps): {r_min:.3f} m <= r <= {r_max:.3f} m "
+              "from the robot base (horizontal distance)",
+              f"- package: {Path(pile_task.__file__).parent}"]
+    return "\n".join(lines) + "\n"
+
+
+# ---- pile demo -----------------------------------------------------------------------------
+@dataclass
+class DemoArgs:
+    """A short random-action episode of PileClear-v1, recorded as a video (a placeholder for
+    the real pile-clearing demo)."""
+
+    steps: int = 60
+    """control steps (20 Hz) of random arm joint deltas and hand commands"""
+    seed: int = 0
+    """episode seed: the pile and the random actions"""
+    out: Path = Path("results/demo")
+    """folder for the video"""
+    objects: str = "paper10"
+    """object set name or a folder of meshes"""
+    num_objects: int | None = None
+    """objects in the pile (default: the whole set)"""
+
+
+def demo(args: DemoArgs) -> dict:
+    """Run the random-action episode and write ``<out>/*.mp4``.
+
+    Returns
+    -------
+    dict
+        ``video`` (path), ``steps``, ``counts`` (object counts at the end), ``markdown``.
+    """
+    if args.steps < 1:
+        raise ValueError(f"expected steps >= 1, got {args.steps}")
+    import gymnasium as gym
+    import numpy as np
+    from mani_skill.utils.wrappers import RecordEpisode
+
+    import pile_task  # noqa: F401  (registers PileClear-v1)
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    before = {p: p.stat().st_mtime for p in out.glob("*.mp4")}
+    env = gym.make("PileClear-v1", obs_mode="state", render_mode="rgb_array",
+                   control_mode="pd_joint_delta_pos", objects=args.objects,
+                   num_objects=args.num_objects, depth_noise=False,
+                   render_backend="cpu" if _no_cuda() else "gpu")
+    env = RecordEpisode(env, str(out), save_trajectory=False, save_video=True,
+                        info_on_video=False, video_fps=20, max_steps_per_video=args.steps + 1)
+    try:
+        env.reset(seed=args.seed)
+        env.action_space.seed(args.seed)
+        rng = np.random.default_rng(args.seed)
+        u = env.unwrapped
+        for _ in range(args.steps):
+            a = env.action_space.sample()
+            # Hand: a slow random walk of the 4 commands instead of noise at every step.
+            a[7:] = u.agent.hand_action(float(rng.uniform(0, 0.5)), tuple(rng.uniform(0, 1.5, 3)))
+            env.step(a)
+        counts = u.counts()
+    finally:
+        env.close()
+    videos = sorted((p for p in out.glob("*.mp4") if before.get(p) != p.stat().st_mtime),
+                    key=lambda p: p.stat().st_mtime)
+    video = str(videos[-1]) if videos else None
+    md = (f"Random-action episode of PileClear-v1: seed {args.seed}, {args.steps} control steps.\n"
+          f"Objects at the end: {counts}\n"
+          f"Video: {video or 'none written (no render device?)'}\n")
+    return {"video": video, "steps": args.steps, "counts": counts, "markdown": md}
+
+
+def _no_cuda() -> bool:
+    import sapien
+
+    try:
+        sapien.Device("cuda")
+        return False
+    except RuntimeError:
+        return True
+
+
+# ---- the registry --------------------------------------------------------------------------
+#: name -> :class:`Command`. Add later stages here (see the module docstring).
+COMMANDS: dict[str, Command] = {
+    "info": Command("pile_task.cli:InfoArgs", "pile_task.cli:info",
+                    "Print versions, the render device, the registered env/robot and the graspable zone."),
+    "demo": Command("pile_task.cli:DemoArgs", "pile_task.cli:demo",
+                    "Run a short PileClear-v1 episode and write a video to results/demo/."),
+    "train-svm": Command("train.fit_svm:TrainSVMArgs", "train.fit_svm:main",
+                         "Fit the five affordance SVMs on a labelled dataset; print Table II."),
+    "eval": Command("eval.evaluate:EvalArgs", "eval.evaluate:main",
+                    "Compare agents on paired seeded piles; write and print Table III.",
+                    render="eval.report:summary_markdown"),
+}
+
+
+def register_command(name: str, args: str, main: str, help: str, render: str | None = None) -> None:
+    """Add (or replace) a subcommand; the references are ``"module:attribute"`` strings."""
+    for ref in (args, main) + ((render,) if render else ()):
+        if ":" not in ref:
+            raise ValueError(f"expected a reference 'module:attribute', got {ref!r}")
+    COMMANDS[name] = Command(args=args, main=main, help=help, render=render)
+
+
+def _stub(name: str, cmd: Command) -> type:
+    """A field-less dataclass standing in for a command that is not selected: its docstring
+    is the help line, so tyro lists it without importing the command's module."""
+    return dataclasses.make_dataclass(f"_{name.replace('-', '_')}_stub", [],
+                                      namespace={"__doc__": cmd.help})
+
+
+def render_result(result: Any, cmd: Command | None = None) -> str:
+    """The text the CLI prints for a main function's return value."""
+    if result is None:
+        return ""
+    if isinstance(result, str):
+        return result
+    if isinstance(result, dict) and isinstance(result.get("markdown"), str):
+        return result["markdown"]
+    if cmd is not None and cmd.render:
+        return str(_resolve(cmd.render)(result))
+    return json.dumps(result, indent=2, default=str)
+
+
+def main(argv: Sequence[str] | None = None) -> Any:
+    """Parse ``argv`` (default ``sys.argv[1:]``), run the subcommand, print and return its
+    results."""
+    import tyro
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    subcommands: dict[str, Callable[..., Any]] = {}
+    for name, cmd in COMMANDS.items():
+        if name == chosen:
+            subcommands[name] = _resolve(cmd.args)
+        else:
+            subcommands[name] = _stub(name, cmd)
+    parsed = tyro.extras.subcommand_cli_from_dict(
+        subcommands, prog="pile", args=argv,
+        description="pile-task: a Barrett WAM + BarrettHand clears a pile of objects "
+                    "(ManiSkill 3 task PileClear-v1).")
+    cmd = COMMANDS[chosen]
+    result = _resolve(cmd.main)(parsed)
+    text = render_result(result, cmd)
+    if text:
+        print(text.rstrip("\n"))
+    return result
+
+
+def run() -> None:
+    """Console entry point of ``pile``."""
+    main()
+
+
+if __name__ == "__main__":
+    run()
