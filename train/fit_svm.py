@@ -44,7 +44,7 @@ class TrainSVMArgs:
         Held-out facets: a count if >= 1 (default 100, as the paper), a fraction if < 1.
     train_size : int or None
         Training facets when the data allow (default 450, as the paper); None = all
-        facets not held out.
+        facets not held out. Ignored with a fraction ``test_size``.
     seed : int
         Seed of the split and of LinearSVC.
     C : float
@@ -68,10 +68,12 @@ def split_indices(
 ) -> tuple[np.ndarray, np.ndarray, str]:
     """Choose training and test rows.
 
-    If the data hold ``train_size + test`` facets, a random ``test``-facet test set and a
-    random ``train_size``-facet training set (the paper's 450/100). Otherwise the facets
-    are split in the same proportion, stratified by the ``actionable`` label (so both
-    parts see both labels), with at least one facet on each side.
+    With a count ``test_size`` and enough data (``train_size + test_size`` facets): a
+    random test set of ``test_size`` and a random training set of ``train_size`` facets
+    (the paper's 450/100). With too few facets for that, or a fraction ``test_size``
+    (then ``train_size`` is ignored and every facet not held out trains): a split in that
+    proportion, stratified by the ``actionable`` label (so both parts see both labels),
+    with at least one facet on each side.
 
     Parameters
     ----------
@@ -131,8 +133,12 @@ def split_indices(
     train = np.setdiff1d(np.arange(n), test)
     desc = (
         f"stratified (by actionable) split: {len(train)} train / {len(test)} test of {n} "
-        f"facets (seed {seed}); too few facets for "
-        + (f"{train_size} + {int(test_size)}" if not fraction else f"a {test_size:g} test fraction")
+        f"facets (seed {seed}); "
+        + (
+            f"a {test_size:g} test fraction"
+            if fraction
+            else f"too few facets for {train_size} + {int(test_size)}, kept their proportion"
+        )
     )
     return train, test, desc
 

@@ -123,7 +123,8 @@ def test_small_data_stratified_split():
     assert set(Y[test, 0]) == {0, 1} and set(Y[train, 0]) == {0, 1}
     assert sorted(np.concatenate([train, test])) == list(range(55))
     train, test, desc = split_indices(Y, 0.2, 450, seed=0)
-    assert len(test) == 11 and "0.2 test fraction" in desc
+    assert len(test) == 11 and len(train) == 44 and "0.2 test fraction" in desc
+    assert "too few" not in desc
     with pytest.raises(ValueError, match="at least 2"):
         split_indices(Y[:1])
     with pytest.raises(ValueError, match="test_size"):
