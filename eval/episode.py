@@ -234,7 +234,9 @@ def run_episode(
     agent
         Has ``name``, ``reset(seed)``, ``rank(candidates) -> [(facet_index, action)]`` and
         ``observe(candidates, facet_index, action, outcome)``; an optional ``last_scores``
-        attribute (set by ``rank``) is logged per attempt (see :func:`facet_scores`).
+        attribute (set by ``rank``) is logged per attempt (see :func:`facet_scores`). An
+        agent with ``bind(try_candidate)`` (the oracle) is bound to the session's
+        ``try_candidate`` when the session has one.
     seed : int
         Pile seed, also given to ``agent.reset``.
     config : EpisodeConfig, optional
@@ -261,6 +263,9 @@ def run_episode(
     stall_limit = config.stall_limit
 
     t0 = time.perf_counter()
+    lookahead = getattr(session, "try_candidate", None)
+    if callable(getattr(agent, "bind", None)) and callable(lookahead):
+        agent.bind(lookahead)  # privileged agents (the oracle) look ahead in this session
     session.reset(seed)
     agent.reset(seed)
     counts = _check_counts(session.counts())

@@ -206,7 +206,9 @@ def _read_done(trials_path: Path) -> dict[tuple[str, int], dict]:
     if not trials_path.exists():
         return done
     repair_jsonl(trials_path)
-    for rec in read_jsonl(trials_path):
+    for n, rec in enumerate(read_jsonl(trials_path), start=1):
+        if "agent" not in rec or "trial" not in rec:
+            raise ValueError(f"{trials_path}: record {n} has no agent or trial: {rec}")
         key = (str(rec["agent"]), int(rec["trial"]))
         if key in done:
             log.warning("%s: unit %s appears twice; keeping the first", trials_path, key)

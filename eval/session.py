@@ -11,6 +11,7 @@ nothing about the real task.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -75,6 +76,12 @@ class PileSession(Protocol):
         ...
 
 
+#: Optional, privileged (simulation only): a session may also offer
+#: ``try_candidate(facet_index, action) -> bool``, which saves the exact state, executes the
+#: pair on the last observation, judges it, restores the state and returns True on success.
+#: :func:`eval.episode.run_episode` binds it to agents that have ``bind`` (the oracle).
+
+
 #: Default per-action success probabilities of :class:`FakeSession` (executed attempts).
 FAKE_P_SUCCESS: dict[str, float] = {"grasp_p": 0.35, "grasp_s": 0.5, "push": 0.8, "pull": 0.7}
 
@@ -118,6 +125,10 @@ class FakeSession:
       ``0.5 + 0.5 x exposure``). A successful grasp puts the object in the bin, a pull brings
       it into the zone, a push re-rolls its exposure and facets (the pile reorganises);
     * a failed executed attempt drops the object to the floor with probability ``p_drop``.
+
+    Each attempt draws the same four uniforms whatever the pair, so in one state all pairs
+    share one draw (e.g. all fail planning together with probability ``p_planning_failure``).
+    :meth:`try_candidate` gives the privileged lookahead the oracle needs.
 
     Everything is drawn from generators seeded by the ``reset`` seed, with the pile drawn
     from its own stream, so the same seed gives the same pile whatever the agent does, and
@@ -260,6 +271,20 @@ class FakeSession:
             return outcome(EXECUTION_FAILURE, "object fell off the table", sim_steps=200)
         reason = "object slipped out of the hand" if action in GRASPS else "moved too little"
         return outcome(EXECUTION_FAILURE, reason, displacement_m=0.005, sim_steps=150)
+
+    def try_candidate(self, facet_index: int, action: str) -> bool:
+        """Privileged lookahead: would ``execute(facet_index, action)`` succeed now?
+
+        Runs the attempt and restores the pile, the current observation and the outcome
+        generator, so the next real ``execute`` of the same pair gives the same outcome.
+        """
+        saved = (copy.deepcopy(self._objects), self._owners,
+                 copy.deepcopy(self._rng.bit_generator.state), self.n_executed)
+        try:
+            return self.execute(facet_index, action).status == SUCCESS
+        finally:
+            self._objects, self._owners, state, self.n_executed = saved
+            self._rng.bit_generator.state = state
 
     def counts(self) -> dict:
         self._check_ready()

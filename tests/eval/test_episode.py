@@ -318,3 +318,56 @@ def test_fake_session_validation() -> None:
         FakeSession(p_drop=1.5)
     with pytest.raises(ValueError, match="p_success"):
         FakeSession(p_success={"push": 0.5})
+
+
+class LookaheadAgent(RandomAgent):
+    """Puts the first pair that the bound lookahead says succeeds at the front."""
+
+    name = "look"
+    try_candidate = None
+
+    def bind(self, try_candidate):
+        self.try_candidate = try_candidate
+        self.found = []
+
+    def rank(self, cands):
+        order = super().rank(cands)
+        for k, pair in enumerate(order):
+            if self.try_candidate(*pair):
+                self.found.append((cands.frame_id, *pair))
+                return [pair] + order[:k] + order[k + 1:]
+        return order
+
+
+def test_lookahead_is_bound_and_predicts_execute() -> None:
+    sess = FakeSession(num_objects=6)
+    agent = LookaheadAgent()
+    recs = []
+
+    class Mem:
+        def write(self, rec):
+            recs.append(rec)
+
+    r = run_episode(sess, agent, 1, log=Mem())
+    # it was bound to the session's lookahead and found a success in most frames
+    assert len(agent.found) > r.interactions // 2
+    firsts = {(x["frame_id"], x["facet_index"], x["action"]): x["outcome"]["status"]
+              for x in recs if x.get("attempt") == 0}
+    # the lookahead restored the state: each predicted success happened for real
+    assert all(firsts[f] == S for f in agent.found)
+    assert r.cleared
+
+
+def test_try_candidate_leaves_the_session_unchanged() -> None:
+    a, b = FakeSession(num_objects=5), FakeSession(num_objects=5)
+    for s in (a, b):
+        s.reset(9)
+        s.observe()
+    before = a.counts()
+    for pair in [(0, "grasp_s"), (1, "push"), (2, "pull")]:
+        a.try_candidate(*pair)
+    assert a.counts() == before
+    # a then behaves exactly like b, which never looked ahead
+    for pair in [(0, "grasp_s")]:
+        assert a.execute(*pair).to_dict() == b.execute(*pair).to_dict()
+    np.testing.assert_array_equal(a.observe().features, b.observe().features)
