@@ -33,7 +33,9 @@ class FTSensorSpec:
 #: Hand links whose contacts load the sensor (the disc itself and the arm do not).
 SENSED_LINKS = tuple(n for n in desc.HAND_LINKS if n not in ("bh_ft", "bh_tcp"))
 
-HOME_QPOS_ARM = np.array([0.0, -1.9, 0.0, 3.1, 0.0, 0.0, 0.0])
+# The facts sheet's home (0, -1.9, 0, 3.14, 0, 0, 0) folds the hand into our simplified upper-arm
+# geometry; J4 = 2.9 is the nearest configuration free of self-collision.
+HOME_QPOS_ARM = np.array([0.0, -1.9, 0.0, 2.9, 0.0, 0.0, 0.0])
 #: Folded up and turned away so that the camera above the pile sees the table.
 PERCEIVE_QPOS_ARM = np.array([-1.35, -1.2, 0.0, 2.6, 0.0, 0.2, 0.0])
 

@@ -1,0 +1,199 @@
+"""Collision-free motion planning for the WAM with mplib, the scene point cloud as obstacles.
+
+mplib 0.1.1 pitfalls handled here (maniskill-notes): an explicit SRDF is always passed (else
+it samples a million configurations and overwrites the file beside the URDF), and
+``plan_qpos_to_pose`` runs IK twice, so we run IK once and plan joint-to-joint.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pile_task.robot import description as desc
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Planner settings."""
+
+    #: joint velocity / acceleration limits for time parameterisation, rad/s and rad/s^2
+    #: (facts sheet: WAM planners typically use about 1 rad/s and 1 rad/s^2)
+    joint_vel_rad_s: float = 1.0
+    joint_acc_rad_s2: float = 1.5
+    #: obstacle points are merged on a voxel grid of this size, m
+    voxel_m: float = 0.015
+    #: radius of each obstacle point, m
+    point_radius_m: float = 0.01
+    #: RRT-Connect time limit, s
+    planning_time_s: float = 1.0
+    #: obstacle points closer than this (horizontally) to the base axis are the robot's mount
+    base_filter_radius_m: float = 0.2
+    #: random IK restarts
+    ik_restarts: int = 12
+    #: time step of the returned trajectory, s (one control step at 20 Hz)
+    time_step_s: float = 0.05
+
+
+@dataclass
+class PlanResult:
+    """A planned joint trajectory, or the reason there is none."""
+
+    ok: bool
+    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
+    reason: str = ""
+    plan_s: float = 0.0
+
+
+def rotation_to_quat_wxyz(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix."""
+    m = R
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    return q / np.linalg.norm(q)
+
+
+def voxel_downsample(points: np.ndarray, voxel_m: float) -> np.ndarray:
+    """One point (the mean) per occupied voxel."""
+    if len(points) == 0:
+        return points.reshape(0, 3)
+    keys = np.floor(points / voxel_m).astype(np.int64)
+    _, inv, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    out = np.zeros((len(counts), 3))
+    np.add.at(out, inv, points)
+    return out / counts[:, None]
+
+
+class MotionPlanner:
+    """RRT-Connect + TOPP-RA planning of the arm (hand joints held) with mplib.
+
+    Parameters
+    ----------
+    link_names, joint_names : the SAPIEN articulation's link names and active joint names,
+        in its order (mplib must use the same order to read qpos).
+    base_pose_world : (4, 4) pose of ``wam_base`` in the world.
+    """
+
+    def __init__(self, link_names, joint_names, base_pose_world: np.ndarray,
+                 config: PlannerConfig = PlannerConfig()):
+        import mplib
+
+        urdf, _srdf, planner_srdf = desc.robot_files()
+        self.config = config
+        n_arm = len(desc.ARM_JOINTS)
+        with contextlib.redirect_stdout(io.StringIO()):
+            self._planner = mplib.Planner(
+                urdf=str(urdf), srdf=str(planner_srdf), user_link_names=list(link_names),
+                user_joint_names=list(joint_names), move_group="bh_tcp",
+                joint_vel_limits=np.full(n_arm, config.joint_vel_rad_s),
+                joint_acc_limits=np.full(n_arm, config.joint_acc_rad_s2))
+        self.base_pose_world = np.asarray(base_pose_world, float)
+        p = self.base_pose_world[:3, 3]
+        q = rotation_to_quat_wxyz(self.base_pose_world[:3, :3])
+        self._planner.set_base_pose(np.concatenate([p, q]))
+        self._has_cloud = False
+        self.n_arm = n_arm
+
+    # ---- obstacles ----------------------------------------------------------------------
+    def set_obstacles(self, points_world: np.ndarray | None, keep_out_center: np.ndarray | None = None,
+                      keep_out_radius_m: float = 0.0) -> int:
+        """Use ``points_world`` (M, 3) as obstacles; points within ``keep_out_radius_m`` of
+        ``keep_out_center`` are dropped (e.g. the object held in the hand). Returns the count."""
+        if points_world is None or len(points_world) == 0:
+            self._has_cloud = False
+            return 0
+        pts = np.asarray(points_world, float)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"expected obstacle points of shape (M, 3), got {pts.shape}")
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if keep_out_center is not None and keep_out_radius_m > 0:
+            pts = pts[np.linalg.norm(pts - keep_out_center, axis=1) > keep_out_radius_m]
+        # Self-filter: the pedestal top and the base itself are seen by the camera but are
+        # part of the robot's mount, which never moves.
+        d_base = np.linalg.norm(pts[:, :2] - self.base_pose_world[:2, 3], axis=1)
+        pts = pts[d_base > self.config.base_filter_radius_m]
+        pts = voxel_downsample(pts, self.config.voxel_m)
+        # mplib takes points in the robot base frame
+        inv = np.linalg.inv(self.base_pose_world)
+        pts_base = pts @ inv[:3, :3].T + inv[:3, 3]
+        self._planner.update_point_cloud(pts_base, radius=self.config.point_radius_m)
+        self._has_cloud = True
+        return len(pts)
+
+    # ---- queries ------------------------------------------------------------------------
+    def ik(self, tcp_pose_world: np.ndarray, qpos_full: np.ndarray, use_obstacles: bool = True
+           ) -> tuple[np.ndarray | None, str]:
+        """A collision-free joint configuration (full qpos) reaching ``tcp_pose_world``."""
+        T = np.asarray(tcp_pose_world, float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ValueError(f"expected a finite (4, 4) TCP pose, got {T.shape}")
+        goal = self._goal_base(T)
+        pl = self._planner
+        pl.planning_world.set_use_point_cloud(bool(use_obstacles and self._has_cloud))
+        status, results = pl.IK(goal, np.array(qpos_full, float), n_init_qpos=self.config.ik_restarts)
+        if status != "Success" or not results:
+            return None, f"no IK solution: {status}"
+        q0 = np.asarray(qpos_full)[: self.n_arm]
+        best = min(results, key=lambda r: float(np.linalg.norm(r[: self.n_arm] - q0)))
+        return np.asarray(best), ""
+
+    def plan_to_pose(self, tcp_pose_world: np.ndarray, qpos_full: np.ndarray,
+                     use_obstacles: bool = True) -> PlanResult:
+        """Plan from ``qpos_full`` to a TCP pose; a planning failure says why."""
+        t0 = time.perf_counter()
+        goal_q, why = self.ik(tcp_pose_world, qpos_full, use_obstacles)
+        if goal_q is None:
+            return PlanResult(False, reason=why, plan_s=time.perf_counter() - t0)
+        res = self.plan_to_qpos(goal_q, qpos_full, use_obstacles)
+        res.plan_s = time.perf_counter() - t0
+        return res
+
+    def plan_to_qpos(self, goal_qpos_full: np.ndarray, qpos_full: np.ndarray,
+                     use_obstacles: bool = True) -> PlanResult:
+        t0 = time.perf_counter()
+        pl = self._planner
+        use_pc = bool(use_obstacles and self._has_cloud)
+        with contextlib.redirect_stdout(io.StringIO()):
+            out = pl.plan_qpos_to_qpos([np.asarray(goal_qpos_full, float)], np.array(qpos_full, float),
+                                       time_step=self.config.time_step_s,
+                                       planning_time=self.config.planning_time_s,
+                                       use_point_cloud=use_pc)
+        dt = time.perf_counter() - t0
+        if out.get("status") != "Success":
+            return PlanResult(False, reason=f"no collision-free path: {out.get('status')}", plan_s=dt)
+        pos = np.asarray(out["position"], float)
+        if pos.ndim != 2 or len(pos) == 0 or not np.all(np.isfinite(pos)):
+            return PlanResult(False, reason="planner returned an empty or non-finite path", plan_s=dt)
+        return PlanResult(True, positions=pos[:, : self.n_arm], plan_s=dt)
+
+    def in_collision(self, qpos_full: np.ndarray, use_obstacles: bool = True) -> list[str]:
+        """Names of colliding pairs at ``qpos_full`` (self and, optionally, the point cloud)."""
+        pl = self._planner
+        pl.planning_world.set_use_point_cloud(bool(use_obstacles and self._has_cloud))
+        pl.robot.set_qpos(np.asarray(qpos_full, float), True)
+        out = []
+        for c in pl.planning_world.collide_full():
+            out.append(f"{c.link_name1}-{c.link_name2}")
+        return out
+
+    def _goal_base(self, T_world: np.ndarray) -> np.ndarray:
+        T = np.linalg.inv(self.base_pose_world) @ T_world
+        return np.concatenate([T[:3, 3], rotation_to_quat_wxyz(T[:3, :3])])
