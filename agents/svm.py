@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, OneToOneFeatureMixin, TransformerMixin
 from sklearn.svm import LinearSVC
-from sklearn.utils.validation import _get_feature_names, check_array, check_is_fitted, validate_data
+from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
 from pile_task.types import (
     ACTIONS,
@@ -247,8 +247,8 @@ class AffordanceSVM(ClassifierMixin, BaseEstimator):
     def _validate_fitted_X(self, X) -> np.ndarray:
         # sklearn's validate_data would warn on every plain array, because
         # feature_names_in_ is also set for arrays (see Notes); check names and width here.
-        names = _get_feature_names(X)
-        if names is not None and list(names) != list(self.feature_names_in_):
+        names = getattr(X, "columns", None)  # a DataFrame's column names
+        if names is not None and [str(c) for c in names] != list(self.feature_names_in_):
             raise ValueError(
                 f"expected X with the fitted feature names, got other columns ({list(names)[:3]} ...)"
             )
