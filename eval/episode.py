@@ -39,6 +39,7 @@ from pile_task.types import (
 
 from .logs import AttemptLog
 from .session import COUNT_KEYS, PileSession
+from .stats import trial_stats
 
 __all__ = ["EpisodeConfig", "TrialResult", "run_episode", "STOP_REASONS"]
 
@@ -253,8 +254,6 @@ def run_episode(
         Computed by :func:`eval.stats.trial_stats` from exactly the records logged, so the
         same row can be recomputed from the log file.
     """
-    from .stats import trial_stats  # stats imports this module's result type
-
     config = config or EpisodeConfig()
     meta = dict(trial_meta or {})
     agent_name = str(meta.pop("agent", getattr(agent, "name", type(agent).__name__)))
