@@ -145,6 +145,10 @@ class Frame:
     object_ids : (H, W) int32 or None
         Ground truth (simulator only): index of the object seen at each pixel, -1 elsewhere.
         For judging and labelling only, never for a policy.
+    robot_mask : (H, W) bool or None
+        Pixels showing the robot itself: the robot self-filter (a real system renders its
+        own model at the measured joint angles; the simulator reads the robot's links from
+        the segmentation). Perception and planning ignore these pixels.
     frame_id : int
     """
 
@@ -155,6 +159,7 @@ class Frame:
     support_plane: np.ndarray | None = None
     robot_base_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
     object_ids: np.ndarray | None = None
+    robot_mask: np.ndarray | None = None
     frame_id: int = 0
 
 

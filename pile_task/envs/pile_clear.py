@@ -303,6 +303,12 @@ class PileClearEnv(BaseEnv):
     def camera(self):
         return self._sensors["kinect"]
 
+    @property
+    def _robot_seg_ids(self) -> np.ndarray:
+        ids = [int(link.per_scene_id[0]) for link in self.agent.robot.get_links()]
+        ids.append(int(self.pedestal.per_scene_id[0]))
+        return np.array(ids)
+
     def camera_matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """(K (3, 3), cam2world (4, 4) in OpenCV axes) of the Kinect camera."""
         params = self.camera.get_params()
@@ -331,6 +337,7 @@ class PileClearEnv(BaseEnv):
         object_ids = np.full(seg.shape, -1, dtype=np.int32)
         for i, o in enumerate(self.objs):
             object_ids[seg == int(o.per_scene_id[0])] = i
+        robot_mask = np.isin(seg, self._robot_seg_ids)
         K, cam2world = self.camera_matrices()
         use_noise = self.depth_noise if noise is None else bool(noise)
         if use_noise:
@@ -341,6 +348,6 @@ class PileClearEnv(BaseEnv):
         frame = Frame(rgb=rgb, depth_m=depth_m, K=K, cam2world=cam2world,
                       support_plane=np.array([0.0, 0.0, 1.0, 0.0]),
                       robot_base_world=np.asarray(self.layout.robot_base_m, float),
-                      object_ids=object_ids, frame_id=self._frame_counter)
+                      object_ids=object_ids, robot_mask=robot_mask, frame_id=self._frame_counter)
         self._frame_counter += 1
         return frame
