@@ -70,9 +70,16 @@ class FacetConfig:
         Seed of the RANSAC generator (the result is deterministic).
     min_pixels : int
         Facets with fewer full-resolution pixels are dropped.
+    sliver_pixels : int
+        Colour regions smaller than this (working pixels) are unlabelled before the labels
+        grow back, so their larger neighbours absorb them: blurred normals along a crease
+        make such slivers.
     regrow_px : int
         Full-resolution pixels by which labels grow back into unlabelled, non-blocked pixels
         (region borders lost at the coarse resolution).
+    regrow_plane_m : float
+        A pixel regrows into a label only within this distance of the label's plane
+        (metres).
     axis_tolerance_m : float
         A point is "on" an axis when its in-plane distance to the axis line through the COG
         is below this (metres); the axis length is the span of those points.
@@ -100,7 +107,9 @@ class FacetConfig:
     ransac_stride_px: int = 4
     ransac_seed: int = 0
     min_pixels: int = 150
-    regrow_px: int = 4
+    sliver_pixels: int = 8
+    regrow_px: int = 7
+    regrow_plane_m: float = 0.008
     axis_tolerance_m: float = 0.005
     planarity_ratio: float = 0.05
     use_rgb_edges: bool = False
@@ -553,16 +562,55 @@ def _upsample_labels(labels: np.ndarray, shape: tuple[int, int], scale: int) -> 
     return labels[rows[:, None], cols[None, :]]
 
 
-def _regrow(labels: np.ndarray, fillable: np.ndarray, steps: int) -> np.ndarray:
-    """Grow labels by up to ``steps`` pixels into unlabelled ``fillable`` pixels."""
+def _label_planes(labels_lo, points_lo, normals_lo, normals_valid, n_labels):
+    """Plane ``[n, d]`` of every label from its working-resolution points and normals.
+
+    Returns
+    -------
+    (n_labels + 1, 4) float64; row 0 (no label) is zero.
+    """
+    ok = (labels_lo > 0) & normals_valid
+    lab = labels_lo[ok]
+    cnt = np.maximum(np.bincount(lab, minlength=n_labels + 1), 1)
+    c = np.stack([np.bincount(lab, points_lo[ok][:, k], n_labels + 1) for k in range(3)], 1)
+    c = c.astype(np.float64)
+    n = np.stack([np.bincount(lab, normals_lo[ok][:, k], n_labels + 1) for k in range(3)], 1)
+    n = n.astype(np.float64)
+    c /= cnt[:, None]
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    planes = np.hstack([n, -np.einsum("ij,ij->i", n, c)[:, None]])
+    planes[0] = 0.0
+    return planes
+
+
+def _regrow(labels, fillable, steps, planes, depth, ray_x, ray_y, tol_m):
+    """Grow labels by up to ``steps`` pixels into unlabelled ``fillable`` pixels.
+
+    A pixel joins a neighbouring label only if its 3-D point is within ``tol_m`` of that
+    label's plane (``planes``, camera frame), and of two candidates (a crease between two
+    faces) the closer one, so a face does not spill over its crease onto the next face.
+    """
     lab = labels.astype(np.float32)  # exact for labels < 2**24
     kernel = np.ones((3, 3), np.uint8)
+    big = np.float32(2**24)
     for _ in range(steps):
         todo = fillable & (lab == 0)
+        hi = cv2.dilate(lab, kernel)
+        todo &= hi > 0
         if not todo.any():
             break
-        grown = cv2.dilate(lab, kernel)
-        lab = np.where(todo, grown, lab)
+        lo = cv2.erode(np.where(lab > 0, lab, big), kernel)
+        rr, cc = np.nonzero(todo)
+        a, b = hi[rr, cc].astype(np.int64), lo[rr, cc].astype(np.int64)
+        z = depth[rr, cc].astype(np.float64)
+        P = np.stack([z * ray_x[cc], z * ray_y[rr], z], axis=1)
+        da = np.abs(np.einsum("ij,ij->i", P, planes[a, :3]) + planes[a, 3])
+        db = np.abs(np.einsum("ij,ij->i", P, planes[b, :3]) + planes[b, 3])
+        best = np.where(db < da, b, a)
+        take = np.minimum(da, db) < tol_m
+        if not take.any():
+            break
+        lab[rr[take], cc[take]] = best[take].astype(np.float32)
     return lab.astype(np.int32)
 
 
@@ -663,13 +711,18 @@ def segment_scene(
         img, config.meanshift_spatial_px, config.meanshift_colour, maxLevel=1
     )
     labels_lo = _regions(
-        filtered, blocked_lo, config.colour_edge_levels, max(1, config.min_pixels // (s * s))
+        filtered, blocked_lo, config.colour_edge_levels, config.sliver_pixels
     )
 
     labels = _upsample_labels(labels_lo, (H, W), s)
     labels[blocked] = 0
     # the rim of a foreground surface is its own: only the far side keeps facets apart
-    labels = _regrow(labels, (~blocked | disc_near) & ~support, config.regrow_px)
+    points_lo, _ = _cell_points(depth, K, valid & ~disc, s)
+    planes = _label_planes(labels_lo, points_lo, normals_cam, normals_valid, int(labels_lo.max()))
+    labels = _regrow(
+        labels, (~blocked | disc_near) & ~support, config.regrow_px, planes, depth, ray_x,
+        ray_y, config.regrow_plane_m,
+    )
 
     # 6. per facet, in full resolution
     normals_world_lo = normals_cam @ R.T
