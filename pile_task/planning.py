@@ -75,8 +75,10 @@ def voxel_downsample(points: np.ndarray, voxel_m: float) -> np.ndarray:
     if len(points) == 0:
         return points.reshape(0, 3)
     keys = np.floor(points / voxel_m).astype(np.int64)
-    _, inv, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inv = inv.reshape(-1)
+    keys -= keys.min(axis=0)
+    dims = keys.max(axis=0) + 1
+    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]  # 1-D unique is fast
+    _, inv, counts = np.unique(flat, return_inverse=True, return_counts=True)
     out = np.zeros((len(counts), 3))
     np.add.at(out, inv, points)
     return out / counts[:, None]

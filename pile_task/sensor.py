@@ -26,6 +26,11 @@ import numpy as np
 from pile_task.perception.checks import check_depth, check_K
 
 
+#: Depth steps between neighbours steeper than a surface at this view angle are taken as
+#: occlusion edges, not as grazing surfaces, when normals are estimated from the depth.
+JUMP_ANGLE_RAD = np.deg2rad(86.0)
+
+
 @dataclass(frozen=True)
 class KinectNoiseConfig:
     """Kinect v1 noise model parameters.
@@ -90,7 +95,8 @@ def view_angles_from_depth(depth_m: np.ndarray, K: np.ndarray,
     """Angle between each pixel's surface normal and its viewing ray, radians.
 
     Normals come from ``normals_cam`` or, if None, from the cross product of the central
-    differences of the back-projected points (invalid neighbours give angle 0).
+    differences of the back-projected points. Invalid neighbours, and depth steps steeper
+    than a surface at :data:`JUMP_ANGLE_RAD` (occlusion edges, not surfaces), give angle 0.
 
     Returns
     -------
@@ -112,7 +118,10 @@ def view_angles_from_depth(depth_m: np.ndarray, K: np.ndarray,
         nz = du[0] * dv[1] - du[1] * dv[0]
         # all four neighbours valid, and no depth jump (a jump is not a surface)
         ok = (np.minimum(np.minimum(zl, zr), np.minimum(zu, zd)) > 0) & (zc > 0)
-        ok &= (np.abs(du[2]) < 0.05) & (np.abs(dv[2]) < 0.05)
+        # a 2-px depth step steeper than a surface at JUMP_ANGLE is an occlusion edge
+        jump_x = (2.0 * np.tan(JUMP_ANGLE_RAD) / K[0, 0]) * zc * zc
+        jump_y = (2.0 * np.tan(JUMP_ANGLE_RAD) / K[1, 1]) * zc * zc
+        ok &= (np.abs(du[2]) < jump_x) & (np.abs(dv[2]) < jump_y)
         dot = nx * x_in + ny * y_in + nz
         nn2 = (nx * nx + ny * ny + nz * nz) * (x_in * x_in + y_in * y_in + 1.0)
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -214,7 +214,7 @@ class PileClearEnv(BaseEnv):
         self.settle_steps += self._settle()
 
     def _pile_top_z(self) -> float:
-        zs = [o.pose.sp.p[2] for o in self.objs]
+        zs = list(self.object_positions()[:, 2])
         on = [z for z, o in zip(zs, self.objs) if z > -0.2]
         return max(on) if on else 0.0
 
@@ -227,8 +227,8 @@ class PileClearEnv(BaseEnv):
             px.step()
             if n % 5:
                 continue
-            v = max(float(np.linalg.norm(o.linear_velocity.numpy())) for o in self.objs)
-            w = max(float(np.linalg.norm(o.angular_velocity.numpy())) for o in self.objs)
+            v = float(self.object_speeds().max())
+            w = max(float(np.linalg.norm(o._bodies[0].angular_velocity)) for o in self.objs)
             calm = calm + 1 if (v < lin_tol and w < ang_tol) else 0
             if calm >= 3:
                 return n
@@ -242,10 +242,13 @@ class PileClearEnv(BaseEnv):
     # ---- state queries (privileged: judging and labelling only) --------------------------
     def object_positions(self) -> np.ndarray:
         """(n, 3) world positions of the objects' frames."""
-        return np.stack([o.pose.sp.p for o in self.objs]).astype(np.float64)
+        # The SAPIEN entities directly: ManiSkill's batched Pose costs more than the physics.
+        return np.array([o._objs[0].pose.p for o in self.objs], dtype=np.float64)
 
     def object_speeds(self) -> np.ndarray:
-        return np.array([float(np.linalg.norm(o.linear_velocity.numpy())) for o in self.objs])
+        """(n,) linear speeds of the objects, m/s."""
+        v = np.array([o._bodies[0].linear_velocity for o in self.objs], dtype=np.float64)
+        return np.linalg.norm(v, axis=1)
 
     def object_status(self) -> list[str]:
         """Per object: "bin", "table", "floor" or "other" (held, or on the robot)."""

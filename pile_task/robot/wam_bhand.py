@@ -164,10 +164,8 @@ class WamBHand(BaseAgent):
         px = self.scene.px
         dt = float(px.timestep)
         origin = self.ft_link.pose.sp.p
-        force = np.zeros(3)
-        torque = np.zeros(3)
-        finger = {n: 0.0 for n in self._finger_entities}
         finger_of = {e: n for n, e in self._finger_entities.items()}
+        pos, imp, owner = [], [], []
         for contact in px.get_contacts():
             e0, e1 = contact.bodies[0].entity, contact.bodies[1].entity
             in0, in1 = e0 in self._sensed_entities, e1 in self._sensed_entities
@@ -176,12 +174,19 @@ class WamBHand(BaseAgent):
             sign = 1.0 if in0 else -1.0  # impulses act on the first body
             ent = e0 if in0 else e1
             for point in contact.points:
-                f = sign * np.asarray(point.impulse, dtype=float) / dt
-                force += f
-                torque += np.cross(np.asarray(point.position, dtype=float) - origin, f)
-                if ent in finger_of:
-                    finger[finger_of[ent]] += float(np.linalg.norm(f))
-        return force, torque, finger
+                pos.append(point.position)
+                imp.append(sign * point.impulse)
+                owner.append(finger_of.get(ent))
+        finger = {n: 0.0 for n in self._finger_entities}
+        if not pos:
+            return np.zeros(3), np.zeros(3), finger
+        f = np.asarray(imp, dtype=float) / dt
+        r = np.asarray(pos, dtype=float) - origin
+        fn = np.linalg.norm(f, axis=1)
+        for name, mag in zip(owner, fn):
+            if name is not None:
+                finger[name] += float(mag)
+        return f.sum(axis=0), np.cross(r, f).sum(axis=0), finger
 
     def wrist_wrench(self) -> np.ndarray:
         """The F/T reading (Fx, Fy, Fz, Tx, Ty, Tz) in the sensor (``bh_ft``) frame, N and N m.
