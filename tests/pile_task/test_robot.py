@@ -1,0 +1,311 @@
+"""The robot ``wam_bhand`` in the simulator: kinematics, hand, grasping, F/T sensor, self-collision."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from pile_task.robot import description as desc
+from pile_task.robot.kinematics import solve_topdown_ik, tcp_pose_in_shoulder
+from pile_task.robot.wam_bhand import HOME_QPOS_ARM, PERCEIVE_QPOS_ARM, WamBHand
+
+G = 9.81
+LO = np.array([lo for lo, _ in desc.WAM_LIMITS])
+HI = np.array([hi for _, hi in desc.WAM_LIMITS])
+
+
+def _pose(link) -> np.ndarray:
+    return link.pose.sp.to_transformation_matrix().astype(np.float64)
+
+
+def _set_qpos(env, arm: np.ndarray, hand: np.ndarray | None = None) -> None:
+    """Teleport the robot (arm + 8 hand joints in SAPIEN order) and hold it there."""
+    robot = env.unwrapped.agent.robot
+    q = robot.get_qpos().clone()
+    q[0, :7] = torch.as_tensor(arm, dtype=q.dtype)
+    q[0, 7:] = 0.0 if hand is None else torch.as_tensor(hand, dtype=q.dtype)
+    robot.set_qpos(q)
+    robot.set_qvel(torch.zeros_like(q))
+
+
+def _step(env, arm: np.ndarray, hand_cmd: np.ndarray, n: int = 1) -> None:
+    a = np.concatenate([arm, hand_cmd]).astype(np.float32)
+    for _ in range(n):
+        env.step(a)
+
+
+def _place(actor, p, yaw: float = 0.0) -> None:
+    import sapien
+
+    actor.set_pose(sapien.Pose(p=[float(x) for x in p], q=[math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]))
+    actor.set_linear_velocity(torch.zeros(1, 3))
+    actor.set_angular_velocity(torch.zeros(1, 3))
+
+
+def _actor(env, stem: str):
+    return next(o for o in env.unwrapped.objs if stem in o.name)
+
+
+def _spec(env, stem: str):
+    return next(s for s in env.unwrapped.object_specs if stem in s.name)
+
+
+# ---- forward kinematics ---------------------------------------------------------------------
+def test_shoulder_is_0346_above_base(pile_env) -> None:
+    links = pile_env.unwrapped.agent.robot.links_map
+    rel = np.linalg.inv(_pose(links["wam_base"])) @ _pose(links["wam_link0"])
+    np.testing.assert_allclose(rel[:3, 3], [0.0, 0.0, desc.SHOULDER_HEIGHT_M], atol=1e-6)
+    np.testing.assert_allclose(rel[:3, :3], np.eye(3), atol=1e-6)
+
+
+def test_link_frames_match_dh_product(pile_env) -> None:
+    """For 20 random joint configurations, every wam_linkN relative to wam_link0 equals the
+    standard-DH product within 1e-5 (m, and rotation-matrix entries)."""
+    links = pile_env.unwrapped.agent.robot.links_map
+    rng = np.random.default_rng(20)
+    worst_p = worst_r = 0.0
+    for _ in range(20):
+        q = rng.uniform(LO, HI)
+        _set_qpos(pile_env, q)
+        T0 = _pose(links["wam_link0"])
+        for i, F in enumerate(desc.wam_forward_kinematics(q), start=1):
+            rel = np.linalg.inv(T0) @ _pose(links[f"wam_link{i}"])
+            worst_p = max(worst_p, float(np.abs(rel[:3, 3] - F[:3, 3]).max()))
+            worst_r = max(worst_r, float(np.abs(rel[:3, :3] - F[:3, :3]).max()))
+    assert worst_p < 1e-5, f"worst link position error {worst_p:.2e} m"
+    assert worst_r < 1e-5, f"worst link rotation error {worst_r:.2e}"
+
+
+def test_tcp_matches_analytic_kinematics(pile_env) -> None:
+    """bh_tcp in the shoulder frame equals kinematics.tcp_pose_in_shoulder (used by the IK)."""
+    agent = pile_env.unwrapped.agent
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = rng.uniform(LO, HI)
+        _set_qpos(pile_env, q)
+        rel = np.linalg.inv(_pose(agent.robot.links_map["wam_link0"])) @ agent.tcp_pose_matrix()
+        np.testing.assert_allclose(rel, tcp_pose_in_shoulder(q), atol=1e-5)
+
+
+# ---- the hand -------------------------------------------------------------------------------
+@pytest.mark.parametrize("keyframe", ["perceive", "home"])
+@pytest.mark.parametrize("spread", [0.0, math.pi / 2])
+def test_closing_on_nothing_reaches_limits_with_distal_one_third(pile_env, keyframe, spread) -> None:
+    """Full flexion in free air: proximal at 140 deg, distal at 140 / 3 = 46.7 deg (below its
+    48 deg limit), spread as commanded; tolerance 2 deg."""
+    env = pile_env
+    env.reset(seed=0)
+    agent = env.unwrapped.agent
+    arm = agent.keyframes[keyframe].qpos[:7]
+    _set_qpos(env, arm)
+    full = agent.hand_action(spread, (desc.PROXIMAL_LIMIT_RAD,) * 3)
+    _step(env, arm, full, n=40)  # 2 s
+    names = [j.name for j in agent.robot.get_active_joints()]
+    q = dict(zip(names, np.degrees(agent.robot.get_qpos()[0].numpy())))
+    tol = 2.0
+    for k in (1, 2, 3):
+        assert q[f"bh_j{k}2"] == pytest.approx(140.0, abs=tol), q
+        assert q[f"bh_j{k}3"] == pytest.approx(140.0 / 3, abs=tol), q
+        assert q[f"bh_j{k}3"] <= math.degrees(desc.DISTAL_LIMIT_RAD) + 0.5
+    for j in desc.HAND_SPREAD_JOINTS:
+        assert q[j] == pytest.approx(math.degrees(spread), abs=tol), q
+    # The arm held its pose meanwhile.
+    np.testing.assert_allclose(agent.robot.get_qpos()[0, :7].numpy(), arm, atol=2e-3)
+
+
+def test_hand_command_layout(pile_env) -> None:
+    agent = pile_env.unwrapped.agent
+    assert agent.hand_command_order == ["bh_j11", "bh_j12", "bh_j22", "bh_j32"]
+    np.testing.assert_allclose(agent.hand_action(0.3, (1.0, 1.1, 1.2)), [0.3, 1.0, 1.1, 1.2], atol=1e-6)
+    assert pile_env.action_space.shape == (11,)
+
+
+# ---- scripted grasp ---------------------------------------------------------------------------
+#: Palm height above the block's top when closing (measured: 0.045-0.07 m all hold the
+#: block; at 0.0 the fingertips hit the table, at 0.09 they sweep over and push it away).
+GRASP_PALM_ABOVE_TOP_M = 0.055
+GRASP_TRIES = 10
+
+
+def _topdown_ik_with_yaw(p_base: np.ndarray, yaw: float) -> np.ndarray:
+    """Palm-down IK at ``p_base`` with the palm x axis at world yaw ``yaw`` (mod pi).
+
+    With the palm facing down the last joint turns the hand about the vertical through the
+    TCP, so the yaw is set on q7 after solving the position with the yaw free.
+    """
+    q = solve_topdown_ik(np.asarray(p_base, float))
+    assert q is not None, f"no top-down IK solution at {p_base}"
+    best = None
+    for delta in np.linspace(-math.pi, math.pi, 1441):
+        qq = q.copy()
+        qq[6] += delta
+        if not LO[6] + 0.05 <= qq[6] <= HI[6] - 0.05:
+            continue
+        x = tcp_pose_in_shoulder(qq)[:3, 0]
+        err = (math.atan2(x[1], x[0]) - yaw) % math.pi
+        err = min(err, math.pi - err)
+        if best is None or err < best[0]:
+            best = (err, qq)
+    assert best is not None and best[0] < math.radians(1.0)
+    return best[1]
+
+
+def _move(env, q_from, q_to, hand_cmd, n: int) -> None:
+    for s in np.linspace(0.0, 1.0, n):
+        _step(env, (1 - s) * q_from + s * q_to, hand_cmd)
+
+
+def _grasp_trial(env, seed: int) -> dict:
+    """Put the block on the table (privileged pose), grasp it across its width palm-down,
+    lift 10 cm and hold 1 s. Returns what happened."""
+    u = env.unwrapped
+    agent = u.agent
+    env.reset(seed=seed)
+    block, weight = _actor(env, "block"), _actor(env, "weight")
+    size = _spec(env, "block").extents_m
+    rng = np.random.default_rng(seed)
+    p = np.array([0.55 + rng.uniform(-0.03, 0.03), rng.uniform(-0.05, 0.05), size[2] / 2 + 0.002])
+    yaw_block = rng.uniform(-0.3, 0.3)
+    _place(block, p, yaw_block)
+    _place(weight, [0.95, 0.45, 0.02])  # out of the way
+    arm = PERCEIVE_QPOS_ARM
+    _step(env, arm, agent.hand_action(0.0, (0.0,) * 3), n=10)
+    p = block.pose.sp.p.astype(float)
+    top = p[2] + size[2] / 2
+    yaw = yaw_block + math.pi / 2  # palm x (F1/F2 -> F3) across the block's short side
+    h = GRASP_PALM_ABOVE_TOP_M
+    q_above = _topdown_ik_with_yaw([p[0], p[1], top + h + 0.10], yaw)
+    q_grasp = _topdown_ik_with_yaw([p[0], p[1], top + h], yaw)
+    preshape = agent.hand_action(0.0, (0.5,) * 3)
+    close = agent.hand_action(0.0, (2.0,) * 3)
+    q0 = agent.robot.get_qpos()[0, :7].numpy().astype(float)
+    _move(env, q0, q_above, preshape, 40)
+    _move(env, q_above, q_grasp, preshape, 30)
+    _move(env, q_grasp, q_grasp, close, 30)
+    z_closed = float(block.pose.sp.p[2])
+    _move(env, q_grasp, q_above, close, 30)  # lift 10 cm
+    rel0 = block.pose.sp.p - agent.tcp_pose_matrix()[:3, 3]
+    _move(env, q_above, q_above, close, 20)  # hold 1 s
+    rel1 = block.pose.sp.p - agent.tcp_pose_matrix()[:3, 3]
+    lifted = float(block.pose.sp.p[2]) - z_closed
+    off = float(np.linalg.norm(rel1))
+    # Slip during the hold, from positions: PhysX's reported velocity of a squeezed block
+    # reads 0.1-0.3 m/s while it moves by micrometres (TGS with one velocity iteration).
+    slip = float(np.linalg.norm(rel1 - rel0))
+    ok = lifted > 0.09 and off < 0.12 and slip < 0.005 and bool(np.isfinite(block.pose.sp.p).all())
+    return dict(seed=seed, ok=ok, lifted_m=lifted, tcp_offset_m=off, slip_m=slip)
+
+
+@pytest.mark.slow
+def test_scripted_grasp_lifts_block(block_env, report) -> None:
+    """Close the hand around a 10 x 5 x 5 cm, 200 g block and lift it 10 cm: most of 10
+    seeded tries (block position +-3 cm / +-5 cm, yaw +-17 deg) hold it."""
+    results = [_grasp_trial(block_env, seed) for seed in range(GRASP_TRIES)]
+    k = sum(r["ok"] for r in results)
+    report(f"scripted grasp: {k}/{GRASP_TRIES} lifted 10 cm and held")
+    for r in results:
+        report(f"  seed {r['seed']}: ok={r['ok']} lifted {r['lifted_m']:.3f} m, block "
+              f"{r['tcp_offset_m']:.3f} m from the TCP, slip in 1 s hold {1000 * r['slip_m']:.2f} mm")
+    assert k >= 8, results
+
+
+# ---- wrist F/T sensor -----------------------------------------------------------------------
+def _palm_up_reading(env, tilt: float = 0.0, steps: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """Arm straight up (palm up, optionally tilted by ``tilt`` rad at J6), the weight
+    resting on the palm; returns the median F/T reading over the last 10 steps and the
+    gravity direction in the sensor frame."""
+    u = env.unwrapped
+    agent = u.agent
+    env.reset(seed=0)
+    arm = np.zeros(7)
+    arm[5] = tilt
+    _set_qpos(env, arm)
+    open_hand = agent.hand_action(0.0, (0.0,) * 3)
+    _step(env, arm, open_hand, n=10)
+    T = agent.tcp_pose_matrix()
+    weight = _actor(env, "weight")
+    _place(weight, T[:3, 3] + T[:3, 2] * 0.0155, 0.0)
+    _place(_actor(env, "block"), [0.95, 0.45, 0.03])
+    readings = []
+    for k in range(steps):
+        _step(env, arm, open_hand)
+        if k >= steps - 10:
+            readings.append(agent.wrist_wrench())
+    R = agent.ft_link.pose.sp.to_transformation_matrix()[:3, :3]
+    g_sensor = R.T @ np.array([0.0, 0.0, -1.0])
+    assert np.linalg.norm(weight.pose.sp.p - T[:3, 3]) < 0.05, "the weight slid off the palm"
+    return np.median(np.stack(readings), axis=0), g_sensor
+
+
+def test_ft_reads_resting_mass(block_env, report) -> None:
+    """A 250 g box resting on the upturned palm reads m g within 5 %, pointing down."""
+    wrench, g_sensor = _palm_up_reading(block_env)
+    mg = _spec(block_env, "weight").mass_kg * G
+    f = wrench[:3]
+    report(f"F/T palm up: |F| = {np.linalg.norm(f):.3f} N for m g = {mg:.3f} N "
+           f"({100 * (np.linalg.norm(f) / mg - 1):+.1f} %); wrench {np.round(wrench, 4).tolist()}")
+    assert np.linalg.norm(f) == pytest.approx(mg, rel=0.05)
+    assert float(f @ g_sensor) / np.linalg.norm(f) > 0.99  # along gravity
+    assert np.linalg.norm(wrench[3:]) < 0.02  # centred load: little torque
+
+
+@pytest.mark.xfail(reason="wrist_wrench sums contact impulses, and SAPIEN/PhysX contact points "
+                          "report only the normal impulse, not friction: a load held by friction "
+                          "reads m g cos(tilt)", strict=False)
+def test_ft_reads_mass_on_tilted_palm(block_env) -> None:
+    """The same with the palm tilted 25 deg (the weight held by friction)."""
+    wrench, _ = _palm_up_reading(block_env, tilt=math.radians(25.0))
+    assert np.linalg.norm(wrench[:3]) == pytest.approx(_spec(block_env, "weight").mass_kg * G, rel=0.05)
+
+
+def test_ft_reads_zero_in_free_air(pile_env) -> None:
+    pile_env.reset(seed=0)
+    agent = pile_env.unwrapped.agent
+    _step(pile_env, PERCEIVE_QPOS_ARM, agent.hand_action(0.0, (1.0,) * 3), n=10)
+    np.testing.assert_allclose(agent.wrist_wrench(), 0.0, atol=1e-9)
+
+
+# ---- physics sanity ---------------------------------------------------------------------------
+def test_no_nan_holding_perceive(pile_env) -> None:
+    obs, _ = pile_env.reset(seed=3)
+    u = pile_env.unwrapped
+    assert np.isfinite(np.asarray(obs)).all()
+    for _ in range(50):
+        obs, *_ = pile_env.step(np.concatenate([PERCEIVE_QPOS_ARM, u.agent.hand_action(0, (0, 0, 0))]).astype(np.float32))
+    assert np.isfinite(np.asarray(obs)).all()
+    q = u.agent.robot.get_qpos()[0].numpy()
+    assert np.isfinite(q).all()
+    np.testing.assert_allclose(q[:7], PERCEIVE_QPOS_ARM, atol=2e-3)
+    assert np.isfinite(u.object_positions()).all()
+
+
+def _planner():
+    mplib = pytest.importorskip("mplib")
+    return mplib.Planner(urdf=WamBHand.urdf_path, srdf=WamBHand.planner_srdf_path, move_group="bh_tcp")
+
+
+@pytest.mark.parametrize("keyframe", ["home", "perceive"])
+def test_keyframes_free_of_self_collision(keyframe) -> None:
+    """Checked geometrically with mplib (FCL over the URDF collision shapes, pairs of the
+    planner SRDF excluded): the physics robot has self-collisions disabled, so contacts in
+    the simulator would not show it."""
+    planner = _planner()
+    arm = WamBHand.keyframes[keyframe].qpos[:7]
+    for flex in (0.0, desc.PROXIMAL_LIMIT_RAD):
+        hand = {n: 0.0 for n in planner.user_joint_names[7:]}
+        for k in (1, 2, 3):
+            hand[f"bh_j{k}2"] = flex
+            hand[f"bh_j{k}3"] = flex / 3
+        q = np.concatenate([arm, [hand[n] for n in planner.user_joint_names[7:]]])
+        hits = planner.check_for_self_collision(planner.robot, q)
+        assert not hits, [(c.link_name1, c.link_name2) for c in hits]
+
+
+def test_self_collision_check_detects_a_folded_elbow() -> None:
+    """The check above can fail: the elbow folded flat puts the hand in the upper arm."""
+    planner = _planner()
+    q = np.concatenate([[0.0, 0.0, 0.0, 3.1, 0.0, 0.0, 0.0], np.zeros(8)])
+    assert planner.check_for_self_collision(planner.robot, q)
