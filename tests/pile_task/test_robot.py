@@ -187,15 +187,16 @@ def _grasp_trial(env, seed: int) -> dict:
     _move(env, q_grasp, q_grasp, close, 30)
     z_closed = float(block.pose.sp.p[2])
     _move(env, q_grasp, q_above, close, 30)  # lift 10 cm
+    _move(env, q_above, q_above, close, 10)  # the block settles in the hand (up to ~1 cm)
     rel0 = block.pose.sp.p - agent.tcp_pose_matrix()[:3, 3]
-    _move(env, q_above, q_above, close, 20)  # hold 1 s
+    _move(env, q_above, q_above, close, 20)  # then hold 1 s
     rel1 = block.pose.sp.p - agent.tcp_pose_matrix()[:3, 3]
     lifted = float(block.pose.sp.p[2]) - z_closed
     off = float(np.linalg.norm(rel1))
     # Slip during the hold, from positions: PhysX's reported velocity of a squeezed block
     # reads 0.1-0.3 m/s while it moves by micrometres (TGS with one velocity iteration).
     slip = float(np.linalg.norm(rel1 - rel0))
-    ok = lifted > 0.09 and off < 0.12 and slip < 0.005 and bool(np.isfinite(block.pose.sp.p).all())
+    ok = lifted > 0.09 and off < 0.12 and slip < 0.003 and bool(np.isfinite(block.pose.sp.p).all())
     return dict(seed=seed, ok=ok, lifted_m=lifted, tcp_offset_m=off, slip_m=slip)
 
 
