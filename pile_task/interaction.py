@@ -29,7 +29,7 @@ from pile_task.primitives import (
     ArmDriver,
     PhysicsBlowUp,
     PrimitiveConfig,
-    launch_pose,
+    launch_pose_candidates,
     retreat,
 )
 from pile_task.types import (
@@ -212,7 +212,7 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
         scene_points_world = scene_points_from_depth(frame.depth_m, frame.K, frame.cam2world, stride=2)
     target = facet_target(facet, frame)
     base = np.asarray(u.layout.robot_base_m, float)
-    lp = launch_pose(facet, action, base, cfg)  # raises ValueError on a NaN facet
+    poses = launch_pose_candidates(facet, action, base, cfg)  # ValueError on a NaN facet
 
     def outcome(status, reason, **kw):
         kw.setdefault("target", target)
@@ -220,15 +220,17 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
         return Outcome(status=status, action=action, reason=reason,
                        wall_s=time.perf_counter() - t0, **kw)
 
-    if action in GRASPS and not bool(u.in_graspable_zone(np.asarray(facet.cog))):
-        # Not a shortcut around planning: the zone is where palm-down grasps have IK at all.
-        pass
     drv = ArmDriver(env, cfg)
-    q_start = _preshape_qpos(drv.planning_qpos(), lp.flex_rad, lp.spread_rad)
     ctx.planner.set_obstacles(scene_points_world)
-    plan = ctx.planner.plan_to_pose(lp.tcp_world, q_start)
-    if not plan.ok:
-        return outcome(PLANNING_FAILURE, plan.reason)
+    reasons = []
+    for lp in poses:
+        q_start = _preshape_qpos(drv.planning_qpos(), lp.flex_rad, lp.spread_rad)
+        plan = ctx.planner.plan_to_pose(lp.tcp_world, q_start)
+        if plan.ok:
+            break
+        reasons.append(plan.reason)
+    else:
+        return outcome(PLANNING_FAILURE, f"{len(poses)} launch poses: " + "; ".join(sorted(set(reasons))))
 
     before = u.object_positions()
     before_status = u.object_status()
@@ -344,7 +346,9 @@ class SimSession:
 
     # ---- PileSession ------------------------------------------------------------------------
     def reset(self, seed: int) -> None:
-        self.env.reset(seed=int(seed))
+        # Rebuild the scene every episode: PhysX caches then never carry over from an earlier
+        # episode, so a seed gives the same run whatever ran before it in this process.
+        self.env.reset(seed=int(seed), options=dict(reconfigure=True))
         self._candidates = self._frame = self._points = None
         self._previous = None
 

@@ -127,34 +127,49 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / n
 
 
-def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
-                config: PrimitiveConfig = PrimitiveConfig()) -> LaunchPose:
-    """The launch pose of ``action`` on ``facet``: palm parallel to the facet over its COG.
-
-    The palm's x axis (from F1/F2 toward F3, the closing direction at zero spread) lies
-    along the principal axis for ``grasp_p`` and pushes/pulls, along the secondary axis for
-    ``grasp_s``; the aperture comes from the facet's length along that axis.
-    """
-    check_action(action)
+def _check_facet(facet: Facet) -> None:
     for name in ("cog", "normal"):
         v = np.asarray(getattr(facet, name), float)
         if v.shape != (3,) or not np.all(np.isfinite(v)):
             raise ValueError(f"expected facet.{name} as 3 finite numbers, got {v}")
     axes = np.asarray(facet.axes, float)
     lengths = np.asarray(facet.lengths, float)
-    if axes.shape != (2, 3) or lengths.shape != (2,) or not (np.all(np.isfinite(axes)) and np.all(np.isfinite(lengths))):
+    if axes.shape != (2, 3) or lengths.shape != (2,) or not (
+            np.all(np.isfinite(axes)) and np.all(np.isfinite(lengths))):
         raise ValueError(f"expected finite facet axes (2, 3) and lengths (2,), got {axes.shape}, {lengths.shape}")
+
+
+def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
+                config: PrimitiveConfig = PrimitiveConfig(), tilt_rad: float = 0.0,
+                flip: bool = False) -> LaunchPose:
+    """The launch pose of ``action`` on ``facet``: palm parallel to the facet over its COG.
+
+    The palm's x axis (from F1/F2 toward F3, the closing direction at zero spread) lies
+    along the principal axis for ``grasp_p`` and pushes/pulls, along the secondary axis for
+    ``grasp_s``; the aperture comes from the facet's length along that axis. ``tilt_rad``
+    turns the palm normal toward the robot (the hand then reaches over from the robot's
+    side; used for pushes and pulls beyond the top-down reach). ``flip`` swaps the sides of
+    F3 and F1/F2.
+    """
+    check_action(action)
+    _check_facet(facet)
+    axes = np.asarray(facet.axes, float)
+    lengths = np.asarray(facet.lengths, float)
     n = _unit(np.asarray(facet.normal, float))
-    z = -n  # the palm faces the facet
+    cog = np.asarray(facet.cog, float)
+    to_base = np.asarray(robot_base_world, float) - cog
+    d = to_base.copy()
+    d[2] = 0.0
+    d = d - np.dot(d, n) * n  # toward the robot, along the facet
+    d = _unit(d) if np.linalg.norm(d) > 1e-6 else _unit(np.cross(n, [0.0, 1.0, 0.0]) + 1e-9)
+    z = _unit(-n * math.cos(tilt_rad) - d * math.sin(tilt_rad))  # the palm faces the facet
     k = 1 if action == "grasp_s" else 0
     x = axes[k] - np.dot(axes[k], z) * z
     if np.linalg.norm(x) < 1e-6:
         x = np.cross(z, [0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.cross(z, [1.0, 0.0, 0.0])
     x = _unit(x)
-    # Of the two equivalent hand orientations, pick the one whose wrist points away from
-    # the robot less (keeps the forearm out of the pile).
-    to_base = np.asarray(robot_base_world, float) - np.asarray(facet.cog, float)
-    if np.dot(x, to_base) > 0:
+    # Of the two hand orientations, prefer F3 on the far side (keeps the wrist's turn small).
+    if (np.dot(x, to_base) > 0) != flip:
         x = -x
     y = np.cross(z, x)
     if action in ("grasp_p", "grasp_s"):
@@ -164,14 +179,22 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
     _, tip_depth = fingertip_offset(flex)
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2] = x, y, z
-    T[:3, 3] = np.asarray(facet.cog, float) + n * (max(tip_depth, 0.0) + config.standoff_m)
-    pull_dir = None
-    if action == "pull":
-        d = to_base.copy()
-        d[2] = 0.0
-        d = d - np.dot(d, n) * n  # along the facet
-        pull_dir = _unit(d) if np.linalg.norm(d) > 1e-6 else _unit(np.array([-1.0, 0.0, 0.0]))
-    return LaunchPose(tcp_world=T, flex_rad=flex, spread_rad=0.0, approach_dir=z, pull_dir=pull_dir)
+    T[:3, 3] = cog - z * (max(tip_depth, 0.0) + config.standoff_m)
+    return LaunchPose(tcp_world=T, flex_rad=flex, spread_rad=0.0, approach_dir=z,
+                      pull_dir=d if action == "pull" else None)
+
+
+#: Palm tilts (rad) tried in order for pushes and pulls when the palm-parallel pose fails.
+MOVE_TILTS_RAD = (0.0, math.radians(25.0), math.radians(45.0))
+
+
+def launch_pose_candidates(facet: Facet, action: str, robot_base_world: np.ndarray,
+                           config: PrimitiveConfig = PrimitiveConfig()) -> list[LaunchPose]:
+    """Launch poses to try in order: both hand orientations; for pushes and pulls also the
+    palm tilted toward the robot (reaching over from the robot's side)."""
+    tilts = MOVE_TILTS_RAD if action in ("push", "pull") else (0.0,)
+    return [launch_pose(facet, action, robot_base_world, config, tilt_rad=t, flip=f)
+            for t in tilts for f in (False, True)]
 
 
 # ---- kinematics helpers ------------------------------------------------------------------

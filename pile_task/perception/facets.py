@@ -437,6 +437,12 @@ def fit_plane_ransac(
 # ------------------------------------------------------------------------------ facets
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (np.cross costs ~20 us per call; this ~2)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def _orient_axes(normal: np.ndarray, points: np.ndarray, cog: np.ndarray):
     """Principal and secondary axes by PCA of the points within the facet's tangent plane.
 
@@ -444,9 +450,9 @@ def _orient_axes(normal: np.ndarray, points: np.ndarray, cog: np.ndarray):
     component (y if x is ~0) and (principal, secondary, normal) is right-handed.
     """
     helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(normal, helper)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(normal, e1)
+    e1 = _cross(normal, helper)
+    e1 /= np.sqrt(e1 @ e1)
+    e2 = _cross(normal, e1)
     q = points - cog
     a, b = q @ e1, q @ e2
     cov = np.array([[a @ a, a @ b], [a @ b, b @ b]])
@@ -454,8 +460,7 @@ def _orient_axes(normal: np.ndarray, points: np.ndarray, cog: np.ndarray):
     p = v[0, 1] * e1 + v[1, 1] * e2  # largest eigenvalue last
     if p[0] < -1e-9 or (abs(p[0]) <= 1e-9 and p[1] < 0):
         p = -p
-    s = np.cross(normal, p)
-    return p, s
+    return p, _cross(normal, p)
 
 
 def axis_lengths(points: np.ndarray, cog: np.ndarray, axes: np.ndarray, tolerance_m: float):
@@ -589,29 +594,36 @@ def _regrow(labels, fillable, steps, planes, depth, ray_x, ray_y, tol_m):
     A pixel joins a neighbouring label only if its 3-D point is within ``tol_m`` of that
     label's plane (``planes``, camera frame), and of two candidates (a crease between two
     faces) the closer one, so a face does not spill over its crease onto the next face.
+    Works on the list of candidate pixels (those within ``steps`` of a label), not the image.
     """
-    lab = labels.astype(np.float32)  # exact for labels < 2**24
-    kernel = np.ones((3, 3), np.uint8)
-    big = np.float32(2**24)
+    H, W = labels.shape
+    size = 2 * steps + 1
+    near = cv2.dilate((labels > 0).astype(np.uint8), np.ones((size, size), np.uint8)) > 0
+    rr, cc = np.nonzero(fillable & (labels == 0) & near)
+    if len(rr) == 0:
+        return labels
+    z = depth[rr, cc].astype(np.float64)
+    P = np.stack([z * ray_x[cc], z * ray_y[rr], z], axis=1)
+    lab = np.pad(labels, 1)  # zero border: no bounds checks below
+    r1, c1 = rr + 1, cc + 1
+    offsets = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+    big = np.iinfo(np.int32).max
     for _ in range(steps):
-        todo = fillable & (lab == 0)
-        hi = cv2.dilate(lab, kernel)
-        todo &= hi > 0
+        nb = np.stack([lab[r1 + dr, c1 + dc] for dr, dc in offsets])
+        a = nb.max(axis=0)
+        b = np.where(nb > 0, nb, big).min(axis=0)
+        todo = (a > 0) & (lab[r1, c1] == 0)
         if not todo.any():
             break
-        lo = cv2.erode(np.where(lab > 0, lab, big), kernel)
-        rr, cc = np.nonzero(todo)
-        a, b = hi[rr, cc].astype(np.int64), lo[rr, cc].astype(np.int64)
-        z = depth[rr, cc].astype(np.float64)
-        P = np.stack([z * ray_x[cc], z * ray_y[rr], z], axis=1)
+        b = np.where(b == big, a, b)
         da = np.abs(np.einsum("ij,ij->i", P, planes[a, :3]) + planes[a, 3])
         db = np.abs(np.einsum("ij,ij->i", P, planes[b, :3]) + planes[b, 3])
         best = np.where(db < da, b, a)
-        take = np.minimum(da, db) < tol_m
+        take = todo & (np.minimum(da, db) < tol_m)
         if not take.any():
             break
-        lab[rr[take], cc[take]] = best[take].astype(np.float32)
-    return lab.astype(np.int32)
+        lab[r1[take], c1[take]] = best[take]
+    return lab[1:-1, 1:-1]
 
 
 def _stride_K(K: np.ndarray, stride: int) -> np.ndarray:

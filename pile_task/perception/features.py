@@ -101,11 +101,14 @@ def scene_points_from_depth(
         raise ValueError(f"expected stride >= 1, got {stride}")
     stride = int(stride)
     d = depth[::stride, ::stride]
-    rr, cc = np.nonzero(d > 0)
-    z = d[rr, cc].astype(np.float64)
-    x = (cc * stride - K[0, 2]) / K[0, 0] * z
-    y = (rr * stride - K[1, 2]) / K[1, 1] * z
-    return np.stack([x, y, z], axis=1) @ T[:3, :3].T + T[:3, 3]
+    H, W = d.shape
+    xr = (np.arange(W) * stride - K[0, 2]) / K[0, 0]
+    yr = (np.arange(H) * stride - K[1, 2]) / K[1, 1]
+    R = T[:3, :3]
+    # world direction of each pixel's ray (camera z = 1), scaled by the depth
+    rays = R[:, 0] * xr[None, :, None] + R[:, 1] * yr[:, None, None] + R[:, 2]
+    valid = d > 0
+    return rays[valid] * d[valid].astype(np.float64)[:, None] + T[:3, 3]
 
 
 def _plane_basis(n: np.ndarray) -> np.ndarray:
@@ -182,27 +185,26 @@ def free_space_counts(
     r = config.cylinder_radius_m
     if len(scene_points_world) == 0:
         return np.zeros((N, 4 * C))
-    # in-plane coordinates and height of every point in one product
-    A = np.vstack([_plane_basis(support_plane[:3]), support_plane[:3]])
-    q = scene_points_world @ A.T
-    q[:, 2] += support_plane[3]
-    # coarse prefilter: the cylinders' bounding box, then grid cells that a cylinder touches
+    # coarse prefilter: height band first (one product), then the cylinders' bounding box,
+    # then the grid cells that some cylinder touches
+    h_all = scene_points_world @ support_plane[:3] + support_plane[3]
+    sel = np.flatnonzero((h_all >= lo.min()) & (h_all <= hi.max()))
+    uv = scene_points_world[sel] @ _plane_basis(support_plane[:3]).T
+    h = h_all[sel]
     g = 2.0 * r
     origin = c_uv.min(axis=0) - r
     top = c_uv.max(axis=0) + r
-    keep = (q[:, 2] >= lo.min()) & (q[:, 2] <= hi.max())
-    keep &= (q[:, 0] >= origin[0]) & (q[:, 0] < top[0])
-    keep &= (q[:, 1] >= origin[1]) & (q[:, 1] < top[1])
-    sel = np.flatnonzero(keep)
+    keep = (uv[:, 0] >= origin[0]) & (uv[:, 0] < top[0])
+    keep &= (uv[:, 1] >= origin[1]) & (uv[:, 1] < top[1])
+    uv, h = uv[keep], h[keep]
     size = np.floor((top - origin) / g).astype(int) + 1
     touched = np.zeros(tuple(size), bool)
     for du in (-r, r):
         for dv in (-r, r):
             idx = np.floor((c_uv + [du, dv] - origin) / g).astype(int)
             touched[idx[:, 0], idx[:, 1]] = True
-    cell = np.floor((q[sel, :2] - origin) / g).astype(np.int64)
-    sel = sel[touched[cell[:, 0], cell[:, 1]]]
-    uv, h = q[:, :2], q[:, 2]
+    cell = np.floor((uv - origin) / g).astype(np.int64)
+    sel = np.flatnonzero(touched[cell[:, 0], cell[:, 1]])
     counts = np.zeros(len(c_uv))
     if len(sel):
         pairs = cKDTree(c_uv).sparse_distance_matrix(
