@@ -1,0 +1,201 @@
+"""Self-labelled affordance data from the simulator (``pile label``).
+
+For each seeded pile: frame 1; in a share of the scenes a random disturbance (one object
+nudged, as the paper's experimenter disturbed the scene) so that moveMatch has a moved
+second frame; frame 2; facets and features of frame 2; then for every facet (up to
+``max_facets``, a seeded subset) and each of the four actions: restore the exact state,
+execute, record the outcome. The labels are the outcomes:
+
+- push / pull / grasp_p / grasp_s: 1 when that action succeeded from the frame-2 state, 0
+  when it failed (execution or planning failure);
+- actionable: 1 when the facet lies mostly on one object, i.e. at least ``purity_min``
+  (default 0.8) of its pixels belong to its target object in the ground-truth segmentation.
+
+Scenes are spread over worker processes; each scene depends only on its seed (the scene is
+rebuilt for every scene and every lookahead), so the dataset does not depend on the number
+of workers. The file is written scene by scene (:class:`train.dataset.DatasetWriter`): an
+interrupted run resumes without losing or duplicating scenes.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pile_task.types import ACTIONS, AFFORDANCES
+
+
+@dataclass
+class LabelArgs:
+    """Arguments of ``pile label``."""
+
+    out: Path = Path("data/affordances.jsonl")
+    """dataset file (JSON lines); an existing file is resumed"""
+    scenes: int = 40
+    """number of piles (scene seeds seed, seed+1, ...)"""
+    seed: int = 0
+    """first scene seed"""
+    workers: int = 1
+    """worker processes"""
+    objects: str = "paper10"
+    num_objects: int | None = None
+    max_facets: int = 12
+    """facets labelled per scene (a seeded subset when there are more)"""
+    disturb_share: float = 0.5
+    """share of scenes with a disturbance between frame 1 and frame 2"""
+    purity_min: float = 0.8
+    """actionable = at least this share of the facet's pixels on one object"""
+    depth_noise: bool = True
+    progress: bool = True
+
+
+_SESSION = None
+
+
+def _session(args: dict):
+    global _SESSION
+    if _SESSION is None:
+        from pile_task.interaction import SessionConfig, SimSession
+
+        _SESSION = SimSession(SessionConfig(objects=args["objects"], num_objects=args["num_objects"],
+                                            depth_noise=args["depth_noise"]))
+    return _SESSION
+
+
+def _disturb(session, rng: np.random.Generator) -> None:
+    """Nudge one object on the table (privileged: the experimenter's hand) and settle."""
+    import torch
+
+    u = session.u
+    on = [i for i, s in enumerate(u.object_status()) if s == "table"]
+    if not on:
+        return
+    i = int(rng.choice(on))
+    a = rng.uniform(0, 2 * np.pi)
+    v = 0.5 * np.array([np.cos(a), np.sin(a), 0.0])
+    u.objs[i].set_linear_velocity(torch.tensor(v, dtype=torch.float32)[None])
+    u._settle()
+
+
+def label_scene(args: dict, seed: int) -> dict:
+    """Label one scene; returns {"seed", "records", "n_tries", "wall_s"}. Runs in a worker."""
+    from pile_task.interaction import facet_purity, facet_target
+
+    t0 = time.perf_counter()
+    s = _session(args)
+    rng = np.random.default_rng([int(seed), 7])
+    s.reset(seed)
+    s.observe()  # frame 1
+    if rng.uniform() < args["disturb_share"]:
+        _disturb(s, rng)
+    cands = s.observe()  # frame 2: the labelled one
+    frame = cands.extra["frame"]
+    idx = np.arange(len(cands))
+    if len(idx) > args["max_facets"]:
+        idx = np.sort(rng.choice(idx, size=args["max_facets"], replace=False))
+    records = []
+    n_tries = 0
+    for i in idx:
+        facet = cands.facets[int(i)]
+        purity = facet_purity(facet, frame)
+        outcomes, labels = {}, {}
+        for a in ACTIONS:
+            o = s.lookahead(int(i), a)
+            n_tries += 1
+            outcomes[a] = o.to_dict()
+            labels[a] = int(o.success)
+        labels["actionable"] = int(purity >= args["purity_min"])
+        records.append({
+            "scene_seed": int(seed), "facet_index": int(i),
+            "features": [float(x) for x in cands.features[int(i)]],
+            "labels": {k: labels[k] for k in AFFORDANCES}, "outcomes": outcomes,
+            "purity": float(purity), "target": facet_target(facet, frame),
+            "in_graspable_zone": bool(cands.in_graspable_zone[int(i)]),
+        })
+    return {"seed": int(seed), "records": records, "n_tries": n_tries,
+            "wall_s": time.perf_counter() - t0}
+
+
+def _versions() -> dict:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for pkg in ("pile-task", "mani-skill", "sapien", "numpy"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "unknown"
+    return out
+
+
+def main(args: LabelArgs) -> dict:
+    """Label ``args.scenes`` scenes into ``args.out``; returns throughput figures."""
+    from tqdm import tqdm
+
+    from train.dataset import DatasetWriter
+
+    if args.scenes < 1:
+        raise ValueError(f"expected scenes >= 1, got {args.scenes}")
+    if args.workers < 1:
+        raise ValueError(f"expected workers >= 1, got {args.workers}")
+    if not 0.0 <= args.purity_min <= 1.0:
+        raise ValueError(f"expected purity_min in [0, 1], got {args.purity_min}")
+    from pile_task.objects import load_object_set
+
+    load_object_set(args.objects, seed=0, num_objects=args.num_objects)  # fail before any work
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    versions = _versions()
+    kw = {k: v for k, v in asdict(args).items() if k not in ("out",)}
+    t0 = time.perf_counter()
+    n_tries = n_facets = 0
+    with DatasetWriter(out, versions=versions) as writer:
+        todo = [args.seed + k for k in range(args.scenes) if args.seed + k not in writer.done_seeds()]
+        bar = tqdm(total=len(todo), desc="label scenes", disable=not args.progress)
+
+        def write(res):
+            nonlocal n_tries, n_facets
+            for r in res["records"]:
+                r["versions"] = versions
+            writer.write_scene(res["seed"], res["records"])
+            n_tries += res["n_tries"]
+            n_facets += len(res["records"])
+            bar.update(1)
+
+        if args.workers == 1:
+            for seed in todo:
+                write(label_scene(kw, seed))
+        else:
+            ctx = mp.get_context("spawn")
+            with cf.ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
+                futures = {pool.submit(label_scene, kw, seed): seed for seed in todo}
+                # Written in seed order so the file is the same whatever finishes first.
+                results = {}
+                next_i = 0
+                for fut in cf.as_completed(futures):
+                    res = fut.result()
+                    results[res["seed"]] = res
+                    while next_i < len(todo) and todo[next_i] in results:
+                        write(results.pop(todo[next_i]))
+                        next_i += 1
+        bar.close()
+    wall = time.perf_counter() - t0
+    return {
+        "out": str(out), "scenes_labelled": len(todo), "facets": n_facets, "facet_actions": n_tries,
+        "wall_s": wall, "facet_actions_per_min": 60.0 * n_tries / wall if wall > 0 else 0.0,
+        "workers": args.workers,
+        "markdown": (f"labelled {len(todo)} scenes, {n_facets} facets, {n_tries} facet-actions in "
+                     f"{wall:.0f} s ({60.0 * n_tries / max(wall, 1e-9):.1f} facet-actions/min, "
+                     f"{args.workers} worker(s)) -> {out}"),
+    }
+
+
+if __name__ == "__main__":
+    import tyro
+
+    print(main(tyro.cli(LabelArgs))["markdown"])
