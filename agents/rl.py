@@ -1,0 +1,136 @@
+"""The reinforcement-learning ordering agent (the paper's future work, section V).
+
+A stable-baselines3 PPO policy picks among the top K candidates of the SVM (or heuristic)
+proposal ranking (:mod:`pile_task.decision_env`). For deployment the policy's actor network
+is exported to plain JSON (layer weights and activations), so a policy file cannot run
+code; :class:`RLAgent` evaluates it with numpy. Ranking: the K rows by decreasing policy
+logit, then the rest of the proposal ranking.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from pile_task.types import CandidateSet
+
+from .base import Agent, Pair
+from .registry import register
+
+POLICY_FORMAT = "pile-task-rl-policy"
+POLICY_VERSION = 1
+DEFAULT_POLICY_PATH = Path(__file__).resolve().parents[1] / "assets" / "models" / "rl_policy.json"
+_ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0), "identity": lambda x: x}
+
+
+def export_policy(sb3_model, path, k: int, proposer_model: str | None, training: dict | None = None) -> Path:
+    """Write the actor of an SB3 ``MlpPolicy`` (flat observation) as JSON."""
+    import torch
+
+    pol = sb3_model.policy
+    layers = []
+    act_name = {torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}
+    mods = list(pol.mlp_extractor.policy_net)
+    i = 0
+    while i < len(mods):
+        m = mods[i]
+        if isinstance(m, torch.nn.Linear):
+            act = "identity"
+            if i + 1 < len(mods) and type(mods[i + 1]) in act_name:
+                act = act_name[type(mods[i + 1])]
+                i += 1
+            layers.append({"W": m.weight.detach().cpu().numpy().tolist(),
+                           "b": m.bias.detach().cpu().numpy().tolist(), "act": act})
+        i += 1
+    an = pol.action_net
+    layers.append({"W": an.weight.detach().cpu().numpy().tolist(),
+                   "b": an.bias.detach().cpu().numpy().tolist(), "act": "identity"})
+    doc = {"format": POLICY_FORMAT, "version": POLICY_VERSION, "k": int(k),
+           "proposer_model": proposer_model, "layers": layers, "training": training or {}}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(doc))
+    tmp.replace(path)
+    return path
+
+
+def load_policy(path) -> dict:
+    """Read and check a policy JSON file; a corrupt or incompatible file is refused."""
+    from pile_task.decision_env import ROW_DIM
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no RL policy at {path}: train one with `pile train-rl`")
+    try:
+        doc = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"RL policy {path} is corrupt or truncated: {e}") from None
+    if not isinstance(doc, dict) or doc.get("format") != POLICY_FORMAT or doc.get("version") != POLICY_VERSION:
+        raise ValueError(f"{path} is not a {POLICY_FORMAT} v{POLICY_VERSION} file")
+    k = doc.get("k")
+    if not isinstance(k, int) or k < 1:
+        raise ValueError(f"{path}: expected a positive int k, got {k!r}")
+    layers = []
+    n_in = k * ROW_DIM + k
+    for j, L in enumerate(doc.get("layers", [])):
+        W, b = np.asarray(L.get("W"), float), np.asarray(L.get("b"), float)
+        if W.ndim != 2 or W.shape[1] != n_in or b.shape != (W.shape[0],):
+            raise ValueError(f"{path}: layer {j} has shape {W.shape}/{b.shape}, expected (*, {n_in})")
+        if not (np.isfinite(W).all() and np.isfinite(b).all()):
+            raise ValueError(f"{path}: layer {j} has non-finite weights")
+        if L.get("act") not in _ACTIVATIONS:
+            raise ValueError(f"{path}: layer {j} has unknown activation {L.get('act')!r}")
+        layers.append((W, b, L["act"]))
+        n_in = W.shape[0]
+    if not layers or n_in != k:
+        raise ValueError(f"{path}: expected layers ending in {k} logits, got {n_in}")
+    doc["_layers"] = layers
+    return doc
+
+
+def policy_logits(doc: dict, obs: np.ndarray) -> np.ndarray:
+    x = np.asarray(obs, float)
+    for W, b, act in doc["_layers"]:
+        x = _ACTIVATIONS[act](W @ x + b)
+    return x
+
+
+class RLAgent(Agent):
+    """Orders candidates with an exported PPO policy over the proposal's top K."""
+
+    name = "rl"
+
+    def __init__(self, policy_path=None, model_path=None) -> None:
+        from pile_task.decision_env import Proposer
+
+        self.policy = load_policy(policy_path or DEFAULT_POLICY_PATH)
+        proposer_model = model_path or self.policy.get("proposer_model")
+        if proposer_model is not None and not Path(proposer_model).is_absolute():
+            proposer_model = Path(__file__).resolve().parents[1] / proposer_model
+        self.proposer = Proposer(proposer_model)
+        self.k = int(self.policy["k"])
+
+    def rank(self, candidates: CandidateSet) -> list[Pair]:
+        from pile_task.decision_env import candidate_table, flat_observation
+
+        if len(candidates) == 0:
+            return []
+        table, mask, pairs = candidate_table(candidates, self.proposer, self.k)
+        logits = policy_logits(self.policy, flat_observation(table, mask))
+        logits = np.where(mask > 0, logits, -math.inf)
+        rows = [int(r) for r in np.argsort(-logits, kind="stable") if mask[r] > 0]
+        head = [pairs[r] for r in rows]
+        seen = set(head)
+        tail = [(i, a) for i, a, _ in self.proposer.ranked(candidates) if (i, a) not in seen]
+        return head + tail
+
+
+def _make_rl(model_path=None, policy_path=None, **kwargs) -> Agent:
+    return RLAgent(policy_path=policy_path, model_path=None, **kwargs)
+
+
+register("rl", _make_rl, overwrite=True)
