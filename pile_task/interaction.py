@@ -27,6 +27,7 @@ from pile_task.planning import MotionPlanner, PlannerConfig
 from pile_task.primitives import (
     PRIMITIVES,
     ArmDriver,
+    MotionLog,
     PhysicsBlowUp,
     PrimitiveConfig,
     launch_pose_candidates,
@@ -122,6 +123,8 @@ class ExecutionContext:
 
     planner: MotionPlanner
     primitive_config: PrimitiveConfig = field(default_factory=PrimitiveConfig)
+    #: the MotionLog (forces vs time, phase marks) of the last executed action, for plots
+    last_motion_log: MotionLog | None = None
 
 
 def make_context(env, planner_config: PlannerConfig = PlannerConfig(),
@@ -221,6 +224,7 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
                        wall_s=time.perf_counter() - t0, **kw)
 
     drv = ArmDriver(env, cfg)
+    ctx.last_motion_log = drv.log
     ctx.planner.set_obstacles(scene_points_world)
     reasons = []
     for lp in poses:
