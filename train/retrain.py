@@ -1,0 +1,137 @@
+"""Retrain the affordance classifiers from the robot's own logged outcomes (``pile retrain``).
+
+The paper's "on-line self-supervised learning": every attempt the episode runner logs
+(``eval`` attempt logs, one JSON line per attempt) holds the facet's 41 features, the tried
+action and its judged outcome. Each becomes a partial label row
+(:func:`agents.svm.labels_from_outcome`: the tried action's class is 1 on success and 0 on
+a failure; actionable becomes 1 on success). Two modes:
+
+- ``partial`` (default): start from ``--model`` and take hinge-SGD steps
+  (:meth:`agents.svm.AffordanceSVM.partial_fit`) over the logged attempts in file order;
+- ``refit``: fit new SVMs on the labelled dataset ``--data`` plus the logged rows.
+
+It reports, on the logged attempts, how often each class's prediction matched the outcome
+before and after.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pile_task.types import AFFORDANCES, FEATURE_NAMES, STATUSES, Outcome
+
+
+@dataclass
+class RetrainArgs:
+    """Arguments of ``pile retrain``."""
+
+    logs: list[Path] = field(default_factory=lambda: [Path("results/eval/attempts")])
+    """attempt logs: .jsonl files or folders of them"""
+    model: Path = Path("assets/models/svm_default.json")
+    """starting model"""
+    out: Path = Path("results/retrained/svm_retrained.json")
+    mode: str = "partial"
+    """partial (online SGD steps from --model) or refit (dataset + logs)"""
+    data: Path | None = None
+    """labelled dataset for refit mode"""
+    epochs: int = 1
+    """passes over the logged attempts in partial mode"""
+
+
+def _log_files(paths) -> list[Path]:
+    files = []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            files.extend(sorted(p.glob("*.jsonl")))
+        elif p.is_file():
+            files.append(p)
+        else:
+            raise FileNotFoundError(f"no attempt log at {p}")
+    if not files:
+        raise ValueError(f"no .jsonl attempt logs found in {[str(p) for p in paths]}")
+    return files
+
+
+def read_attempts(paths) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+    """Features (n, 41) and partial labels (n, 5) (NaN = unlabelled) from attempt logs."""
+    from agents.svm import labels_from_outcome
+    from eval.logs import read_jsonl
+
+    X, Y, meta = [], [], []
+    for f in _log_files(paths):
+        for k, rec in enumerate(read_jsonl(f)):
+            if rec.get("kind", "attempt") != "attempt":
+                continue
+            where = f"{f}: record {k + 1}"
+            feats = rec.get("features")
+            out = rec.get("outcome") or {}
+            action = rec.get("action")
+            if not isinstance(feats, list) or len(feats) != len(FEATURE_NAMES):
+                raise ValueError(f"{where}: expected {len(FEATURE_NAMES)} features, got "
+                                 f"{len(feats) if isinstance(feats, list) else type(feats).__name__}")
+            feats = np.asarray(feats, float)
+            if not np.isfinite(feats).all():
+                raise ValueError(f"{where}: non-finite features")
+            if out.get("status") not in STATUSES:
+                raise ValueError(f"{where}: expected an outcome status in {STATUSES}, got {out.get('status')!r}")
+            o = Outcome(status=out["status"], action=action)
+            Y.append(labels_from_outcome(action, o))
+            X.append(feats)
+            meta.append({"file": str(f), "seed": rec.get("seed"), "agent": rec.get("agent")})
+    if not X:
+        raise ValueError("the attempt logs hold no attempts")
+    return np.stack(X), np.stack(Y), meta
+
+
+def _agreement(model, X, Y) -> dict[str, float | None]:
+    P = model.predict(X)
+    out = {}
+    for c, name in enumerate(AFFORDANCES):
+        m = ~np.isnan(Y[:, c])
+        out[name] = float(np.mean(P[m, c] == Y[m, c])) if m.any() else None
+    return out
+
+
+def main(args: RetrainArgs) -> dict:
+    from agents.svm import AffordanceSVM, load_model, save_model
+
+    X, Y, meta = read_attempts(args.logs)
+    if args.mode == "partial":
+        model = load_model(args.model)
+        before = _agreement(model, X, Y)
+        for _ in range(max(1, int(args.epochs))):
+            for i in range(len(X)):
+                model.partial_fit(X[i:i + 1], Y[i:i + 1])
+    elif args.mode == "refit":
+        if args.data is None:
+            raise ValueError("refit mode needs --data (the labelled dataset)")
+        from train.dataset import load_dataset
+
+        Xd, Yd, _ = load_dataset(args.data)
+        before = _agreement(load_model(args.model), X, Y) if Path(args.model).is_file() else {}
+        Yd = Yd.astype(float)
+        Yd[Yd < 0] = np.nan
+        model = AffordanceSVM().fit(np.vstack([Xd, X]), np.vstack([Yd, Y]))
+    else:
+        raise ValueError(f"expected mode 'partial' or 'refit', got {args.mode!r}")
+    after = _agreement(model, X, Y)
+    labelled = {name: int((~np.isnan(Y[:, c])).sum()) for c, name in enumerate(AFFORDANCES)}
+    path = save_model(model, args.out, training={
+        "retrained_from": str(args.model), "mode": args.mode, "attempts": len(X),
+        "labelled_per_class": labelled, "logs": sorted({m["file"] for m in meta})})
+    rows = ["| class | labelled attempts | agreement before | agreement after |", "|---|---|---|---|"]
+    fmt = lambda v: "-" if v is None else f"{100 * v:.1f} %"  # noqa: E731
+    for name in AFFORDANCES:
+        rows.append(f"| {name} | {labelled[name]} | {fmt(before.get(name))} | {fmt(after[name])} |")
+    return {"out": str(path), "attempts": len(X), "before": before, "after": after,
+            "labelled": labelled, "markdown": "\n".join(rows) + f"\n\nmodel written to {path}"}
+
+
+if __name__ == "__main__":
+    import tyro
+
+    print(main(tyro.cli(RetrainArgs))["markdown"])
