@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import cKDTree
 
 from pile_task.perception.checks import check_cam2world, check_depth, check_K, check_plane
 from pile_task.perception.checks import check_points
@@ -162,8 +161,9 @@ def free_space_counts(
 ) -> np.ndarray:
     """Scene points inside each freeSpace cylinder.
 
-    Points are first kept only if they fall in a 2-D grid cell (one cylinder diameter wide)
-    that some cylinder touches, then paired with cylinders by a k-d tree on that small set.
+    Points are bucketed in a 2-D grid on the support plane (cells one cylinder diameter
+    wide, sorted by cell); each cylinder is tested exactly against the points of the at
+    most 4 cells it touches, all pairs at once.
 
     Parameters
     ----------
@@ -185,35 +185,49 @@ def free_space_counts(
     r = config.cylinder_radius_m
     if len(scene_points_world) == 0:
         return np.zeros((N, 4 * C))
-    # coarse prefilter: height band first (one product), then the cylinders' bounding box,
-    # then the grid cells that some cylinder touches
-    h_all = scene_points_world @ support_plane[:3] + support_plane[3]
-    sel = np.flatnonzero((h_all >= lo.min()) & (h_all <= hi.max()))
-    uv = scene_points_world[sel] @ _plane_basis(support_plane[:3]).T
-    h = h_all[sel]
-    g = 2.0 * r
+    g = 2.0 * r  # grid cell: one cylinder diameter, so a cylinder touches at most 4 cells
     origin = c_uv.min(axis=0) - r
     top = c_uv.max(axis=0) + r
-    keep = (uv[:, 0] >= origin[0]) & (uv[:, 0] < top[0])
-    keep &= (uv[:, 1] >= origin[1]) & (uv[:, 1] < top[1])
-    uv, h = uv[keep], h[keep]
-    size = np.floor((top - origin) / g).astype(int) + 1
-    touched = np.zeros(tuple(size), bool)
+    ncol = int(np.floor((top[1] - origin[1]) / g)) + 1
+    nrow = int(np.floor((top[0] - origin[0]) / g)) + 1
+    # each cylinder's (up to 4) cells
+    cyl_cells = []
     for du in (-r, r):
         for dv in (-r, r):
-            idx = np.floor((c_uv + [du, dv] - origin) / g).astype(int)
-            touched[idx[:, 0], idx[:, 1]] = True
-    cell = np.floor((uv - origin) / g).astype(np.int64)
-    sel = np.flatnonzero(touched[cell[:, 0], cell[:, 1]])
-    counts = np.zeros(len(c_uv))
-    if len(sel):
-        pairs = cKDTree(c_uv).sparse_distance_matrix(
-            cKDTree(uv[sel]), r, output_type="ndarray"
-        )
-        ci, pj = pairs["i"], pairs["j"]
-        hp = h[sel][pj]
-        ok = (hp >= lo[ci]) & (hp <= hi[ci])
-        counts = np.bincount(ci[ok], minlength=len(c_uv)).astype(np.float64)
+            cc = np.floor((c_uv + [du, dv] - origin) / g).astype(np.int64)
+            cyl_cells.append(cc[:, 0] * ncol + cc[:, 1])
+    cyl_cells = np.stack(cyl_cells, axis=1)  # (n_cyl, 4)
+    touched = np.zeros(nrow * ncol + 1, bool)  # last entry: outside the grid
+    touched[cyl_cells.ravel()] = True
+    # points: in-plane grid cell, keep those in touched cells and in the height band
+    uv = scene_points_world @ _plane_basis(support_plane[:3]).T
+    pc = np.floor((uv - origin) * (1.0 / g)).astype(np.int64)
+    inside = (pc[:, 0] >= 0) & (pc[:, 0] < nrow) & (pc[:, 1] >= 0) & (pc[:, 1] < ncol)
+    pcell = np.where(inside, pc[:, 0] * ncol + pc[:, 1], nrow * ncol)
+    sel = np.flatnonzero(touched[pcell])
+    h = scene_points_world[sel] @ support_plane[:3] + support_plane[3]
+    band = (h >= lo.min()) & (h <= hi.max())
+    sel, h = sel[band], h[band]
+    uv, pcell = uv[sel], pcell[sel]
+    # bucket them by cell (sorted cell ids, one range per cell)
+    order = np.argsort(pcell, kind="stable")
+    pcell = pcell[order]
+    # each cylinder's cells without duplicates
+    cyl_cells = np.sort(cyl_cells, axis=1)
+    first = np.ones_like(cyl_cells, dtype=bool)
+    first[:, 1:] = cyl_cells[:, 1:] != cyl_cells[:, :-1]
+    cyl_id = np.broadcast_to(np.arange(len(c_uv))[:, None], cyl_cells.shape)[first]
+    cells = cyl_cells[first]
+    start = np.searchsorted(pcell, cells, side="left")
+    count = np.searchsorted(pcell, cells, side="right") - start
+    # every (cylinder, point in one of its cells) pair, then the exact cylinder test
+    pair_cyl = np.repeat(cyl_id, count)
+    offs = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    pair_pt = order[np.repeat(start, count) + offs]
+    d2 = ((uv[pair_pt] - c_uv[pair_cyl]) ** 2).sum(axis=1)
+    hp = h[pair_pt]
+    ok = (d2 <= r * r) & (hp >= lo[pair_cyl]) & (hp <= hi[pair_cyl])
+    counts = np.bincount(pair_cyl[ok], minlength=len(c_uv)).astype(np.float64)
     return counts.reshape(N, 4 * C)
 
 

@@ -1,0 +1,69 @@
+"""Median time per frame of detect_facets + facet_features on a synthetic cluttered frame.
+
+One core: ``OMP/OPENBLAS/MKL_NUM_THREADS=1`` and ``cv2.setNumThreads(1)``. The frame is a
+640x480 Kinect-like view (1 m, 25 deg tilt) of 14 boxes and 8 lying cylinders on a table,
+with the Kinect v1 noise model applied. Usage::
+
+    .venv/bin/python bench/bench_perception.py [--frames 20] [--given-plane]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from pile_task.perception import detect_facets, facet_features, scene_points_from_depth  # noqa: E402
+from pile_task.perception.synthetic import (  # noqa: E402
+    KINECT_K,
+    cluttered_scene,
+    render_depth,
+    top_down_camera,
+)
+from pile_task.sensor import apply_kinect_noise  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=20)
+    ap.add_argument("--given-plane", action="store_true",
+                    help="pass the table plane instead of fitting it by RANSAC")
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    K, T = KINECT_K, top_down_camera(1.0, np.deg2rad(25))
+    shapes = cluttered_scene(np.random.default_rng(0), n_boxes=14, n_cylinders=8)
+    depth, _, _ = render_depth(shapes, K, T)
+    depth = apply_kinect_noise(depth, K, np.random.default_rng(0))
+    table = np.array([0.0, 0.0, 1.0, 0.0])
+    base = np.array([0.0, -0.6, 0.0])
+    plane = table if args.given_plane else None
+    t_det, t_feat, n_facets = [], [], 0
+    for i in range(args.frames + 1):  # the first run warms caches and is not counted
+        t0 = time.perf_counter()
+        facets = detect_facets(depth, K, T, support_plane=plane, frame_id=i)
+        t1 = time.perf_counter()
+        pts = scene_points_from_depth(depth, K, T)
+        F = facet_features(facets, pts, base, table)
+        t2 = time.perf_counter()
+        if i:
+            t_det.append(t1 - t0)
+            t_feat.append(t2 - t1)
+        n_facets = len(F)
+    total = np.add(t_det, t_feat)
+    print(f"frame 640x480, {len(shapes) - 1} objects, {n_facets} facets, "
+          f"support plane {'given' if args.given_plane else 'RANSAC'}, {args.frames} frames")
+    print(f"detect_facets   median {1e3 * np.median(t_det):6.1f} ms")
+    print(f"features+points median {1e3 * np.median(t_feat):6.1f} ms")
+    print(f"total           median {1e3 * np.median(total):6.1f} ms/frame "
+          f"(min {1e3 * total.min():.1f})")
+
+
+if __name__ == "__main__":
+    main()
