@@ -1,0 +1,144 @@
+"""Segmentation quality of the facet pipeline against the simulator's ground truth
+(``pile perception-eval``).
+
+Per frame (definitions after ``reference/benchmarks.md``):
+
+- facets per frame;
+- under-segmentation: the share of facets whose purity (share of pixels on their majority
+  object) is below ``purity_min`` (0.9): a facet spanning two objects, the harmful case;
+- object coverage: the share of visible objects (at least ``min_object_px`` pixels) that at
+  least one pure facet lies on;
+- boundary precision / recall / F-measure: facet boundaries against object-mask boundaries,
+  matched within ``tolerance_px``. Facets over-segment objects into surfaces by design, so
+  precision counts inner facet edges as misses; recall is the telling number.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+
+@dataclass
+class PerceptionEvalArgs:
+    """Arguments of ``pile perception-eval``."""
+
+    piles: int = 20
+    seed: int = 0
+    objects: str = "paper10"
+    purity_min: float = 0.9
+    min_object_px: int = 500
+    tolerance_px: int = 2
+    out: Path | None = None
+    """folder for figures of the first pile (Figure 3 and 4 style); none when unset"""
+    progress: bool = True
+
+
+def _boundaries(labels: np.ndarray) -> np.ndarray:
+    """Pixels whose 4-neighbourhood holds another label (labels < 0 are background)."""
+    b = np.zeros(labels.shape, bool)
+    d = labels[1:, :] != labels[:-1, :]
+    b[1:, :] |= d
+    b[:-1, :] |= d
+    d = labels[:, 1:] != labels[:, :-1]
+    b[:, 1:] |= d
+    b[:, :-1] |= d
+    return b
+
+
+def frame_metrics(facet_masks: list[np.ndarray], object_ids: np.ndarray, purity_min: float = 0.9,
+                  min_object_px: int = 500, tolerance_px: int = 2) -> dict:
+    """Metrics of one frame from facet masks (each (H, W) bool) and ground-truth ids (-1 = none)."""
+    object_ids = np.asarray(object_ids)
+    H, W = object_ids.shape
+    facet_labels = np.full((H, W), -1, np.int32)
+    purities, owners = [], []
+    for k, m in enumerate(facet_masks):
+        m = np.asarray(m, bool)
+        if m.shape != (H, W):
+            raise ValueError(f"expected facet masks of shape {(H, W)}, got {m.shape}")
+        facet_labels[m] = k
+        ids = object_ids[m]
+        if ids.size == 0:
+            purities.append(0.0)
+            owners.append(-1)
+            continue
+        vals, counts = np.unique(ids, return_counts=True)
+        j = int(np.argmax(counts))
+        purities.append(float(counts[j] / ids.size) if vals[j] >= 0 else 0.0)
+        owners.append(int(vals[j]))
+    purities = np.array(purities)
+    visible = [int(o) for o in np.unique(object_ids) if o >= 0 and (object_ids == o).sum() >= min_object_px]
+    pure_on = {o for o, p in zip(owners, purities) if p >= purity_min and o >= 0}
+    covered = [o for o in visible if o in pure_on]
+    # Boundaries inside the union of objects and facets (table pixels are not judged).
+    roi = (object_ids >= 0) | (facet_labels >= 0)
+    gt_b = _boundaries(np.where(roi, object_ids, -1)) & roi
+    fc_b = _boundaries(facet_labels) & roi
+    k = 2 * tolerance_px + 1
+    kernel = np.ones((k, k), np.uint8)
+    gt_near = cv2.dilate(gt_b.astype(np.uint8), kernel) > 0
+    fc_near = cv2.dilate(fc_b.astype(np.uint8), kernel) > 0
+    precision = float((fc_b & gt_near).sum() / max(fc_b.sum(), 1))
+    recall = float((gt_b & fc_near).sum() / max(gt_b.sum(), 1))
+    f = 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
+    return {"facets": len(facet_masks),
+            "under_segmented": float(np.mean(purities < purity_min)) if len(purities) else 0.0,
+            "visible_objects": len(visible),
+            "coverage": len(covered) / len(visible) if visible else 1.0,
+            "boundary_precision": precision, "boundary_recall": recall, "boundary_f": f}
+
+
+def main(args: PerceptionEvalArgs) -> dict:
+    from tqdm import tqdm
+
+    from pile_task.interaction import SessionConfig, SimSession
+
+    if args.piles < 1:
+        raise ValueError(f"expected piles >= 1, got {args.piles}")
+    results = {}
+    for noise in (False, True):
+        sess = SimSession(SessionConfig(objects=args.objects, depth_noise=noise))
+        rows = []
+        times = []
+        for k in tqdm(range(args.piles), desc=f"piles (noise {'on' if noise else 'off'})",
+                      disable=not args.progress):
+            sess.reset(args.seed + k)
+            t0 = time.perf_counter()
+            cands = sess.observe()
+            times.append(sess.timings["perceive"][-1])
+            frame = cands.extra["frame"]
+            rows.append(frame_metrics([f.mask for f in cands.facets], frame.object_ids,
+                                      args.purity_min, args.min_object_px, args.tolerance_px))
+            if args.out is not None and k == 0:
+                from pile_task.perception.draw import draw_figure3, draw_figure4
+
+                out = Path(args.out)
+                out.mkdir(parents=True, exist_ok=True)
+                tag = "noise" if noise else "clean"
+                draw_figure3(frame.rgb, frame.depth_m, frame.K, frame.cam2world, cands.facets,
+                             out / f"fig3_{tag}.png")
+                draw_figure4(frame.rgb, cands.facets, frame.K, frame.cam2world, out / f"fig4_{tag}.png")
+            del t0
+        sess.close()
+        agg = {key: float(np.mean([r[key] for r in rows])) for key in rows[0]}
+        agg["perceive_median_s"] = float(np.median(times))
+        results["noise" if noise else "clean"] = agg
+    lines = ["| depth | facets/frame | under-segmented facets (purity < %.1f) | objects covered by a pure facet | boundary P | boundary R | boundary F |" % args.purity_min,
+             "|---|---|---|---|---|---|---|"]
+    for tag, a in results.items():
+        lines.append(f"| {'Kinect noise' if tag == 'noise' else 'ground truth'} | {a['facets']:.1f} | "
+                     f"{100 * a['under_segmented']:.1f} % | {100 * a['coverage']:.1f} % | "
+                     f"{a['boundary_precision']:.2f} | {a['boundary_recall']:.2f} | {a['boundary_f']:.2f} |")
+    md = "\n".join(lines) + f"\n\n{args.piles} piles of {args.objects}, seeds {args.seed}..{args.seed + args.piles - 1}"
+    return {"results": results, "markdown": md}
+
+
+if __name__ == "__main__":
+    import tyro
+
+    print(main(tyro.cli(PerceptionEvalArgs))["markdown"])
