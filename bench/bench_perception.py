@@ -44,17 +44,20 @@ def main() -> None:
     table = np.array([0.0, 0.0, 1.0, 0.0])
     base = np.array([0.0, -0.6, 0.0])
     plane = table if args.given_plane else None
-    t_det, t_feat, n_facets = [], [], 0
+    t_det, t_feat, t_cpu, n_facets = [], [], [], 0
     for i in range(args.frames + 1):  # the first run warms caches and is not counted
+        c0 = time.process_time()
         t0 = time.perf_counter()
         facets = detect_facets(depth, K, T, support_plane=plane, frame_id=i)
         t1 = time.perf_counter()
         pts = scene_points_from_depth(depth, K, T)
         F = facet_features(facets, pts, base, table)
         t2 = time.perf_counter()
+        c1 = time.process_time()
         if i:
             t_det.append(t1 - t0)
             t_feat.append(t2 - t1)
+            t_cpu.append(c1 - c0)
         n_facets = len(F)
     total = np.add(t_det, t_feat)
     print(f"frame 640x480, {len(shapes) - 1} objects, {n_facets} facets, "
@@ -63,6 +66,9 @@ def main() -> None:
     print(f"features+points median {1e3 * np.median(t_feat):6.1f} ms")
     print(f"total           median {1e3 * np.median(total):6.1f} ms/frame "
           f"(min {1e3 * total.min():.1f})")
+    # CPU time of this process: close to the wall time on an idle machine, and not
+    # inflated when other processes compete for the cores
+    print(f"total CPU time  median {1e3 * np.median(t_cpu):6.1f} ms/frame")
 
 
 if __name__ == "__main__":
