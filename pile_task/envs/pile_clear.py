@@ -23,6 +23,8 @@ from pile_task.robot.wam_bhand import WamBHand  # noqa: F401  (registers the age
 from pile_task.types import Frame
 
 MAX_EPISODE_STEPS = 100_000
+#: Angular damping of the objects (1/s), standing in for rolling resistance.
+ANGULAR_DAMPING = 1.0
 
 
 class PileExplodedError(RuntimeError):
@@ -88,7 +90,10 @@ class PileClearEnv(BaseEnv):
         self.pile_center_xy = np.array([self.grasp_r_max_m - 0.07, 0.0])
         self._frame_counter = 0
         kwargs.setdefault("sim_backend", "physx_cpu")
-        kwargs.setdefault("reconfiguration_freq", 0)
+        # Rebuild the scene at every reset: a plain reset keeps PhysX caches (contacts, solver
+        # warm starts) from the previous episode, and the same seed would give a different
+        # pile depending on what ran before.
+        kwargs.setdefault("reconfiguration_freq", 1)
         super().__init__(*args, robot_uids=robot_uids, **kwargs)
 
     # ---- configuration hooks ------------------------------------------------------------
@@ -145,6 +150,9 @@ class PileClearEnv(BaseEnv):
         self._build_bin()
         self.objs = [build_actor(self.scene, spec, name=f"obj{i}_{spec.name}")
                      for i, spec in enumerate(self.object_specs)]
+        for o in self.objs:
+            # PhysX has no rolling resistance: without damping, cans and balls roll forever.
+            o._bodies[0].angular_damping = ANGULAR_DAMPING
 
     def _build_bin(self):
         L = self.layout
@@ -189,8 +197,10 @@ class PileClearEnv(BaseEnv):
         self.settle_steps = 0
         for i in order:
             self._drop(i, rng)
-        # Balls and cylinders can roll off the table: drop them again, a few rounds at most.
-        for _ in range(3):
+        # Balls and cylinders can roll off the table: settle the whole pile, drop again what
+        # left the table, a few rounds at most.
+        for _ in range(4):
+            self.settle_steps += self._settle(max_s=3.0)
             off = [i for i, s in enumerate(self.object_status()) if s != "table"]
             if not off:
                 break
@@ -218,10 +228,11 @@ class PileClearEnv(BaseEnv):
         on = [z for z, o in zip(zs, self.objs) if z > -0.2]
         return max(on) if on else 0.0
 
-    def _settle(self, lin_tol: float = 0.01, ang_tol: float = 0.1) -> int:
-        """Step physics until every object is at rest (or ``settle_max_s``); return steps."""
+    def _settle(self, lin_tol: float = 0.01, ang_tol: float = 0.1, max_s: float | None = None) -> int:
+        """Step physics until every object is at rest (or ``max_s``, default ``settle_max_s``);
+        return the steps taken."""
         px = self.scene.px
-        n_max = int(self.settle_max_s * self.sim_freq)
+        n_max = int((self.settle_max_s if max_s is None else max_s) * self.sim_freq)
         calm = 0
         for n in range(1, n_max + 1):
             px.step()
