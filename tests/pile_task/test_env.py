@@ -48,11 +48,9 @@ def test_same_seed_same_pile_after_reconfigure(make_pile_env) -> None:
     np.testing.assert_allclose(env.unwrapped.object_positions(), pa, atol=1e-6)
 
 
-@pytest.mark.xfail(reason="env bug: a plain reset keeps simulator (PhysX scene) state from the "
-                          "previous episode, so the pile depends on history (0.5 m apart here); "
-                          "reconfigure=True (or reconfiguration_freq=1) gives identical piles",
-                   strict=False)
 def test_same_seed_same_pile_after_plain_reset(make_pile_env) -> None:
+    """The same after a plain reset (the env rebuilds its scene every reset: PhysX keeps
+    contact caches across a plain reset, and piles then depended on history)."""
     env = make_pile_env()
     env.reset(seed=11)
     pa = env.unwrapped.object_positions()
@@ -62,9 +60,9 @@ def test_same_seed_same_pile_after_plain_reset(make_pile_env) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="env bug: reset returns while cans/sticks still roll (settle_max_s per "
-                          "drop, no final check), and some then roll off the table; a final "
-                          "settle-and-redrop loop in _initialize_episode fixes all 20 seeds",
+@pytest.mark.xfail(reason="env bug: reset can return while a can still rolls (seed 3: 0.2 m/s, it "
+                          "stops 4.4 cm later): the final settle loop in _initialize_episode "
+                          "stops when nothing is off the table even if _settle timed out",
                    strict=False)
 def test_piles_settle_on_the_table(make_pile_env, report) -> None:
     """20 seeds of the default 10 objects: all on the table, at rest, and not jittering

@@ -161,9 +161,9 @@ def _move(env, q_from, q_to, hand_cmd, n: int) -> None:
 def _grasp_trial(env, seed: int) -> dict:
     """Put the block on the table (privileged pose), grasp it across its width palm-down,
     lift 10 cm and hold 1 s. Returns what happened."""
+    env.reset(seed=seed)  # rebuilds the scene: fetch the agent and actors afterwards
     u = env.unwrapped
     agent = u.agent
-    env.reset(seed=seed)
     block, weight = _actor(env, "block"), _actor(env, "weight")
     size = _spec(env, "block").extents_m
     rng = np.random.default_rng(seed)
@@ -218,9 +218,9 @@ def _palm_up_reading(env, tilt: float = 0.0, steps: int = 40) -> tuple[np.ndarra
     """Arm straight up (palm up, optionally tilted by ``tilt`` rad at J6), the weight
     resting on the palm; returns the median F/T reading over the last 10 steps and the
     gravity direction in the sensor frame."""
+    env.reset(seed=0)
     u = env.unwrapped
     agent = u.agent
-    env.reset(seed=0)
     arm = np.zeros(7)
     arm[5] = tilt
     _set_qpos(env, arm)
