@@ -1,0 +1,73 @@
+"""The RL ordering agent: the JSON policy file and the ranking it gives."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.rl import POLICY_FORMAT, RLAgent, load_policy, policy_logits
+from pile_task.decision_env import ROW_DIM
+from pile_task.types import Facet, CandidateSet
+
+
+def _policy(path, k=4, bias=None):
+    n_in = k * ROW_DIM + k
+    rng = np.random.default_rng(0)
+    W1 = rng.normal(size=(8, n_in)) * 0.01
+    W2 = np.zeros((k, 8))
+    b2 = np.zeros(k) if bias is None else np.asarray(bias, float)
+    doc = {"format": POLICY_FORMAT, "version": 1, "k": k, "proposer_model": None,
+           "layers": [{"W": W1.tolist(), "b": [0.0] * 8, "act": "tanh"},
+                      {"W": W2.tolist(), "b": b2.tolist(), "act": "identity"}]}
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _cands(n=3):
+    facets = [Facet(mask=np.zeros((2, 2), bool), points_world=np.zeros((1, 3)), cog=np.zeros(3),
+                    axes=np.eye(3)[:2], lengths=np.array([0.1, 0.05]), normal=np.array([0, 0, 1.0]),
+                    index=i) for i in range(n)]
+    feats = np.zeros((n, 41))
+    feats[:, 3] = [0.05, 0.10, 0.02]  # height: the heuristic proposer grasps the highest first
+    return CandidateSet(facets=facets, features=feats, in_graspable_zone=np.ones(n, bool))
+
+
+def test_policy_round_trip_and_logits(tmp_path):
+    p = _policy(tmp_path / "p.json", bias=[0, 0, 5, 0])
+    doc = load_policy(p)
+    logits = policy_logits(doc, np.zeros(4 * ROW_DIM + 4))
+    assert logits.shape == (4,) and int(np.argmax(logits)) == 2
+
+
+def test_rank_puts_the_highest_logit_row_first(tmp_path):
+    agent = RLAgent(policy_path=_policy(tmp_path / "p.json", bias=[0, 0, 5, 0]))
+    c = _cands()
+    order = agent.rank(c)
+    proposal = [(i, a) for i, a, _ in agent.proposer.ranked(c)]
+    assert order[0] == proposal[2]
+    assert sorted(order) == sorted(proposal)  # every proposed pair, once
+
+
+@pytest.mark.parametrize("mutate, match", [
+    (lambda d: d.update(format="x"), "not a"),
+    (lambda d: d.update(k=0), "positive int k"),
+    (lambda d: d["layers"][0].update(act="gelu"), "unknown activation"),
+    (lambda d: d["layers"][0]["W"][0].__setitem__(0, float("nan")), "non-finite"),
+    (lambda d: d["layers"].pop(), "ending in"),
+])
+def test_bad_policy_files_are_refused(tmp_path, mutate, match):
+    p = _policy(tmp_path / "p.json")
+    doc = json.loads(p.read_text())
+    mutate(doc)
+    p.write_text(json.dumps(doc).replace("NaN", "NaN"))
+    with pytest.raises(ValueError, match=match):
+        load_policy(p)
+
+
+def test_truncated_and_missing_policy(tmp_path):
+    p = _policy(tmp_path / "p.json")
+    p.write_text(p.read_text()[:50])
+    with pytest.raises(ValueError, match="corrupt"):
+        load_policy(p)
+    with pytest.raises(FileNotFoundError, match="pile train-rl"):
+        load_policy(tmp_path / "none.json")

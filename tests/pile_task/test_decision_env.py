@@ -1,0 +1,67 @@
+"""The decision-level env PileClearDecision-v0 (over the toy FakeSession: fast)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import pile_task.decision_env as de
+from eval.session import FakeSession
+
+
+def make(**kw):
+    return gym.make("PileClearDecision-v0", session=FakeSession(num_objects=5), **kw).unwrapped
+
+
+def test_passes_gymnasium_env_checker():
+    check_env(make(action_cap=10), skip_render_check=True)
+
+
+def test_observation_layout_and_mask():
+    env = make(k=6)
+    obs, info = env.reset(seed=1)
+    assert obs.shape == (6 * de.ROW_DIM + 6,)
+    mask = obs[-6:]
+    assert set(np.unique(mask)) <= {0.0, 1.0}
+    assert int(mask.sum()) == info["n_candidates"] == min(6, len(env._pairs))
+    table = obs[:-6].reshape(6, de.ROW_DIM)
+    onehots = table[mask > 0, de.N_FEATURES:de.N_FEATURES + 4]
+    assert np.all(onehots.sum(axis=1) == 1)
+    assert np.all(np.abs(obs) <= de.OBS_BOUND)
+
+
+def test_episode_ends_and_rewards_count_objects():
+    env = make(action_cap=40)
+    env.reset(seed=2)
+    total, steps = 0.0, 0
+    in_bin_before = env.session.counts()["in_bin"]
+    while True:
+        obs, r, term, trunc, info = env.step(0)
+        total += r
+        steps += 1
+        if term or trunc:
+            break
+    c = info["counts"]
+    assert term == (c["on_table"] == 0)
+    expected = (c["in_bin"] - in_bin_before) - 0.05 * steps - 0.5 * c["on_floor"]
+    assert total == pytest.approx(expected, abs=1e-6)
+
+
+def test_invalid_row_is_penalised_and_bad_action_refused():
+    env = make(k=50)
+    env.reset(seed=3)
+    n = len(env._pairs)
+    assert n < 50
+    _, r, *_ = env.step(49)
+    assert r <= -0.1 - 0.05 + 1.0 + 1e-9  # at most one object gained, minus both costs
+    with pytest.raises(ValueError, match="expected an action"):
+        env.step(50)
+
+
+def test_planning_failure_masks_the_row():
+    sess = FakeSession(num_objects=4, p_planning_failure=1.0)
+    env = de.PileDecisionEnv(session=sess, k=8)
+    env.reset(seed=4)
+    first = env._pairs[0]
+    env.step(0)
+    assert first not in env._pairs

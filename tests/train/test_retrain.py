@@ -1,0 +1,63 @@
+"""pile retrain: labels from logged attempts, online and refit updates."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.svm import AffordanceSVM, load_model, save_model
+from train.retrain import RetrainArgs, main, read_attempts
+
+
+def _write_log(path, rows):
+    with open(path, "w") as fh:
+        for feats, action, status in rows:
+            fh.write(json.dumps({"kind": "attempt", "features": list(map(float, feats)), "action": action,
+                                 "outcome": {"status": status, "action": action}}) + "\n")
+        fh.write(json.dumps({"kind": "episode_end"}) + "\n")
+
+
+def _model(tmp_path, rng):
+    X = rng.normal(size=(60, 41))
+    Y = (rng.uniform(size=(60, 5)) < 0.5).astype(int)
+    return save_model(AffordanceSVM().fit(X, Y), tmp_path / "m.json")
+
+
+def test_read_attempts_labels_only_the_tried_class(tmp_path):
+    f = tmp_path / "a.jsonl"
+    _write_log(f, [(np.ones(41), "push", "success"), (np.zeros(41), "grasp_s", "planning_failure")])
+    X, Y, meta = read_attempts([tmp_path])
+    assert X.shape == (2, 41)
+    # AFFORDANCES: actionable, push, pull, grasp_p, grasp_s
+    assert Y[0].tolist()[:2] == [1.0, 1.0] and np.isnan(Y[0, 2:]).all()
+    assert Y[1, 4] == 0.0 and np.isnan(Y[1, :4]).all()
+
+
+def test_partial_retrain_moves_toward_the_logged_outcomes(tmp_path):
+    rng = np.random.default_rng(0)
+    mpath = _model(tmp_path, rng)
+    x = rng.normal(size=41)
+    before = load_model(mpath).decision_function(x[None])[0, 1]
+    _write_log(tmp_path / "log.jsonl", [(x, "push", "success")] * 30)
+    out = main(RetrainArgs(logs=[tmp_path / "log.jsonl"], model=mpath, out=tmp_path / "new.json",
+                           mode="partial", epochs=2))
+    after = load_model(out["out"]).decision_function(x[None])[0, 1]
+    assert after > before
+    assert out["after"]["push"] == 1.0
+    assert "| push | 30 |" in out["markdown"]
+
+
+def test_refit_needs_data_and_bad_logs_are_refused(tmp_path):
+    rng = np.random.default_rng(1)
+    mpath = _model(tmp_path, rng)
+    _write_log(tmp_path / "log.jsonl", [(np.ones(41), "pull", "success")])
+    with pytest.raises(ValueError, match="needs --data"):
+        main(RetrainArgs(logs=[tmp_path / "log.jsonl"], model=mpath, out=tmp_path / "o.json", mode="refit"))
+    bad = tmp_path / "bad" / "b.jsonl"
+    bad.parent.mkdir()
+    bad.write_text(json.dumps({"kind": "attempt", "features": [1.0] * 3, "action": "push",
+                               "outcome": {"status": "success"}}) + "\n")
+    with pytest.raises(ValueError, match="expected 41 features"):
+        read_attempts([bad])
+    with pytest.raises(FileNotFoundError):
+        read_attempts([tmp_path / "missing.jsonl"])
