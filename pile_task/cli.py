@@ -229,6 +229,14 @@ COMMANDS: dict[str, Command] = {
     "eval": Command("eval.evaluate:EvalArgs", "eval.evaluate:main",
                     "Compare agents on paired seeded piles; write and print Table III.",
                     render="eval.report:summary_markdown"),
+    "label": Command("train.label:LabelArgs", "train.label:main",
+                     "Self-label facets in simulation: the affordance dataset for train-svm."),
+    "retrain": Command("train.retrain:RetrainArgs", "train.retrain:main",
+                       "Update the SVMs from the outcomes logged by earlier runs."),
+    "train-rl": Command("train.rl:TrainRLArgs", "train.rl:main",
+                        "Train the RL agent that orders the ranked candidates."),
+    "perception-eval": Command("eval.perception_eval:PerceptionEvalArgs", "eval.perception_eval:main",
+                               "Score facet perception against ground-truth segmentation."),
 }
 
 
