@@ -1,0 +1,135 @@
+"""End-to-end tests of pile_task.interaction on PileClear-v1 (slow: simulator + renderer).
+
+One env with the scripted scenes' 8 x 5 x 5 cm block (eval.scripted) serves most tests; each
+puts the block where it needs it first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def block_runner(tmp_path_factory):
+    from eval.scripted import SCENE_ACTIONS, SceneRunner, ScriptedArgs
+
+    r = SceneRunner("block", list(SCENE_ACTIONS).index("block"),
+                    ScriptedArgs(cache_dir=str(tmp_path_factory.mktemp("scripted_meshes"))))
+    yield r
+    r.close()
+
+
+def _scene(runner, scene: str, seed: int = 0):
+    """Reset, place ``scene``'s block, capture a frame; return (frame, facet of the block, points)."""
+    from eval.scripted import choose_facet, place_scene
+    from pile_task.perception import detect_facets, scene_points_from_depth
+
+    u = runner.u
+    u.reset(seed=seed, options=dict(reconfigure=True))
+    target = place_scene(u, scene, np.random.default_rng(seed))
+    frame = u.capture_frame(noise=False)
+    facets = detect_facets(frame.depth_m, frame.K, frame.cam2world, support_plane=frame.support_plane,
+                           frame_id=frame.frame_id)
+    facet = choose_facet(facets, frame, target, "grasp_s")
+    assert facet is not None, "the perception found no facet on the block"
+    points = scene_points_from_depth(frame.depth_m, frame.K, frame.cam2world, stride=2)
+    return frame, facet, points
+
+
+def test_grasp_of_an_isolated_block_succeeds(block_runner, report):
+    from pile_task.interaction import execute
+
+    frame, facet, points = _scene(block_runner, "block")
+    out = execute(block_runner.u, facet, "grasp_s", frame, block_runner.ctx, scene_points_world=points)
+    assert out.status == "success", out
+    assert out.target == 0 and out.objects_in_bin == 1
+    assert out.sim_steps > 0 and out.peak_force_n > block_runner.ctx.primitive_config.contact_force_n
+    log = block_runner.ctx.last_motion_log
+    assert log is not None and log.contact_t_s is not None and len(log.t_s) == out.sim_steps
+    report(f"grasp_s of the block: {out.sim_steps} steps, peak {out.peak_force_n:.0f} N, {out.wall_s:.2f} s")
+
+
+def test_facet_from_another_frame_is_refused(block_runner):
+    from pile_task.interaction import execute
+
+    frame, facet, _ = _scene(block_runner, "block")
+    other = block_runner.u.capture_frame(noise=False)
+    assert other.frame_id != frame.frame_id
+    with pytest.raises(ValueError, match="frame"):
+        execute(block_runner.u, facet, "grasp_p", other, block_runner.ctx)
+    with pytest.raises(ValueError, match="action"):
+        execute(block_runner.u, facet, "lift", frame, block_runner.ctx)
+
+
+def test_planning_failure_leaves_the_scene_untouched(block_runner):
+    from pile_task.interaction import execute
+
+    frame, facet, points = _scene(block_runner, "block_far")
+    u = block_runner.u
+    before = u.object_positions().copy()
+    q_before = u.agent.robot.get_qpos()[0].numpy().copy()
+    out = execute(u, facet, "grasp_s", frame, block_runner.ctx, scene_points_world=points)
+    assert out.status == "planning_failure", out
+    assert out.sim_steps == 0
+    assert np.array_equal(u.object_positions(), before)
+    assert np.array_equal(u.agent.robot.get_qpos()[0].numpy(), q_before)
+
+
+def test_snapshot_restore_is_exact(block_runner):
+    """Restore, then the same action (the same joint commands: the planner's random search
+    is not part of the sim state) gives the same object positions, every time."""
+    import gymnasium as gym
+
+    from pile_task.interaction import execute, restore, snapshot
+
+    class Recorder(gym.Wrapper):
+        def __init__(self, env):
+            super().__init__(env)
+            self.actions = []
+
+        def step(self, action):
+            self.actions.append(np.array(action, copy=True))
+            return self.env.step(action)
+
+    frame, facet, points = _scene(block_runner, "block", seed=3)
+    u = block_runner.u
+    snap = snapshot(u)
+    start = u.object_positions().copy()
+    rec = Recorder(u)
+    a = execute(rec, facet, "grasp_p", frame, block_runner.ctx, scene_points_world=points)
+    assert a.status != "planning_failure", a
+    after_a = u.object_positions().copy()
+    assert np.linalg.norm(after_a - start) > 0.05  # something happened
+    # From a restored state the same commands give the same end state (from the original,
+    # never-restored state they need not: its PhysX contact caches are not part of a state).
+    ends = []
+    for _ in range(2):
+        restore(u, snap)
+        assert np.allclose(u.object_positions(), start, atol=1e-9)
+        for action in rec.actions:
+            u.step(action)
+        ends.append((u.object_positions().copy(), u.agent.robot.get_qpos()[0].numpy().copy()))
+    assert np.allclose(ends[0][0], ends[1][0], atol=1e-6)
+    assert np.allclose(ends[0][1], ends[1][1], atol=1e-6)
+    assert np.linalg.norm(ends[0][0] - after_a) < 0.02  # and close to the original run
+
+
+def test_session_observe_gives_41_features():
+    from pile_task.interaction import SessionConfig, SimSession
+    from pile_task.types import FEATURE_NAMES, CandidateSet
+
+    s = SimSession(SessionConfig(num_objects=3, depth_noise=False))
+    try:
+        s.reset(0)
+        c = s.observe()
+        assert isinstance(c, CandidateSet)
+        assert len(c) > 0
+        assert c.features.shape == (len(c), 41) == (len(c), len(FEATURE_NAMES))
+        assert np.all(np.isfinite(c.features))
+        assert c.in_graspable_zone.shape == (len(c),)
+        assert all(f.frame_id == c.frame_id for f in c.facets)
+    finally:
+        s.close()
