@@ -1,0 +1,53 @@
+"""The demo episode on the simulator (short) and the step pictures."""
+
+import json
+
+import numpy as np
+import pytest
+
+
+@pytest.mark.slow
+def test_demo_runs_one_short_episode(tmp_path):
+    from eval.demo import DemoArgs, main
+
+    out = main(DemoArgs(agent="heuristic", seed=3, out=tmp_path, action_cap=2, video=False))
+    rec = out["trial"]
+    assert rec["actions"] <= 2 and rec["objects_total"] == 10
+    assert "| trial | actions |" in out["markdown"]
+    steps = sorted((tmp_path / "steps").glob("step_*.png"))
+    assert len(steps) == rec["actions"]
+    lines = [json.loads(line) for line in (tmp_path / "attempts.jsonl").read_text().splitlines()]
+    assert sum(r["kind"] == "attempt" for r in lines) == rec["actions"]
+
+
+def test_demo_refuses_an_unknown_agent(tmp_path):
+    from eval.demo import DemoArgs, main
+
+    with pytest.raises(ValueError, match="expected an agent name"):
+        main(DemoArgs(agent="nobody", out=tmp_path))
+
+
+def test_draw_step_writes_a_picture(tmp_path):
+    import cv2
+
+    from eval.pictures import draw_step
+    from pile_task.perception.synthetic import top_down_camera  # noqa: F401 (module exists)
+    from pile_task.types import CandidateSet, Facet, Frame, Outcome
+
+    H, W = 60, 80
+    K = np.array([[60.0, 0, 40], [0, 60.0, 30], [0, 0, 1]])
+    cam2world = np.eye(4)
+    cam2world[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    cam2world[2, 3] = 1.0
+    mask = np.zeros((H, W), bool)
+    mask[20:40, 30:50] = True
+    f = Facet(mask=mask, points_world=np.zeros((1, 3)), cog=np.array([0.0, 0.0, 0.05]),
+              axes=np.eye(3)[:2], lengths=np.array([0.2, 0.1]), normal=np.array([0, 0, 1.0]))
+    frame = Frame(rgb=np.full((H, W, 3), 128, np.uint8), depth_m=np.ones((H, W), np.float32), K=K,
+                  cam2world=cam2world)
+    c = CandidateSet(facets=[f], features=np.zeros((1, 41)), in_graspable_zone=np.array([True]))
+    p = draw_step(frame, c, 0, "grasp_s", Outcome(status="success", action="grasp_s"), 0.3,
+                  np.zeros(3), tmp_path / "s.png")
+    img = cv2.imread(str(p))
+    assert img.shape == (H, W, 3)
+    assert (img != 128).any()
