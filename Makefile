@@ -1,5 +1,5 @@
 # pile-task: one-command set-up, demo, tests and benchmarks.
-#   make demo   set-up, then a short episode with a video in results/demo/
+#   make demo   set-up, then one pile-clearing episode of the shipped SVM agent (results/demo/)
 #   make test   set-up, then the whole test suite (under 15 minutes on 2 CPU cores)
 #   make bench  set-up, then the benchmarks in bench/ (prints medians)
 SHELL := /bin/bash

@@ -222,8 +222,10 @@ def _no_cuda() -> bool:
 COMMANDS: dict[str, Command] = {
     "info": Command("pile_task.cli:InfoArgs", "pile_task.cli:info",
                     "Print versions, the render device, the registered env/robot and the graspable zone."),
-    "demo": Command("pile_task.cli:DemoArgs", "pile_task.cli:demo",
-                    "Run a short PileClear-v1 episode and write a video to results/demo/."),
+    "demo": Command("eval.demo:DemoArgs", "eval.demo:main",
+                    "One pile-clearing episode (default: the shipped SVM): Table III row, video, step pictures."),
+    "random-demo": Command("pile_task.cli:DemoArgs", "pile_task.cli:demo",
+                           "A short random-action PileClear-v1 episode with a video (no perception)."),
     "train-svm": Command("train.fit_svm:TrainSVMArgs", "train.fit_svm:main",
                          "Fit the five affordance SVMs on a labelled dataset; print Table II."),
     "eval": Command("eval.evaluate:EvalArgs", "eval.evaluate:main",

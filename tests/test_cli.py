@@ -67,9 +67,12 @@ def test_registered_commands_resolve() -> None:
 
 
 def test_subcommand_help_shows_its_options() -> None:
-    r = _pile("demo", "--help")
+    r = _pile("random-demo", "--help")
     assert r.returncode == 0, r.stderr
     assert "--steps" in r.stdout and "--seed" in r.stdout
+    r = _pile("demo", "--help")
+    assert r.returncode == 0, r.stderr
+    assert "--agent" in r.stdout and "--action-cap" in r.stdout
 
 
 def test_register_command_and_render(monkeypatch) -> None:
@@ -100,7 +103,7 @@ def test_demo_writes_a_video(tmp_path) -> None:
 
     if "Supported: 1" not in sapien.render.get_device_summary():
         pytest.skip("no Vulkan device SAPIEN accepts (run `make setup`)")
-    r = _pile("demo", "--steps", "3", "--num-objects", "3", "--out", str(tmp_path / "demo"))
+    r = _pile("random-demo", "--steps", "3", "--num-objects", "3", "--out", str(tmp_path / "demo"))
     assert r.returncode == 0, r.stderr[-2000:]
     videos = list((tmp_path / "demo").glob("*.mp4"))
     assert videos and videos[0].stat().st_size > 1000
