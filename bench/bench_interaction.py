@@ -1,0 +1,187 @@
+"""Wall time of one interaction (render + perceive + plan + execute) on one core, per action.
+
+    .venv/bin/python bench/bench_interaction.py --seeds 4
+
+For each seed a paper10 pile is built; for each action the pile is restored exactly, a frame is
+rendered and perceived (SimSession.observe), and candidate facets suited to the action are
+tried in order until one is executed (planning failures on the way count toward the same
+interaction, as in an episode). Execute time is split into planning (mplib IK + RRT), physics
+(PhysX steps), ManiSkill's env.step around them (controller, bookkeeping) and our control loop
+(Jacobians, F/T sensor, blow-up watch, judging). Target <= 3 s, goal 1.5 s.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_v] = "1"
+
+import time  # noqa: E402
+from collections import defaultdict  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+
+@dataclass
+class BenchArgs:
+    """Interaction timing benchmark."""
+
+    #: piles (episode seeds 0 .. seeds-1)
+    seeds: int = 4
+    #: object set
+    objects: str = "paper10"
+    #: candidates tried per interaction before giving up
+    max_candidates: int = 4
+    #: pin the process to one CPU core
+    pin_cpu: bool = True
+    #: print the top functions of a cProfile run over all interactions
+    profile: bool = False
+
+
+class _Timers:
+    """Accumulating wall-clock timers around methods of live objects."""
+
+    def __init__(self):
+        self.t = defaultdict(float)
+        self.n = defaultdict(int)
+
+    def wrap(self, obj, name: str, key: str) -> None:
+        """Time ``obj.name`` under ``key``; nested calls under the same key count once."""
+        fn = getattr(obj, name)
+        depth = self.n  # calls in progress per key live under ("open", key)
+
+        def timed(*a, **k):
+            outer = depth[("open", key)] == 0
+            depth[("open", key)] += 1
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                depth[("open", key)] -= 1
+                if outer:
+                    self.t[key] += time.perf_counter() - t0
+
+        setattr(obj, name, timed)
+
+    def take(self) -> dict:
+        out = dict(self.t)
+        self.t.clear()
+        return out
+
+
+def _order(cands, action: str) -> list[int]:
+    """Facet indices to try for ``action``: grasps on the highest facets in the graspable
+    zone, pulls beyond it first, pushes on the highest facets."""
+    h = np.array([f.cog[2] for f in cands.facets])
+    zone = np.asarray(cands.in_graspable_zone, bool)
+    idx = np.argsort(-h)
+    if action in ("grasp_p", "grasp_s"):
+        return [int(i) for i in idx if zone[i]] + [int(i) for i in idx if not zone[i]]
+    if action == "pull":
+        return [int(i) for i in idx if not zone[i]] + [int(i) for i in idx if zone[i]]
+    return [int(i) for i in idx]
+
+
+def main(args: BenchArgs) -> dict:
+    import cv2
+
+    cv2.setNumThreads(1)
+    import torch
+
+    torch.set_num_threads(1)
+    if args.pin_cpu and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+
+    from pile_task.interaction import SessionConfig, SimSession, restore, snapshot
+    from pile_task.types import ACTIONS
+
+    s = SimSession(SessionConfig(objects=args.objects, depth_noise=True))
+    u = s.u
+    tm = _Timers()
+    for name in ("plan_to_pose", "plan_to_qpos", "ik", "set_obstacles"):
+        tm.wrap(s.ctx.planner, name, "plan")
+    tm.wrap(u, "step", "env_step")
+
+    prof = None
+    if args.profile:
+        import cProfile
+
+        prof = cProfile.Profile()
+
+    rows = []
+    # Warm-up (shader compilation, first planner use): not timed.
+    s.reset(0)
+    s.observe()
+    for seed in range(args.seeds):
+        s.reset(seed)
+        snap = snapshot(s.env)
+        for action in ACTIONS:
+            restore(s.env, snap)
+            # PhysX: scene.step() once per physics substep (restore rebuilds the scene object)
+            tm.wrap(u.scene, "step", "physics")
+            tm.take()
+            if prof:
+                prof.enable()
+            t0 = time.perf_counter()
+            cands = s.observe()
+            t1 = time.perf_counter()
+            status, tried = "no_candidate", 0
+            for i in _order(cands, action)[: args.max_candidates]:
+                tried += 1
+                out = s.execute(i, action)
+                status = out.status
+                if status != "planning_failure":
+                    break
+            t2 = time.perf_counter()
+            if prof:
+                prof.disable()
+            t = tm.take()
+            plan = t.get("plan", 0.0)
+            env_step = t.get("env_step", 0.0)
+            physics = t.get("physics", 0.0)
+            rows.append(dict(seed=seed, action=action, status=status, tried=tried, total=t2 - t0,
+                             render=s.timings["render"][-1], perceive=s.timings["perceive"][-1],
+                             execute=t2 - t1, plan=plan, physics=physics,
+                             env_overhead=env_step - physics,
+                             control=(t2 - t1) - plan - env_step))
+    s.close()
+
+    keys = ("total", "render", "perceive", "plan", "physics", "env_overhead", "control")
+    lines = ["| action | n | executed | median total (s) | " + " | ".join(f"{k} (s)" for k in keys[1:]) + " |",
+             "|---|---|---|---|" + "---|" * (len(keys) - 1)]
+    summary = {}
+    for action in ACTIONS + ("all",):
+        rs = [r for r in rows if action == "all" or r["action"] == action]
+        med = {k: float(np.median([r[k] for r in rs])) for k in keys}
+        executed = sum(r["status"] in ("success", "execution_failure") for r in rs)
+        summary[action] = dict(n=len(rs), executed=executed, **med)
+        lines.append(f"| {action} | {len(rs)} | {executed} | {med['total']:.2f} | "
+                     + " | ".join(f"{med[k]:.2f}" for k in keys[1:]) + " |")
+    shares = {k: float(np.sum([r[k] for r in rows])) for k in keys}
+    lines.append("")
+    lines.append("share of the total time: " + ", ".join(
+        f"{k} {100 * shares[k] / shares['total']:.0f} %" for k in keys[1:]))
+    result = dict(rows=rows, summary=summary, markdown="\n".join(lines))
+    if prof:
+        import io
+        import pstats
+
+        buf = io.StringIO()
+        pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(25)
+        result["profile"] = buf.getvalue()
+    return result
+
+
+if __name__ == "__main__":
+    import tyro
+
+    res = main(tyro.cli(BenchArgs))
+    for r in res["rows"]:
+        print(f"seed {r['seed']} {r['action']:8s} {r['status']:18s} tried {r['tried']} total {r['total']:.2f} s "
+              f"(render {r['render']:.2f}, perceive {r['perceive']:.2f}, plan {r['plan']:.2f}, "
+              f"physics {r['physics']:.2f}, env {r['env_overhead']:.2f}, control {r['control']:.2f})")
+    print(res["markdown"])
+    if "profile" in res:
+        print(res["profile"])
