@@ -1,8 +1,10 @@
 """Collision-free motion planning for the WAM with mplib, the scene point cloud as obstacles.
 
 mplib 0.1.1 pitfalls handled here (maniskill-notes): an explicit SRDF is always passed (else
-it samples a million configurations and overwrites the file beside the URDF), and
-``plan_qpos_to_pose`` runs IK twice, so we run IK once and plan joint-to-joint.
+it samples a million configurations and overwrites the file beside the URDF);
+``plan_qpos_to_pose`` runs IK twice and lets IK move the hand joints, so we run IK once, the
+hand masked; and its random restarts and RRT are unseeded, so IK starts from a fixed seeded
+set and a collision-checked straight joint path is tried before RRT-Connect.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ class PlannerConfig:
     base_filter_radius_m: float = 0.2
     #: random IK restarts
     ik_restarts: int = 12
+    #: joint step between collision checks of a straight joint-space path, rad
+    straight_step_rad: float = 0.04
     #: time step of the returned trajectory, s (one control step at 20 Hz)
     time_step_s: float = 0.05
 
@@ -141,21 +145,56 @@ class MotionPlanner:
         return len(pts)
 
     # ---- queries ------------------------------------------------------------------------
+    def _seeds(self, qpos_full: np.ndarray) -> list[np.ndarray]:
+        """IK start configurations: the current one, then a fixed seeded set (deterministic:
+        mplib's own IK restarts draw from an unseeded C++ generator)."""
+        if not hasattr(self, "_seed_bank"):
+            rng = np.random.default_rng(12345)
+            lo = np.array([a for a, _ in desc.WAM_LIMITS])
+            hi = np.array([b for _, b in desc.WAM_LIMITS])
+            self._seed_bank = rng.uniform(lo, hi, size=(self.config.ik_restarts, self.n_arm))
+        out = [np.asarray(qpos_full, float).copy()]
+        for arm in self._seed_bank:
+            q = np.asarray(qpos_full, float).copy()
+            q[: self.n_arm] = arm
+            out.append(q)
+        return out
+
     def ik(self, tcp_pose_world: np.ndarray, qpos_full: np.ndarray, use_obstacles: bool = True
            ) -> tuple[np.ndarray | None, str]:
-        """A collision-free joint configuration (full qpos) reaching ``tcp_pose_world``."""
+        """A collision-free joint configuration (full qpos, hand joints kept) reaching
+        ``tcp_pose_world``: closed-loop IK from deterministic starts, the valid solution
+        nearest the current arm configuration."""
         T = np.asarray(tcp_pose_world, float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ValueError(f"expected a finite (4, 4) TCP pose, got {T.shape}")
         goal = self._goal_base(T)
         pl = self._planner
         pl.planning_world.set_use_point_cloud(bool(use_obstacles and self._has_cloud))
-        status, results = pl.IK(goal, np.array(qpos_full, float), n_init_qpos=self.config.ik_restarts)
-        if status != "Success" or not results:
-            return None, f"no IK solution: {status}"
-        q0 = np.asarray(qpos_full)[: self.n_arm]
-        best = min(results, key=lambda r: float(np.linalg.norm(r[: self.n_arm] - q0)))
-        return np.asarray(best), ""
+        index = pl.link_name_2_idx[pl.move_group]
+        n = len(pl.user_joint_names)
+        mask = [False] * self.n_arm + [True] * (n - self.n_arm)  # the hand keeps its shape
+        q0 = np.asarray(qpos_full, float)
+        best, best_d, why = None, math.inf, "no IK solution within the joint limits"
+        for start in self._seeds(q0):
+            q, ok, _err = pl.pinocchio_model.compute_IK_CLIK(index, goal, start, mask)
+            q = np.asarray(q, float)
+            if not ok or not pl.wrap_joint_limit(q):
+                continue
+            pl.pinocchio_model.compute_forward_kinematics(q)
+            pose = pl.pinocchio_model.get_link_pose(index)
+            if pl.distance_6D(goal[:3], goal[3:], pose[:3], pose[3:]) > 1e-3:
+                continue
+            q[self.n_arm:] = q0[self.n_arm:]
+            if self.in_collision(q, use_obstacles):
+                why = "every IK solution collides"
+                continue
+            d = float(np.linalg.norm(q[: self.n_arm] - q0[: self.n_arm]))
+            if d < best_d:
+                best, best_d = q, d
+        if best is None:
+            return None, f"no IK solution: {why}"
+        return best, ""
 
     def plan_to_pose(self, tcp_pose_world: np.ndarray, qpos_full: np.ndarray,
                      use_obstacles: bool = True) -> PlanResult:
@@ -168,11 +207,36 @@ class MotionPlanner:
         res.plan_s = time.perf_counter() - t0
         return res
 
+    def straight_path(self, goal_qpos_full: np.ndarray, qpos_full: np.ndarray,
+                      use_obstacles: bool = True) -> np.ndarray | None:
+        """The straight joint-space path (arm joints) if every sample is collision-free."""
+        q0 = np.asarray(qpos_full, float)
+        q1 = np.asarray(goal_qpos_full, float)
+        span = float(np.max(np.abs(q1[: self.n_arm] - q0[: self.n_arm])))
+        n = max(2, int(math.ceil(span / self.config.straight_step_rad)) + 1)
+        path = []
+        for a in np.linspace(0.0, 1.0, n):
+            q = q0.copy()
+            q[: self.n_arm] = (1 - a) * q0[: self.n_arm] + a * q1[: self.n_arm]
+            if a > 0 and self.in_collision(q, use_obstacles):
+                return None
+            path.append(q[: self.n_arm])
+        return np.asarray(path)
+
     def plan_to_qpos(self, goal_qpos_full: np.ndarray, qpos_full: np.ndarray,
                      use_obstacles: bool = True) -> PlanResult:
+        """A straight joint-space path when it is free (deterministic), else RRT-Connect
+        (mplib 0.1.1 does not expose OMPL's seed: the fallback is not reproducible)."""
         t0 = time.perf_counter()
         pl = self._planner
         use_pc = bool(use_obstacles and self._has_cloud)
+        straight = self.straight_path(goal_qpos_full, qpos_full, use_obstacles)
+        if straight is not None:
+            if len(straight) < 3 or np.max(np.abs(straight[-1] - straight[0])) < 1e-4:
+                return PlanResult(True, positions=straight[-1:], plan_s=time.perf_counter() - t0)
+            with contextlib.redirect_stdout(io.StringIO()):
+                _t, pos, _v, _a, _dur = pl.TOPP(straight, step=self.config.time_step_s)
+            return PlanResult(True, positions=np.asarray(pos, float), plan_s=time.perf_counter() - t0)
         with contextlib.redirect_stdout(io.StringIO()):
             out = pl.plan_qpos_to_qpos([np.asarray(goal_qpos_full, float)], np.array(qpos_full, float),
                                        time_step=self.config.time_step_s,

@@ -199,10 +199,11 @@ class PileClearEnv(BaseEnv):
             self._drop(i, rng)
         # Balls and cylinders can roll off the table: settle the whole pile, drop again what
         # left the table, a few rounds at most.
-        for _ in range(4):
-            self.settle_steps += self._settle(max_s=3.0)
+        for _ in range(6):
+            n = self._settle(max_s=3.0)
+            self.settle_steps += n
             off = [i for i, s in enumerate(self.object_status()) if s != "table"]
-            if not off:
+            if not off and n < int(3.0 * self.sim_freq):  # at rest, and nothing strayed
                 break
             for i in off:
                 self._drop(i, rng)
