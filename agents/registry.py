@@ -97,14 +97,21 @@ def _make_heuristic(model_path=None, **kwargs) -> Agent:
 
 
 def _make_oracle(
-    base: str | Agent | None = None, base_kwargs: dict | None = None, model_path=None, **kwargs
+    base: str | Agent | None = None, base_kwargs: dict | None = None, model_path=None,
+    budget: int = 4, **kwargs
 ) -> Agent:
+    """The oracle searches the SVM ranking when a model is there (the strongest ordering we
+    have, so the bound is tight), else the heuristic's; 4 lookahead tries per frame keep its
+    cost on a CPU within a few times an ordinary agent's."""
     from .oracle import OracleAgent
 
+    if base is None:
+        path = Path(model_path) if model_path is not None else DEFAULT_MODEL_PATH
+        base = "svm" if path.is_file() else "heuristic"
     if isinstance(base, str):
-        extra = {"model_path": model_path} if model_path is not None else {}
+        extra = {"model_path": model_path} if (model_path is not None and base in ("svm", "svm_online")) else {}
         base = make(base, **{**extra, **(base_kwargs or {})})
-    return OracleAgent(base=base, **kwargs)
+    return OracleAgent(base=base, budget=budget, **kwargs)
 
 
 def make(name: str, **kwargs) -> Agent:

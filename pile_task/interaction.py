@@ -425,11 +425,15 @@ class SimSession:
         facet = self._facet(facet_index)
         check_action(action)
         snap = snapshot(self.env)
+        out = None
         try:
             # Step the bare env so a video recorder does not film the lookahead.
-            return execute(self.u, facet, action, self._frame, self.ctx, scene_points_world=self._points)
+            out = execute(self.u, facet, action, self._frame, self.ctx, scene_points_world=self._points)
+            return out
         finally:
-            restore(self.env, snap)
+            # A planning failure never touched the scene: no rebuild needed.
+            if out is None or out.status != PLANNING_FAILURE:
+                restore(self.env, snap)
 
 
 def make_session(args) -> SimSession:
