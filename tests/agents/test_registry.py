@@ -75,9 +75,12 @@ def test_default_model_path_is_under_the_repository():
     assert (root / "agents" / "registry.py").is_file()
 
 
-def test_oracle_by_name(model_file):
-    oracle = agents.make("oracle", budget=3)
+def test_oracle_by_name(model_file, tmp_path):
+    # without a model the oracle searches the heuristic's order, with one the SVM's
+    oracle = agents.make("oracle", budget=3, model_path=tmp_path / "none.json")
     assert type(oracle) is OracleAgent and type(oracle.base) is HeuristicAgent and oracle.budget == 3
+    assert type(agents.make("oracle", model_path=model_file).base) is SVMAgent
+    assert agents.make("oracle", model_path=model_file).budget == 4
     on_svm = agents.make("oracle", base="svm", model_path=model_file)
     assert type(on_svm.base) is SVMAgent
     on_random = agents.make("oracle", base="random_grasp", base_kwargs={"seed": 2})
