@@ -60,10 +60,6 @@ def test_same_seed_same_pile_after_plain_reset(make_pile_env) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="env bug: reset can return while a can still rolls (seed 3: 0.2 m/s, it "
-                          "stops 4.4 cm later): the final settle loop in _initialize_episode "
-                          "stops when nothing is off the table even if _settle timed out",
-                   strict=False)
 def test_piles_settle_on_the_table(make_pile_env, report) -> None:
     """20 seeds of the default 10 objects: all on the table, at rest, and not jittering
     (under 2 mm of motion over the next 0.5 s with the robot holding still)."""
