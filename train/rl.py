@@ -4,8 +4,11 @@ Two environments, same observation and action (:mod:`pile_task.decision_env`):
 
 - ``offline`` (default): scenes of the self-labelled dataset, where the outcome of every
   (facet, action) from the same simulator state is known. Each episode is one decision:
-  pick one of the top K proposals; reward 1 - ``action_cost`` if it succeeded, else
-  -``action_cost``. A contextual bandit over real simulator outcomes: fast to train.
+  pick one of the top K proposals; reward 1 for a successful grasp (an object in the bin),
+  ``move_reward`` for a successful push or pull (preparatory: nothing leaves the table),
+  minus ``action_cost``. A contextual bandit over real simulator outcomes: fast to train.
+  (With ``move_reward`` = 1 the policy learned to pull, the easiest success, and put fewer
+  objects in the bin than the SVM ranking it chose from.)
 - ``online``: ``PileClearDecision-v0`` on the simulator itself, whole pile-clearing
   episodes (slow: seconds per step on a CPU); use it to fine-tune.
 
@@ -23,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pile_task.types import ACTIONS, AFFORDANCES, CandidateSet, Facet
+from pile_task.types import ACTIONS, AFFORDANCES, GRASPS, CandidateSet, Facet
 
 
 @dataclass
@@ -42,6 +45,8 @@ class TrainRLArgs:
     k: int = 8
     seed: int = 0
     action_cost: float = 0.05
+    move_reward: float = 0.2
+    """offline reward of a successful push or pull (a grasp into the bin earns 1)"""
     progress: bool = False
 
 
@@ -57,7 +62,7 @@ class LabelledSceneEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, data_path, model_path=None, k: int = 8, action_cost: float = 0.05,
-                 grasp_r_max_m: float | None = None):
+                 grasp_r_max_m: float | None = None, move_reward: float = 0.2):
         from pile_task.decision_env import OBS_BOUND, ROW_DIM, Proposer
         from train.dataset import load_dataset
 
@@ -85,6 +90,7 @@ class LabelledSceneEnv(gym.Env):
         self.proposer = Proposer(model_path)
         self.k = int(k)
         self.action_cost = float(action_cost)
+        self.move_reward = float(move_reward)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(self.k * ROW_DIM + self.k,),
                                             dtype=np.float32)
         self.action_space = spaces.Discrete(self.k)
@@ -105,8 +111,9 @@ class LabelledSceneEnv(gym.Env):
             a = 0
         i, act = self._pairs[a]
         ok = bool(self._scene[1][i, ACTIONS.index(act)])
+        gain = (1.0 if act in GRASPS else self.move_reward) if ok else 0.0
         obs, _ = self.reset()
-        return obs, float(ok) - self.action_cost, True, False, {"success": ok}
+        return obs, gain - self.action_cost, True, False, {"success": ok}
 
 
 def main(args: TrainRLArgs) -> dict:
@@ -123,7 +130,7 @@ def main(args: TrainRLArgs) -> dict:
     if args.mode == "offline":
         if not Path(args.data).is_file():
             raise FileNotFoundError(f"no dataset at {args.data} (make one with `pile label`)")
-        env = LabelledSceneEnv(args.data, model_path, args.k, args.action_cost)
+        env = LabelledSceneEnv(args.data, model_path, args.k, args.action_cost, move_reward=args.move_reward)
         n_steps = 256
     elif args.mode == "online":
         from pile_task.decision_env import PileDecisionEnv
@@ -145,7 +152,7 @@ def main(args: TrainRLArgs) -> dict:
         out_tmp = export_policy(ppo, Path(args.out), args.k, model_path,
                                 training={"mode": args.mode, "timesteps": args.timesteps})
         doc = load_policy(out_tmp)
-        hits = first = 0
+        hits = first = hits_g = first_g = 0
         for cands, succ in env.scenes:
             from pile_task.decision_env import candidate_table, flat_observation
 
@@ -155,12 +162,16 @@ def main(args: TrainRLArgs) -> dict:
             logits = np.where(mask > 0, policy_logits(doc, flat_observation(table, mask)), -np.inf)
             i, a = pairs[int(np.argmax(logits))]
             hits += bool(succ[i, ACTIONS.index(a)])
+            hits_g += bool(succ[i, ACTIONS.index(a)]) and a in GRASPS
             i0, a0 = pairs[0]
             first += bool(succ[i0, ACTIONS.index(a0)])
+            first_g += bool(succ[i0, ACTIONS.index(a0)]) and a0 in GRASPS
         n = len(env.scenes)
         stats = {"policy_first_choice_success": hits / n, "proposal_first_choice_success": first / n,
-                 "scenes": n}
+                 "policy_first_choice_grasp_success": hits_g / n,
+                 "proposal_first_choice_grasp_success": first_g / n, "scenes": n}
     training = {"mode": args.mode, "timesteps": args.timesteps, "seed": args.seed,
+                "move_reward": args.move_reward,
                 "train_wall_s": wall, **stats,
                 "data": str(args.data) if args.mode == "offline" else None}
     export_policy(ppo, Path(args.out), args.k, model_path, training=training)
@@ -168,7 +179,9 @@ def main(args: TrainRLArgs) -> dict:
     md = (f"PPO ({args.mode}, {args.timesteps} steps, {wall:.0f} s) -> {args.out}"
           + (f"; first-choice success on the labelled scenes: policy "
              f"{100 * stats['policy_first_choice_success']:.0f} % vs proposal "
-             f"{100 * stats['proposal_first_choice_success']:.0f} % ({stats['scenes']} scenes)"
+             f"{100 * stats['proposal_first_choice_success']:.0f} %; successful grasp: policy "
+             f"{100 * stats['policy_first_choice_grasp_success']:.0f} % vs proposal "
+             f"{100 * stats['proposal_first_choice_grasp_success']:.0f} % ({stats['scenes']} scenes)"
              if stats else ""))
     return {**training, "out": str(args.out), "markdown": md}
 

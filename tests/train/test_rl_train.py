@@ -37,7 +37,7 @@ def test_offline_env_rewards_the_labelled_outcome(tmp_path):
         _, r, term, trunc, info = env.step(a)
         assert term and not trunc
         rewards.add(round(r, 3))
-    assert rewards <= {0.95, -0.05}
+    assert rewards <= {0.95, 0.15, -0.05}
 
 
 @pytest.mark.slow
