@@ -349,7 +349,17 @@ class SimSession:
         self.timings: dict[str, list[float]] = {"render": [], "perceive": [], "execute": []}
 
     # ---- PileSession ------------------------------------------------------------------------
+    def _flush_video(self) -> None:
+        # RecordEpisode only flushes on reset/close when its frame trigger happens to fire on
+        # that step; flush whatever was recorded ourselves.
+        rec = self.env
+        while rec is not None and not hasattr(rec, "flush_video"):
+            rec = getattr(rec, "env", None)
+        if rec is not None and getattr(rec, "render_images", None):
+            rec.flush_video()
+
     def reset(self, seed: int) -> None:
+        self._flush_video()
         # Rebuild the scene every episode: PhysX caches then never carry over from an earlier
         # episode, so a seed gives the same run whatever ran before it in this process.
         self.env.reset(seed=int(seed), options=dict(reconfigure=True))
@@ -414,6 +424,7 @@ class SimSession:
         return {k: int(c[k]) for k in ("in_bin", "on_table", "on_floor", "total")}
 
     def close(self) -> None:
+        self._flush_video()
         self.env.close()
 
     # ---- privileged ---------------------------------------------------------------------
