@@ -35,6 +35,9 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--given-plane", action="store_true",
                     help="pass the table plane instead of fitting it by RANSAC")
+    ap.add_argument("--stride", type=int, default=1,
+                    help="back-projection stride of the scene cloud for freeSpace (the robot's "
+                         "session uses 2)")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     K, T = KINECT_K, top_down_camera(1.0, np.deg2rad(25))
@@ -50,7 +53,7 @@ def main() -> None:
         t0 = time.perf_counter()
         facets = detect_facets(depth, K, T, support_plane=plane, frame_id=i)
         t1 = time.perf_counter()
-        pts = scene_points_from_depth(depth, K, T)
+        pts = scene_points_from_depth(depth, K, T, stride=args.stride)
         F = facet_features(facets, pts, base, table)
         t2 = time.perf_counter()
         c1 = time.process_time()
@@ -61,7 +64,8 @@ def main() -> None:
         n_facets = len(F)
     total = np.add(t_det, t_feat)
     print(f"frame 640x480, {len(shapes) - 1} objects, {n_facets} facets, "
-          f"support plane {'given' if args.given_plane else 'RANSAC'}, {args.frames} frames")
+          f"support plane {'given' if args.given_plane else 'RANSAC'}, cloud stride {args.stride}, "
+          f"{args.frames} frames")
     print(f"detect_facets   median {1e3 * np.median(t_det):6.1f} ms")
     print(f"features+points median {1e3 * np.median(t_feat):6.1f} ms")
     print(f"total           median {1e3 * np.median(total):6.1f} ms/frame "
