@@ -84,6 +84,12 @@ class PrimitiveConfig:
     #: an object faster than this means the simulation blew up, m/s
     blowup_speed_m_s: float = 6.0
 
+    @property
+    def max_approach_m(self) -> float:
+        """Longest guarded approach, m: the standoff, the allowed overshoot past the facet,
+        and 5 cm for the error of a facet's COG."""
+        return self.standoff_m + self.approach_overshoot_m + 0.05
+
 
 class PhysicsBlowUp(RuntimeError):
     """Non-finite or absurd object states during a primitive."""
@@ -395,7 +401,7 @@ def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     R = lp.tcp_world[:3, :3]
     drv.mark("approach")
     contact, travelled, _ = guarded_approach(
-        drv, lp, cfg.standoff_m + cfg.approach_overshoot_m + 0.05)
+        drv, lp, cfg.max_approach_m)
     drv.mark("close")
     n = max(1, int(round(cfg.close_time_s / drv.dt)))
     f0 = drv.flex.copy()
@@ -426,7 +432,7 @@ def run_push(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     cfg = drv.config
     R = lp.tcp_world[:3, :3]
     drv.mark("approach")
-    contact, travelled, _ = guarded_approach(drv, lp, cfg.standoff_m + cfg.approach_overshoot_m + 0.05)
+    contact, travelled, _ = guarded_approach(drv, lp, cfg.max_approach_m)
     if not contact:
         return PrimitiveResult(True, "no contact along the normal", False, travelled)
     drv.mark("push")
@@ -443,7 +449,7 @@ def run_pull(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     cfg = drv.config
     R = lp.tcp_world[:3, :3]
     drv.mark("approach")
-    contact, travelled, w = guarded_approach(drv, lp, cfg.standoff_m + cfg.approach_overshoot_m + 0.05)
+    contact, travelled, w = guarded_approach(drv, lp, cfg.max_approach_m)
     if not contact:
         return PrimitiveResult(True, "no contact along the normal", False, travelled)
     drv.mark("pull")
