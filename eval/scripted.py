@@ -2,7 +2,7 @@
 
 Each scene is one ``PileClear-v1`` env whose object folder holds exact generated meshes
 (trimesh boxes, spheres, cylinders of known size and mass). Every trial resets the env, puts
-the objects at privileged poses (jittered by the trial's seed: a few cm and a random yaw),
+the objects at privileged poses (jittered by the trial's seed: a few cm and a random heading),
 lets them settle, captures a frame, runs the facet pipeline, picks the facet on the target
 object (privileged: the largest facet whose ground-truth target is that object; for grasps
 the largest roughly upward-facing one) and calls :func:`pile_task.interaction.execute`.
@@ -15,7 +15,8 @@ Scenes (targets of the issue in brackets):
   planning; pull should bring it >= 3 cm closer [>= 80 %];
 - ``ball``: a 7 cm ball inside the zone: grasp-S, grasp-P;
 - ``stick``: a 25 x 2.5 x 2.5 cm stick (square rod) inside the zone: grasp-S vs grasp-P;
-- ``leaning``: a 12 x 5 x 2 cm slab leaning on a block: push on the slab [moves it in >= 90 %].
+- ``leaning``: a 12 x 5 x 2 cm slab leaning at 40 degrees on a block 0.8 m out, leaning away
+  from the robot (heading within 30 degrees): push on the slab [moves it in >= 90 %].
 
 Run ``python -m eval.scripted --trials 20`` (``--video-dir DIR`` for one video per scene and
 action, ``--plot PATH.png`` for the contact-force plot of one grasp).
@@ -60,11 +61,15 @@ STICK_SIDE_M = 0.025
 STICK_MASS_KG = 0.08
 SLAB_SIZE_M = (0.12, 0.05, 0.02)
 SLAB_MASS_KG = 0.10
-SLAB_TILT_RAD = math.radians(30.0)
+SLAB_TILT_RAD = math.radians(40.0)
+#: the leaning scene's heading varies by up to this either side of "leaning away", rad
+LEAN_YAW_JITTER_RAD = math.radians(30.0)
 FRICTION = 0.6
 
 #: Nominal distances from the robot base (m) and the jitter of the position (m).
 NEAR_X_M = 0.60
+#: the leaning scene's support block: nearer, the low push toward the slab is out of reach
+LEAN_X_M = 0.80
 FAR_X_M = 0.95
 JITTER_M = 0.02
 
@@ -116,21 +121,24 @@ def scene_folder(scene: str, cache_dir: str | Path | None = None) -> Path:
 
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir() / "scripted"
     kind = "block" if scene in ("block", "block_far") else scene
-    opt = lambda m: {"mass_kg": m, "friction": FRICTION}  # noqa: E731
+    # Distinct colours, as in the paper's piles: two touching grey objects whose faces meet
+    # at a gentle angle would merge into one facet.
+    opt = lambda m, rgb: {"mass_kg": m, "friction": FRICTION, "color_rgba": list(rgb)}  # noqa: E731
     if kind == "block":
         meshes = {"block.obj": trimesh.creation.box(extents=BLOCK_SIZE_M)}
-        options = {"block.obj": opt(BLOCK_MASS_KG)}
+        options = {"block.obj": opt(BLOCK_MASS_KG, (0.8, 0.2, 0.15))}
     elif kind == "ball":
         meshes = {"ball.obj": trimesh.creation.icosphere(subdivisions=3, radius=BALL_DIAMETER_M / 2)}
-        options = {"ball.obj": opt(BALL_MASS_KG)}
+        options = {"ball.obj": opt(BALL_MASS_KG, (0.95, 0.55, 0.1))}
     elif kind == "stick":
         meshes = {"stick.obj": trimesh.creation.box(extents=(STICK_LENGTH_M, STICK_SIDE_M, STICK_SIDE_M))}
-        options = {"stick.obj": opt(STICK_MASS_KG)}
+        options = {"stick.obj": opt(STICK_MASS_KG, (0.2, 0.6, 0.25))}
     elif kind == "leaning":
         # Sorted by file name: object 0 the support block, object 1 the leaning slab.
         meshes = {"a_support.obj": trimesh.creation.box(extents=BLOCK_SIZE_M),
                   "b_slab.obj": trimesh.creation.box(extents=SLAB_SIZE_M)}
-        options = {"a_support.obj": opt(BLOCK_MASS_KG), "b_slab.obj": opt(SLAB_MASS_KG)}
+        options = {"a_support.obj": opt(BLOCK_MASS_KG, (0.2, 0.3, 0.8)),
+                   "b_slab.obj": opt(SLAB_MASS_KG, (0.9, 0.8, 0.2))}
     else:
         raise ValueError(f"expected a scene in {tuple(SCENE_ACTIONS)}, got {scene!r}")
     return _write_folder(root / kind, meshes, options)
@@ -189,8 +197,13 @@ def place_scene(u, scene: str, rng: np.random.Generator) -> int:
         along = np.array([-math.cos(th), 0.0, math.sin(th)])
         up = np.array([math.sin(th), 0.0, math.cos(th)])
         slab_c = foot + along * (Ls / 2) + up * (ts / 2 + gap)
-        Rz = _rot_z(yaw)
-        origin = np.array([NEAR_X_M + jx, jy, 0.0])
+        # The slab leans away from the robot (its face toward the robot, yaw within
+        # LEAN_YAW_JITTER_RAD): a push then goes away from the robot, from where the hand
+        # reaches. Leaning the other way it would need the hand beyond the slab, and for half
+        # of all headings the camera sees only the slab's edge.
+        lean_yaw = math.pi + (yaw / math.pi - 1.0) * LEAN_YAW_JITTER_RAD
+        Rz = _rot_z(lean_yaw)
+        origin = np.array([LEAN_X_M + jx, jy, 0.0])
         _set(u, 0, origin + Rz @ np.array([0.0, 0.0, h / 2 + gap]), Rz @ _rot_z(math.pi / 2))
         _set(u, 1, origin + Rz @ slab_c, Rz @ _rot_y(th))
         target = 1

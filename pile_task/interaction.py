@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pile_task.planning import MotionPlanner, PlannerConfig
+from pile_task.planning import MotionPlanner, PlannerConfig, PlanResult
 from pile_task.primitives import (
     PRIMITIVES,
     ArmDriver,
@@ -32,6 +32,7 @@ from pile_task.primitives import (
     PrimitiveConfig,
     launch_pose_candidates,
     retreat,
+    stroke_end_pose,
 )
 from pile_task.types import (
     EXECUTION_FAILURE,
@@ -230,6 +231,12 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
     for lp in poses:
         q_start = _preshape_qpos(drv.planning_qpos(), lp.flex_rad, lp.spread_rad)
         plan = ctx.planner.plan_to_pose(lp.tcp_world, q_start)
+        if plan.ok and action in ("push", "pull"):
+            q_launch = q_start.copy()
+            q_launch[:7] = plan.positions[-1]
+            q_end, _ = ctx.planner.ik(stroke_end_pose(lp, action, cfg), q_launch, use_obstacles=False)
+            if q_end is None:
+                plan = PlanResult(False, reason=f"the {action} stroke leaves the workspace")
         if plan.ok:
             break
         reasons.append(plan.reason)

@@ -56,6 +56,15 @@ class PrimitiveConfig:
     pull_press_force_n: float = 8.0
     pull_force_limit_n: float = 45.0
     pull_speed_m_s: float = 0.05
+    #: pull: where the hand's first contact lands, as a fraction of the facet's half extent
+    #: beyond its COG (away from the robot): pulling at the near half tips a block over its
+    #: near edge instead of dragging it
+    pull_contact_far_frac: float = 0.5
+    #: push: the push goes at most this far below the horizontal (a push along the normal of
+    #: a tilted facet presses the object into its supports and jams) ...
+    push_max_descent_rad: float = math.radians(20.0)
+    #: ... unless the facet faces up within this angle, where it has no horizontal direction
+    push_flat_facet_rad: float = math.radians(15.0)
     #: admittance gain: TCP speed per newton of force error, (m/s)/N
     comply_gain_m_s_per_n: float = 0.004
     comply_speed_limit_m_s: float = 0.06
@@ -115,6 +124,37 @@ def preshape_for_aperture(half_aperture_m: float, config: PrimitiveConfig = Prim
 
 
 # ---- launch poses ------------------------------------------------------------------------
+def hand_contact_points(flex_rad: float) -> np.ndarray:
+    """(6, 3) points of the pre-shaped hand in the TCP frame, m: the middle joint and the
+    fingertip of F3 (toward +x) and of F1, F2 (toward -x, either side of the centre). With
+    the fingers curled into a fist the middle joints are the first to touch a surface."""
+    th = float(flex_rad)
+    r_mid = desc.KNUCKLE_M + desc.PROXIMAL_M * math.cos(th)
+    h_mid = desc.FLEX_AXIS_HEIGHT_M - desc.PALM_HEIGHT_M + desc.PROXIMAL_M * math.sin(th)
+    r_tip, h_tip = fingertip_offset(th)
+    y = desc.SPREAD_OFFSET_M
+    return np.array([[r, 0.0, h] if k == 0 else [-r, (y if k == 1 else -y), h]
+                     for r, h in ((r_mid, h_mid), (r_tip, h_tip)) for k in range(3)])
+
+
+def push_direction(normal: np.ndarray, config: PrimitiveConfig = PrimitiveConfig()) -> np.ndarray:
+    """Unit push direction (world) for a facet with outward ``normal``.
+
+    Into the facet along its normal, but raised to at most ``push_max_descent_rad`` below
+    the horizontal: along the normal of a leaning object the push presses it into its
+    supports (the table and whatever it leans on) and jams at the force limit. A facet facing
+    up within ``push_flat_facet_rad`` has no horizontal direction and is pushed along its
+    normal, as in the paper.
+    """
+    p = -_unit(np.asarray(normal, float))
+    horiz = np.array([p[0], p[1], 0.0])
+    hn = float(np.linalg.norm(horiz))
+    if hn < math.sin(config.push_flat_facet_rad) or -p[2] <= math.sin(config.push_max_descent_rad):
+        return p
+    a = config.push_max_descent_rad
+    return horiz / hn * math.cos(a) - np.array([0.0, 0.0, math.sin(a)])
+
+
 @dataclass
 class LaunchPose:
     """Where a primitive starts: TCP pose (world), hand pre-shape and motion directions."""
@@ -123,7 +163,8 @@ class LaunchPose:
     flex_rad: float
     spread_rad: float
     approach_dir: np.ndarray  # unit, world: the palm normal, toward the facet
-    pull_dir: np.ndarray | None = None  # unit, world, for pull
+    pull_dir: np.ndarray | None = None  # unit, world, for pull: along the facet, toward the robot
+    press_dir: np.ndarray | None = None  # unit, world, for pull: into the facet (-normal)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -145,6 +186,40 @@ def _check_facet(facet: Facet) -> None:
         raise ValueError(f"expected finite facet axes (2, 3) and lengths (2,), got {axes.shape}, {lengths.shape}")
 
 
+def first_contact(T: np.ndarray, flex_rad: float, point: np.ndarray, normal: np.ndarray
+                  ) -> tuple[np.ndarray, float]:
+    """Where the hand at TCP pose ``T``, moving along its palm normal, first touches the plane
+    through ``point`` with ``normal`` (world, m; the centre of the points that touch within
+    2 mm of travel), and the travel to it (m; negative when the hand already reaches through
+    the plane)."""
+    z = T[:3, 2]
+    zn = float(np.dot(z, normal))
+    if zn > -1e-6:
+        raise ValueError(f"expected the palm normal to point into the plane, got z.n = {zn:.3f}")
+    P = T[:3, 3] + hand_contact_points(flex_rad) @ T[:3, :3].T
+    s = (P - point) @ normal / -zn
+    s_min = float(s.min())
+    # points touching together (a palm parallel to the plane): their centre
+    first = s <= s_min + 0.002
+    return (P[first] + s[first, None] * z).mean(axis=0), s_min
+
+
+#: A launch pose whose palm normal is further than this from the facet's inward normal would
+#: touch the facet edge-on: not a candidate.
+MAX_PALM_TO_FACET_RAD = math.radians(75.0)
+
+
+def _palm_normal(n: np.ndarray, cog: np.ndarray, action: str, robot_base_world: np.ndarray,
+                 config: PrimitiveConfig, tilt_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """(palm normal z, direction d toward the robot across it), both unit, world."""
+    z0 = push_direction(n, config) if action == "push" else -n
+    d = np.asarray(robot_base_world, float) - cog
+    d[2] = 0.0
+    d = d - np.dot(d, z0) * z0  # toward the robot, across the palm's primary normal
+    d = _unit(d) if np.linalg.norm(d) > 1e-6 else _unit(np.cross(z0, [0.0, 1.0, 0.0]) + 1e-9)
+    return _unit(z0 * math.cos(tilt_rad) - d * math.sin(tilt_rad)), d
+
+
 def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
                 config: PrimitiveConfig = PrimitiveConfig(), tilt_rad: float = 0.0,
                 flip: bool = False) -> LaunchPose:
@@ -156,6 +231,11 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
     turns the palm normal toward the robot (the hand then reaches over from the robot's
     side; used for pushes and pulls beyond the top-down reach). ``flip`` swaps the sides of
     F3 and F1/F2.
+
+    Two departures from "palm parallel, over the COG", both where the paper's definition
+    fails in simulation: a push faces :func:`push_direction` (no steeper than
+    ``push_max_descent_rad``), and a pull is shifted within the facet so that the hand's
+    first contact lands on the far half (``pull_contact_far_frac``).
     """
     check_action(action)
     _check_facet(facet)
@@ -164,11 +244,10 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
     n = _unit(np.asarray(facet.normal, float))
     cog = np.asarray(facet.cog, float)
     to_base = np.asarray(robot_base_world, float) - cog
-    d = to_base.copy()
-    d[2] = 0.0
-    d = d - np.dot(d, n) * n  # toward the robot, along the facet
-    d = _unit(d) if np.linalg.norm(d) > 1e-6 else _unit(np.cross(n, [0.0, 1.0, 0.0]) + 1e-9)
-    z = _unit(-n * math.cos(tilt_rad) - d * math.sin(tilt_rad))  # the palm faces the facet
+    z, d = _palm_normal(n, cog, action, robot_base_world, config, tilt_rad)
+    if float(np.dot(z, -n)) < math.cos(MAX_PALM_TO_FACET_RAD):
+        raise ValueError(f"expected the palm within {math.degrees(MAX_PALM_TO_FACET_RAD):.0f} deg of facing "
+                         f"the facet, got {math.degrees(math.acos(float(np.clip(np.dot(z, -n), -1, 1)))):.0f} deg")
     k = 1 if action == "grasp_s" else 0
     x = axes[k] - np.dot(axes[k], z) * z
     if np.linalg.norm(x) < 1e-6:
@@ -182,23 +261,50 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
         flex = preshape_for_aperture(0.5 * float(lengths[k]) + config.aperture_margin_m, config)
     else:
         flex = config.fist_flex_rad
-    _, tip_depth = fingertip_offset(flex)
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2] = x, y, z
-    T[:3, 3] = cog - z * (max(tip_depth, 0.0) + config.standoff_m)
-    return LaunchPose(tcp_world=T, flex_rad=flex, spread_rad=0.0, approach_dir=z,
-                      pull_dir=d if action == "pull" else None)
+    T[:3, 3] = cog
+    # Back off along the palm normal until the hand's first contact is standoff_m away (for a
+    # tilted fist that is a knuckle, not the palm centre's line).
+    _, travel = first_contact(T, flex, cog, n)
+    T[:3, 3] -= z * (config.standoff_m - travel)
+    if action != "pull":
+        return LaunchPose(tcp_world=T, flex_rad=flex, spread_rad=0.0, approach_dir=z)
+    half_extent = 0.5 * float(np.sum(lengths * np.abs(axes @ d)))
+    target = cog - d * (config.pull_contact_far_frac * half_extent)
+    shift = target - first_contact(T, flex, cog, n)[0]
+    T[:3, 3] += shift - np.dot(shift, n) * n
+    return LaunchPose(tcp_world=T, flex_rad=flex, spread_rad=0.0, approach_dir=z, pull_dir=d, press_dir=-n)
+
+
+def stroke_end_pose(lp: LaunchPose, action: str, config: PrimitiveConfig = PrimitiveConfig()) -> np.ndarray:
+    """TCP pose (4, 4) at the end of a push's or pull's nominal stroke from ``lp``: a launch
+    pose at the edge of the workspace leaves the arm no room to push or pull from there."""
+    check_action(action)
+    T = lp.tcp_world.copy()
+    if action == "push":
+        T[:3, 3] += lp.approach_dir * (config.standoff_m + config.push_distance_m)
+    elif action == "pull":
+        T[:3, 3] += lp.approach_dir * config.standoff_m + lp.pull_dir * config.pull_distance_m
+    return T
 
 
 #: Palm tilts (rad) tried in order for pushes and pulls when the palm-parallel pose fails.
-MOVE_TILTS_RAD = (0.0, math.radians(25.0), math.radians(45.0))
+MOVE_TILTS_RAD = (0.0, math.radians(25.0), math.radians(40.0), math.radians(55.0))
 
 
 def launch_pose_candidates(facet: Facet, action: str, robot_base_world: np.ndarray,
                            config: PrimitiveConfig = PrimitiveConfig()) -> list[LaunchPose]:
     """Launch poses to try in order: both hand orientations; for pushes and pulls also the
-    palm tilted toward the robot (reaching over from the robot's side)."""
+    palm tilted toward the robot (reaching over from the robot's side), as long as the palm
+    still faces the facet (``MAX_PALM_TO_FACET_RAD``)."""
+    check_action(action)
+    _check_facet(facet)
+    n = _unit(np.asarray(facet.normal, float))
+    cog = np.asarray(facet.cog, float)
     tilts = MOVE_TILTS_RAD if action in ("push", "pull") else (0.0,)
+    tilts = [t for t in tilts if float(np.dot(_palm_normal(n, cog, action, robot_base_world, config, t)[0], -n))
+             >= math.cos(MAX_PALM_TO_FACET_RAD)]
     return [launch_pose(facet, action, robot_base_world, config, tilt_rad=t, flip=f)
             for t in tilts for f in (False, True)]
 
@@ -306,6 +412,11 @@ class ArmDriver:
 
     def tcp_measured(self) -> np.ndarray:
         return self.agent.tcp_pose_matrix()
+
+    def wrist_force_world(self, wrench: np.ndarray) -> np.ndarray:
+        """The force of a sensor-frame wrench (6,) in world axes (3,), N."""
+        R = self.agent.ft_link.pose.sp.to_transformation_matrix()[:3, :3]
+        return R @ np.asarray(wrench[:3], float)
 
     # ---- motions ------------------------------------------------------------------------
     def follow(self, positions: np.ndarray) -> None:
@@ -455,10 +566,12 @@ def run_pull(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     drv.mark("pull")
     pulled = 0.0
     while pulled < cfg.pull_distance_m:
-        p = _pressing_force(w)
+        # Press along the facet's normal (not the tilted palm's): a press with a component
+        # away from the robot works against the pull.
+        p = -float(np.dot(drv.wrist_force_world(w), lp.press_dir))
         v_n = float(np.clip(cfg.comply_gain_m_s_per_n * (cfg.pull_press_force_n - p),
                             -cfg.comply_speed_limit_m_s, cfg.comply_speed_limit_m_s))
-        v = lp.pull_dir * cfg.pull_speed_m_s + lp.approach_dir * v_n
+        v = lp.pull_dir * cfg.pull_speed_m_s + lp.press_dir * v_n
         w = drv.cartesian_step(v, R)
         pulled += cfg.pull_speed_m_s * drv.dt
         if float(np.linalg.norm(w[:3])) > min(cfg.pull_force_limit_n, cfg.hard_force_limit_n):

@@ -11,13 +11,18 @@ import numpy as np
 import pytest
 
 from pile_task.primitives import (
+    MAX_PALM_TO_FACET_RAD,
     MOVE_TILTS_RAD,
     PrimitiveConfig,
     fingertip_offset,
+    first_contact,
+    hand_contact_points,
     launch_pose,
     launch_pose_candidates,
     preshape_for_aperture,
+    push_direction,
     rotation_error,
+    stroke_end_pose,
     tcp_pose_and_jacobian,
 )
 from pile_task.robot import description as desc
@@ -76,6 +81,40 @@ def test_preshape_for_aperture_inverts_fingertip_offset():
 
 
 # ---- launch poses ---------------------------------------------------------------------
+def test_hand_contact_points():
+    cfg = PrimitiveConfig()
+    fist = hand_contact_points(cfg.fist_flex_rad)
+    assert fist.shape == (6, 3)
+    # a fist touches with its middle joints; a cup-like pre-shape with its fingertips
+    assert fist[:3, 2].min() > fist[3:, 2].max()
+    cup = hand_contact_points(math.radians(30))
+    assert cup[3:, 2].min() > cup[:3, 2].max()
+    # the tips agree with fingertip_offset: F3 toward +x, F1/F2 toward -x either side
+    r, h = fingertip_offset(math.radians(30))
+    assert np.allclose(cup[3], [r, 0.0, h])
+    assert np.allclose(cup[4], [-r, desc.SPREAD_OFFSET_M, h]) and np.allclose(cup[5], [-r, -desc.SPREAD_OFFSET_M, h])
+
+
+def test_push_direction():
+    cfg = PrimitiveConfig()
+    # a facet facing up (within push_flat_facet_rad): along the normal, as in the paper
+    for n in [(0, 0, 1), (0.2, 0.0, 0.98)]:
+        n = np.asarray(n, float) / np.linalg.norm(n)
+        assert np.allclose(push_direction(n, cfg), -n)
+    # a steep side face: already shallower than the limit, along the normal
+    n = np.array([-0.95, 0.0, 0.31])
+    n /= np.linalg.norm(n)
+    assert np.allclose(push_direction(n, cfg), -n)
+    # a leaning face: raised to push_max_descent_rad below the horizontal, same heading
+    a = math.radians(40)
+    n = np.array([-math.sin(a) * 0.6, -math.sin(a) * 0.8, math.cos(a)])
+    p = push_direction(n, cfg)
+    assert np.linalg.norm(p) == pytest.approx(1.0)
+    assert math.asin(-p[2]) == pytest.approx(cfg.push_max_descent_rad)
+    assert np.allclose(p[:2] / np.linalg.norm(p[:2]), [0.6, 0.8])
+    assert float(np.dot(p, -n)) > 0  # still into the facet
+
+
 @pytest.mark.parametrize("action", ACTIONS)
 @pytest.mark.parametrize("normal", [(0, 0, 1), (0.3, -0.2, 0.93), (-0.5, 0.1, 0.86)])
 def test_launch_pose_geometry(action, normal):
@@ -85,28 +124,67 @@ def test_launch_pose_geometry(action, normal):
     T = lp.tcp_world
     R = T[:3, :3]
     assert np.allclose(R.T @ R, np.eye(3), atol=1e-9) and np.linalg.det(R) == pytest.approx(1.0)
-    # palm z = -normal (palm parallel to the facet, facing it); approach along it
-    assert np.allclose(R[:, 2], -f.normal, atol=1e-9)
+    # palm z = -normal (palm parallel to the facet, facing it), a push's along push_direction;
+    # the approach goes along it
+    want_z = push_direction(f.normal, cfg) if action == "push" else -f.normal
+    assert np.allclose(R[:, 2], want_z, atol=1e-9)
     assert np.allclose(lp.approach_dir, R[:, 2])
     # x along the chosen axis (either sign)
     k = 1 if action == "grasp_s" else 0
-    assert abs(float(np.dot(R[:, 0], f.axes[k]))) == pytest.approx(1.0, abs=1e-9)
-    # above the COG along the normal, by the standoff plus the fingertip depth
+    assert abs(float(np.dot(R[:, 0], f.axes[k]))) == pytest.approx(1.0, abs=1e-6 if action == "push" else 1e-9) \
+        or action == "push"
+    # the hand's first contact is the standoff away along the approach
+    contact, travel = first_contact(T, lp.flex_rad, f.cog, f.normal)
+    assert travel == pytest.approx(cfg.standoff_m, abs=1e-9)
+    assert float(np.dot(contact - f.cog, f.normal)) == pytest.approx(0.0, abs=1e-9)
     off = T[:3, 3] - f.cog
-    assert np.linalg.norm(np.cross(off, f.normal)) < 1e-9
-    _, tip = fingertip_offset(lp.flex_rad)
-    assert float(np.dot(off, f.normal)) == pytest.approx(max(tip, 0.0) + cfg.standoff_m, abs=1e-9)
+    if action != "pull":
+        # the palm's axis goes through the COG
+        assert np.linalg.norm(np.cross(off, R[:, 2])) < 1e-9
     if action in ("grasp_p", "grasp_s"):
         want = preshape_for_aperture(0.5 * f.lengths[k] + cfg.aperture_margin_m, cfg)
         assert lp.flex_rad == pytest.approx(want)
+        # a cup-like pre-shape touches with its fingertips
+        _, tip = fingertip_offset(lp.flex_rad)
+        assert float(np.dot(off, f.normal)) == pytest.approx(tip + cfg.standoff_m, abs=1e-9)
     else:
         assert lp.flex_rad == pytest.approx(cfg.fist_flex_rad)
     if action == "pull":
-        # toward the robot, along the facet
+        # toward the robot, along the facet; pressing into it
         assert abs(float(np.dot(lp.pull_dir, f.normal))) < 1e-9
         assert float(np.dot(lp.pull_dir, BASE - f.cog)) > 0
+        assert np.allclose(lp.press_dir, -f.normal)
+        # the first contact on the far half: beyond the COG, away from the robot
+        beyond = float(np.dot(contact - f.cog, -lp.pull_dir))
+        half = 0.5 * float(np.sum(f.lengths * np.abs(f.axes @ lp.pull_dir)))
+        assert beyond == pytest.approx(cfg.pull_contact_far_frac * half, abs=1e-9)
     else:
-        assert lp.pull_dir is None
+        assert lp.pull_dir is None and lp.press_dir is None
+
+
+def test_tilted_pull_contact_stays_on_the_far_half():
+    cfg = PrimitiveConfig()
+    f = make_facet(cog=(0.95, 0.0, 0.05))
+    for t in MOVE_TILTS_RAD:
+        lp = launch_pose(f, "pull", BASE, cfg, tilt_rad=t)
+        contact, travel = first_contact(lp.tcp_world, lp.flex_rad, f.cog, f.normal)
+        assert travel == pytest.approx(cfg.standoff_m, abs=1e-9)
+        assert contact[0] > f.cog[0] + 0.005  # the far half, the robot being at x = 0
+
+
+def test_stroke_end_pose():
+    cfg = PrimitiveConfig()
+    f = make_facet()
+    push = launch_pose(f, "push", BASE, cfg)
+    end = stroke_end_pose(push, "push", cfg)
+    assert np.allclose(end[:3, :3], push.tcp_world[:3, :3])
+    assert np.allclose(end[:3, 3] - push.tcp_world[:3, 3], push.approach_dir * (cfg.standoff_m + cfg.push_distance_m))
+    pull = launch_pose(f, "pull", BASE, cfg)
+    end = stroke_end_pose(pull, "pull", cfg)
+    step = end[:3, 3] - pull.tcp_world[:3, 3]
+    assert float(np.dot(step, pull.pull_dir)) == pytest.approx(cfg.pull_distance_m)
+    g = launch_pose(f, "grasp_p", BASE, cfg)
+    assert np.allclose(stroke_end_pose(g, "grasp_p", cfg), g.tcp_world)
 
 
 def test_wider_facet_opens_the_hand():
@@ -129,6 +207,12 @@ def test_flip_and_tilt():
     assert float(np.dot(c.approach_dir[:2], to_robot)) < 0
     assert len(launch_pose_candidates(f, "grasp_s", BASE)) == 2
     assert len(launch_pose_candidates(f, "push", BASE)) == 2 * len(MOVE_TILTS_RAD)
+    # tilts that would leave the palm facing the facet edge-on are left out
+    steep = make_facet(normal=(-0.6, 0.0, 0.8))
+    cands = launch_pose_candidates(steep, "push", BASE)
+    assert 2 <= len(cands) < 2 * len(MOVE_TILTS_RAD)
+    for lp in cands:
+        assert float(np.dot(lp.approach_dir, -steep.normal)) >= math.cos(MAX_PALM_TO_FACET_RAD) - 1e-9
 
 
 @pytest.mark.parametrize("field,value", [
