@@ -24,6 +24,7 @@ action, ``--plot PATH.png`` for the contact-force plot of one grasp).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -95,6 +96,9 @@ class ScriptedArgs:
     cache_dir: str | None = None
     #: write every trial as a JSON line here
     log: str | None = None
+    #: override the push's steepest descent below the horizontal, degrees (90 = the paper's
+    #: push along the facet normal)
+    push_max_descent_deg: float | None = None
 
 
 # ---- object folders ---------------------------------------------------------------------
@@ -260,6 +264,9 @@ class SceneRunner:
         # Through the wrappers once, so that their order checks allow stepping and rendering.
         (self.recorder or self.env).reset(seed=0)
         self.ctx = make_context(self.env)
+        if self.args.push_max_descent_deg is not None:
+            self.ctx.primitive_config = dataclasses.replace(
+                self.ctx.primitive_config, push_max_descent_rad=math.radians(self.args.push_max_descent_deg))
 
     def run(self, action: str, trial: int, record_video: bool = False) -> dict:
         from pile_task.interaction import execute

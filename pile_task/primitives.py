@@ -8,10 +8,12 @@ that reacts to the wrist F/T sensor:
 - grasp: servo along the palm normal until contact, close the fingers while complying with
   the wrist force (keeping a small pressing force against the support), lift, carry to the
   bin, release;
-- push: servo to contact, continue along the normal for ``push_distance_m`` or until the
-  force passes ``push_force_limit_n``;
-- pull: servo to contact, keep pressing along the normal while pulling toward the robot for
-  ``pull_distance_m`` or until the force is unsafe.
+- push: servo to contact, continue along the palm normal for ``push_distance_m`` or until the
+  force passes ``push_force_limit_n``; the palm normal is the facet's, raised to at most
+  ``push_max_descent_rad`` below the horizontal (:func:`push_direction`);
+- pull: servo to contact, keep pressing along the facet normal while pulling toward the robot
+  for ``pull_distance_m`` or until the force is unsafe; the hand first touches the far half of
+  the facet (``pull_contact_far_frac``).
 
 Any force above ``hard_force_limit_n`` stops the motion, and the commanded TCP never goes
 below ``min_tcp_height_m`` above the table. The arm is driven through ``pd_joint_pos``:
