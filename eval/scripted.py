@@ -366,6 +366,8 @@ def main(args: ScriptedArgs) -> dict:
         raise ValueError(f"expected scenes among {tuple(SCENE_ACTIONS)}, got {unknown}")
     if args.trials < 1:
         raise ValueError(f"expected trials >= 1, got {args.trials}")
+    if args.push_max_descent_deg is not None and not 0.0 <= args.push_max_descent_deg <= 90.0:
+        raise ValueError(f"expected push_max_descent_deg in [0, 90], got {args.push_max_descent_deg}")
     t0 = time.perf_counter()
     records, rows, rates = [], [], {}
     plot_path = None

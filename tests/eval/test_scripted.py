@@ -43,6 +43,8 @@ def test_bad_arguments_raise():
         main(ScriptedArgs(trials=0))
     with pytest.raises(ValueError, match="scene"):
         scene_folder("nope")
+    with pytest.raises(ValueError, match="push_max_descent_deg"):
+        main(ScriptedArgs(push_max_descent_deg=120.0))
 
 
 @pytest.fixture(scope="module")

@@ -172,6 +172,15 @@ def test_tilted_pull_contact_stays_on_the_far_half():
         assert contact[0] > f.cog[0] + 0.005  # the far half, the robot being at x = 0
 
 
+def test_palm_facing_away_is_refused():
+    f = make_facet(normal=(-0.6, 0.0, 0.8))
+    with pytest.raises(ValueError, match="facing"):
+        launch_pose(f, "push", BASE, tilt_rad=math.radians(80))
+    lp = launch_pose(make_facet(), "grasp_p", BASE)
+    with pytest.raises(ValueError, match="into the plane"):
+        first_contact(lp.tcp_world, lp.flex_rad, np.zeros(3), np.array([0.0, 0.0, -1.0]))
+
+
 def test_stroke_end_pose():
     cfg = PrimitiveConfig()
     f = make_facet()
