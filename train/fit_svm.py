@@ -52,6 +52,12 @@ class TrainSVMArgs:
     balanced : bool
         Weight each class's labels inversely to their frequency (default False: plain
         SVMs, as the paper).
+    cv_folds : int
+        When >= 2, choose C among ``C_grid`` by ``cv_folds``-fold cross-validation on the
+        training split only (the mean over the five classes of the classification rate on
+        the held-out folds), instead of using ``C``. 0 (default) uses ``C``.
+    C_grid : tuple of float
+        The candidate values of C for ``cv_folds``.
     """
 
     data: Path
@@ -61,6 +67,46 @@ class TrainSVMArgs:
     seed: int = 0
     C: float = 1.0
     balanced: bool = False
+    cv_folds: int = 0
+    C_grid: tuple[float, ...] = (0.001, 0.01, 0.1, 1.0, 10.0)
+
+
+def cross_validate_C(X: np.ndarray, Y: np.ndarray, C_grid, folds: int, seed: int = 0,
+                     class_weight: str | None = None) -> tuple[float, dict[float, float]]:
+    """The C of ``C_grid`` with the best mean classification rate over the five classes on
+    held-out folds of ``(X, Y)`` (unlabelled entries, -1, left out), and every C's rate (%).
+
+    Folds are stratified by the ``actionable`` label and shuffled with ``seed``; a tie goes
+    to the smaller C (the stronger regularisation).
+    """
+    from sklearn.model_selection import KFold, StratifiedKFold
+
+    X, Y = np.asarray(X, float), np.asarray(Y)
+    if not (isinstance(folds, int) and folds >= 2):
+        raise ValueError(f"expected cv_folds >= 2, got {folds!r}")
+    grid = sorted(float(c) for c in C_grid)
+    if not grid or any(not (np.isfinite(c) and c > 0) for c in grid):
+        raise ValueError(f"expected C_grid of positive numbers, got {tuple(C_grid)}")
+    if len(X) < 2 * folds:
+        raise ValueError(f"expected at least {2 * folds} facets for {folds}-fold cross-validation, got {len(X)}")
+    strat = np.where(Y[:, 0] == -1, 2, Y[:, 0]).astype(int)
+    counts = np.bincount(strat)
+    if counts[counts > 0].min() >= folds:
+        splits = list(StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed).split(X, strat))
+    else:  # a label too rare to stratify: plain shuffled folds
+        splits = list(KFold(n_splits=folds, shuffle=True, random_state=seed).split(X))
+    scores: dict[float, float] = {}
+    for C in grid:
+        correct = np.zeros(Y.shape[1])
+        counted = np.zeros(Y.shape[1])
+        for tr, va in splits:
+            pred = AffordanceSVM(C=C, class_weight=class_weight, random_state=seed).fit(X[tr], Y[tr]).predict(X[va])
+            lab = Y[va] != -1
+            correct += ((pred == Y[va]) & lab).sum(axis=0)
+            counted += lab.sum(axis=0)
+        scores[C] = float(100.0 * np.mean(correct[counted > 0] / counted[counted > 0]))
+    best = max(grid, key=lambda c: (scores[c], -c))
+    return best, scores
 
 
 def split_indices(
@@ -243,9 +289,11 @@ def main(args: TrainSVMArgs) -> dict:
     if len(X) == 0:
         raise ValueError(f"expected labelled facets in {data}, got none (no complete scene)")
     train, test, desc = split_indices(Y, args.test_size, args.train_size, args.seed)
-    model = AffordanceSVM(
-        C=args.C, class_weight="balanced" if args.balanced else None, random_state=args.seed
-    ).fit(X[train], Y[train])
+    class_weight = "balanced" if args.balanced else None
+    C, cv_scores = args.C, None
+    if args.cv_folds:
+        C, cv_scores = cross_validate_C(X[train], Y[train], args.C_grid, args.cv_folds, args.seed, class_weight)
+    model = AffordanceSVM(C=C, class_weight=class_weight, random_state=args.seed).fit(X[train], Y[train])
     rows = _json_safe(table2(model, X[train], Y[train], X[test], Y[test]))
     split = {"description": desc, "n_train": int(len(train)), "n_test": int(len(test)), "n_total": int(len(X))}
     summary = {
@@ -258,9 +306,16 @@ def main(args: TrainSVMArgs) -> dict:
         "per_class": model.training_summary_["per_class"],
         "notes": dict(model.notes_),
         "table2": rows,
+        "C": float(C),
+        "cv_rate_by_C": None if cv_scores is None else {str(k): v for k, v in cv_scores.items()},
     }
     out = save_model(model, args.out, training=summary)
-    markdown = f"{desc}\n\n" + format_table2_markdown(rows)
+    markdown = f"{desc}\n\n"
+    if cv_scores is not None:
+        markdown += (f"C = {C:g}, chosen by {args.cv_folds}-fold cross-validation on the training split "
+                     "(mean classification rate over the classes: "
+                     + ", ".join(f"C {k:g}: {v:.1f} %" for k, v in cv_scores.items()) + ")\n\n")
+    markdown += format_table2_markdown(rows)
     if model.notes_:
         markdown += "\n" + "\n".join(f"- {k}: {v}" for k, v in model.notes_.items()) + "\n"
     return {"rows": rows, "markdown": markdown, "split": split, "model_path": str(out)}

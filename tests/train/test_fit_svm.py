@@ -11,7 +11,14 @@ import pytest
 from agents.svm import load_model
 from pile_task.types import AFFORDANCES, N_FEATURES
 from train.dataset import DatasetWriter
-from train.fit_svm import TrainSVMArgs, format_table2_markdown, main, split_indices, table2
+from train.fit_svm import (
+    TrainSVMArgs,
+    cross_validate_C,
+    format_table2_markdown,
+    main,
+    split_indices,
+    table2,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -178,3 +185,28 @@ def test_module_runs_standalone(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "| class | % positive |" in proc.stdout and "| Grasp-P |" in proc.stdout
     assert load_model(out).training_summary_["args"]["seed"] == 3
+
+
+def test_cross_validated_C(tmp_path):
+    X, Y = synthetic(200)
+    Y[:5, 2] = -1  # unlabelled entries are left out, not counted as errors
+    best, scores = cross_validate_C(X, Y, (10.0, 1e-4, 1.0), folds=4, seed=0)
+    assert sorted(scores) == [1e-4, 1.0, 10.0] and best in scores
+    assert scores[best] == max(scores.values())
+    # so strong a penalty predicts the majority everywhere: worse than a usable C on
+    # separable classes
+    assert scores[1e-4] < scores[1.0]
+    assert cross_validate_C(X, Y, (10.0, 1e-4, 1.0), folds=4, seed=0) == (best, scores)
+    with pytest.raises(ValueError, match="cv_folds"):
+        cross_validate_C(X, Y, (1.0,), folds=1)
+    with pytest.raises(ValueError, match="C_grid"):
+        cross_validate_C(X, Y, (0.0, 1.0), folds=3)
+    with pytest.raises(ValueError, match="at least"):
+        cross_validate_C(X[:5], Y[:5], (1.0,), folds=3)
+    X, Y = synthetic(200)
+    data = write_dataset(tmp_path / "data.jsonl", X, Y)
+    result = main(TrainSVMArgs(data=data, out=tmp_path / "m.json", cv_folds=3, C_grid=(0.01, 1.0)))
+    model = load_model(tmp_path / "m.json")
+    assert model.C in (0.01, 1.0) and model.training_summary_["C"] == model.C
+    assert set(model.training_summary_["cv_rate_by_C"]) == {"0.01", "1.0"}
+    assert "cross-validation on the training split" in result["markdown"]
