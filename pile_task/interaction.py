@@ -230,13 +230,14 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
     reasons = []
     for lp in poses:
         q_start = _preshape_qpos(drv.planning_qpos(), lp.flex_rad, lp.spread_rad)
-        plan = ctx.planner.plan_to_pose(lp.tcp_world, q_start)
-        if plan.ok and action in ("push", "pull"):
-            q_launch = q_start.copy()
-            q_launch[:7] = plan.positions[-1]
-            q_end, _ = ctx.planner.ik(stroke_end_pose(lp, action, cfg), q_launch, use_obstacles=False)
-            if q_end is None:
-                plan = PlanResult(False, reason=f"the {action} stroke leaves the workspace")
+        q_launch, why = ctx.planner.ik(lp.tcp_world, q_start)
+        # A push or pull launched at the edge of the workspace has no room for its stroke:
+        # check that before planning a path there.
+        if (q_launch is not None and action in ("push", "pull")
+                and ctx.planner.ik(stroke_end_pose(lp, action, cfg), q_launch, use_obstacles=False)[0] is None):
+            q_launch, why = None, f"the {action} stroke leaves the workspace"
+        plan = (ctx.planner.plan_to_qpos(q_launch, q_start) if q_launch is not None
+                else PlanResult(False, reason=why))
         if plan.ok:
             break
         reasons.append(plan.reason)

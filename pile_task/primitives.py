@@ -211,6 +211,11 @@ def first_contact(T: np.ndarray, flex_rad: float, point: np.ndarray, normal: np.
 MAX_PALM_TO_FACET_RAD = math.radians(75.0)
 
 
+def _faces(z: np.ndarray, n: np.ndarray) -> bool:
+    """Whether a palm normal ``z`` faces a facet of normal ``n`` (MAX_PALM_TO_FACET_RAD)."""
+    return float(np.dot(z, -n)) >= math.cos(MAX_PALM_TO_FACET_RAD)
+
+
 def _palm_normal(n: np.ndarray, cog: np.ndarray, action: str, robot_base_world: np.ndarray,
                  config: PrimitiveConfig, tilt_rad: float) -> tuple[np.ndarray, np.ndarray]:
     """(palm normal z, direction d toward the robot across it), both unit, world."""
@@ -247,7 +252,7 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
     cog = np.asarray(facet.cog, float)
     to_base = np.asarray(robot_base_world, float) - cog
     z, d = _palm_normal(n, cog, action, robot_base_world, config, tilt_rad)
-    if float(np.dot(z, -n)) < math.cos(MAX_PALM_TO_FACET_RAD):
+    if not _faces(z, n):
         raise ValueError(f"expected the palm within {math.degrees(MAX_PALM_TO_FACET_RAD):.0f} deg of facing "
                          f"the facet, got {math.degrees(math.acos(float(np.clip(np.dot(z, -n), -1, 1)))):.0f} deg")
     k = 1 if action == "grasp_s" else 0
@@ -305,8 +310,7 @@ def launch_pose_candidates(facet: Facet, action: str, robot_base_world: np.ndarr
     n = _unit(np.asarray(facet.normal, float))
     cog = np.asarray(facet.cog, float)
     tilts = MOVE_TILTS_RAD if action in ("push", "pull") else (0.0,)
-    tilts = [t for t in tilts if float(np.dot(_palm_normal(n, cog, action, robot_base_world, config, t)[0], -n))
-             >= math.cos(MAX_PALM_TO_FACET_RAD)]
+    tilts = [t for t in tilts if _faces(_palm_normal(n, cog, action, robot_base_world, config, t)[0], n)]
     return [launch_pose(facet, action, robot_base_world, config, tilt_rad=t, flip=f)
             for t in tilts for f in (False, True)]
 
