@@ -194,6 +194,16 @@ class PileClearEnv(BaseEnv):
             obj.set_linear_velocity(torch.zeros(1, 3))
             obj.set_angular_velocity(torch.zeros(1, 3))
         order = list(rng.permutation(len(self.objs)))
+        # options["objects_in_play"]: drop only these objects (e.g. one object alone for the
+        # grasp bench); the others stay parked off the cell.
+        in_play = options.get("objects_in_play") if options else None
+        if in_play is not None:
+            ids = [int(i) for i in in_play]
+            if not ids or any(not 0 <= i < len(self.objs) for i in ids):
+                raise ValueError(f"expected objects_in_play as object indices in [0, {len(self.objs)}), "
+                                 f"got {in_play!r}")
+            order = [i for i in order if i in set(ids)]
+        self._in_play = sorted(int(i) for i in order)
         self.settle_steps = 0
         for i in order:
             self._drop(i, rng)
@@ -202,7 +212,8 @@ class PileClearEnv(BaseEnv):
         for _ in range(6):
             n = self._settle(max_s=3.0)
             self.settle_steps += n
-            off = [i for i, s in enumerate(self.object_status()) if s != "table"]
+            status = self.object_status()
+            off = [i for i in self._in_play if status[i] != "table"]
             if not off and n < int(3.0 * self.sim_freq):  # at rest, and nothing strayed
                 break
             for i in off:
