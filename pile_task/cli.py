@@ -237,6 +237,9 @@ COMMANDS: dict[str, Command] = {
                        "Update the SVMs from the outcomes logged by earlier runs."),
     "train-rl": Command("train.rl:TrainRLArgs", "train.rl:main",
                         "Train the RL agent that orders the ranked candidates."),
+    "grasp-bench": Command("eval.grasp_bench:GraspBenchArgs", "eval.grasp_bench:main",
+                           "Grasp every object alone on the table: success per object kind and failure reasons.",
+                           render="eval.grasp_bench:render"),
     "perception-eval": Command("eval.perception_eval:PerceptionEvalArgs", "eval.perception_eval:main",
                                "Score facet perception against ground-truth segmentation."),
 }

@@ -148,35 +148,61 @@ def _preshape_qpos(q_full: np.ndarray, flex: float, spread: float) -> np.ndarray
     return q
 
 
-def _bin_pose(env, tcp_now: np.ndarray, cfg: PrimitiveConfig) -> np.ndarray:
+def _bin_poses(env, tcp_now: np.ndarray, cfg: PrimitiveConfig) -> list[np.ndarray]:
+    """Release poses over the bin, palm down, in the order tried: the current heading of the
+    fingers over the bin's centre (least wrist travel), then headings turned by 45, 90 and
+    135 degrees either way, then the same over points 8 cm nearer the table and the robot."""
     L = env.unwrapped.layout
-    T = np.eye(4)
-    # Palm down, keeping the current heading of the fingers (less wrist travel).
     x = tcp_now[:3, 0].copy()
     x[2] = 0.0
     x = x / np.linalg.norm(x) if np.linalg.norm(x) > 1e-6 else np.array([1.0, 0.0, 0.0])
     z = np.array([0.0, 0.0, -1.0])
-    T[:3, 0], T[:3, 1], T[:3, 2] = x, np.cross(z, x), z
-    T[:3, 3] = [L.bin_center_xy_m[0], L.bin_center_xy_m[1],
-                L.bin_floor_z_m + L.bin_wall_height_m + cfg.bin_release_height_m]
-    return T
+    top = L.bin_floor_z_m + L.bin_wall_height_m + cfg.bin_release_height_m
+    cx, cy = L.bin_center_xy_m
+    poses = []
+    for dx, dy in ((0.0, 0.0), (0.0, 0.08), (-0.08, 0.0)):
+        for turn in (0.0, 45.0, -45.0, 90.0, -90.0, 135.0, -135.0):
+            a = np.radians(turn)
+            xa = np.array([x[0] * np.cos(a) - x[1] * np.sin(a), x[0] * np.sin(a) + x[1] * np.cos(a), 0.0])
+            T = np.eye(4)
+            T[:3, 0], T[:3, 1], T[:3, 2] = xa, np.cross(z, xa), z
+            T[:3, 3] = [cx + dx, cy + dy, top]
+            poses.append(T)
+    return poses
+
+
+def _held(u, target: int, drv: ArmDriver, before: np.ndarray) -> bool:
+    """Whether the grasp target came up with the hand: at least 5 cm above where it lay and
+    within 20 cm of the TCP (privileged state, for the failure kind only)."""
+    if target < 0:
+        return False
+    p = u.object_positions()[target]
+    near = float(np.linalg.norm(p - drv.tcp_measured()[:3, 3])) < 0.20
+    return bool(near and p[2] > before[target][2] + 0.05)
 
 
 def _go(drv: ArmDriver, ctx: ExecutionContext, goal_q: np.ndarray | None = None,
-        goal_T: np.ndarray | None = None, obstacles: np.ndarray | None = None) -> str:
-    """Planned move (joint or pose goal); falls back to a straight joint move from above the
-    pile when no path is found. Returns "planned", "direct" or "unreachable"."""
+        goal_T: np.ndarray | list[np.ndarray] | None = None, obstacles: np.ndarray | None = None) -> str:
+    """Planned move to a joint goal or to the first reachable of one or more pose goals; falls
+    back to a straight joint move when no path is found. Returns "planned", "direct" or
+    "unreachable"."""
     q_plan = drv.planning_qpos()
     keep = drv.tcp_cmd()[:3, 3]
     ctx.planner.set_obstacles(obstacles, keep_out_center=keep, keep_out_radius_m=0.25)
     if goal_T is not None:
-        res = ctx.planner.plan_to_pose(goal_T, q_plan)
-        if not res.ok:
-            q_goal, _ = ctx.planner.ik(goal_T, q_plan, use_obstacles=False)
-            if q_goal is None:
-                return "unreachable"
-            drv.move_joints(q_goal[:7])
-            return "direct"
+        goals = [goal_T] if isinstance(goal_T, np.ndarray) and goal_T.ndim == 2 else list(goal_T)
+        res = None
+        for T in goals:
+            res = ctx.planner.plan_to_pose(T, q_plan)
+            if res.ok:
+                break
+        if res is None or not res.ok:
+            for T in goals:
+                q_goal, _ = ctx.planner.ik(T, q_plan, use_obstacles=False)
+                if q_goal is not None:
+                    drv.move_joints(q_goal[:7])
+                    return "direct"
+            return "unreachable"
     else:
         full_goal = q_plan.copy()
         full_goal[:7] = goal_q
@@ -218,8 +244,11 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
     base = np.asarray(u.layout.robot_base_m, float)
     poses = launch_pose_candidates(facet, action, base, cfg)  # ValueError on a NaN facet
 
+    deviation_deg = 0.0
+
     def outcome(status, reason, **kw):
         kw.setdefault("target", target)
+        kw.setdefault("launch_deviation_deg", deviation_deg)
         kw.setdefault("objects_in_bin", u.counts()["in_bin"])
         return Outcome(status=status, action=action, reason=reason,
                        wall_s=time.perf_counter() - t0, **kw)
@@ -242,8 +271,10 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
             break
         reasons.append(plan.reason)
     else:
-        return outcome(PLANNING_FAILURE, f"{len(poses)} launch poses: " + "; ".join(sorted(set(reasons))))
+        return outcome(PLANNING_FAILURE, f"{len(poses)} launch poses: " + "; ".join(sorted(set(reasons))),
+                       failure="planning")
 
+    deviation_deg = float(np.degrees(lp.deviation_rad))
     before = u.object_positions()
     before_status = u.object_status()
     saved = snapshot(env)
@@ -252,7 +283,9 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
         drv.follow(plan.positions)
         prim = PRIMITIVES[action](drv, lp)
         if action in GRASPS:
-            _go(drv, ctx, goal_T=_bin_pose(env, drv.tcp_cmd(), cfg), obstacles=scene_points_world)
+            lifted = _held(u, target, drv, before)
+            _go(drv, ctx, goal_T=_bin_poses(env, drv.tcp_cmd(), cfg), obstacles=scene_points_world)
+            carried = _held(u, target, drv, before)
             drv.mark("release")
             drv.set_hand(0.0, duration_s=cfg.release_time_s)
             for _ in range(10):
@@ -266,7 +299,7 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
             drv.step()
     except PhysicsBlowUp as e:
         restore(env, saved)
-        return outcome(EXECUTION_FAILURE, f"physics blow-up ({e}); pile restored",
+        return outcome(EXECUTION_FAILURE, f"physics blow-up ({e}); pile restored", failure="blow_up",
                        peak_force_n=drv.log.peak_force_n, sim_steps=drv.log.steps)
     after = u.object_positions()
     status = u.object_status()
@@ -283,17 +316,34 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
             ok = status[target] == "bin" and before_status[target] != "bin"
         else:
             ok = status.count("bin") > before_status.count("bin")
-        return outcome(SUCCESS if ok else EXECUTION_FAILURE,
-                       "object in the bin" if ok else f"not in the bin ({prim.reason})", **kw)
+        if ok:
+            return outcome(SUCCESS, "object in the bin", **kw)
+        if prim.aborted_by_force:
+            why = "hard_force_limit"
+        elif target < 0:
+            why = "no_target"
+        elif not prim.contact:
+            why = "no_contact"
+        elif not lifted:
+            why = "slipped_on_lift"
+        elif not carried:
+            why = "dropped_in_transit"
+        else:
+            why = "missed_bin"
+        return outcome(EXECUTION_FAILURE, f"not in the bin: {why.replace('_', ' ')} ({prim.reason})",
+                       failure=why, **kw)
     if target < 0:
-        return outcome(EXECUTION_FAILURE, "facet lies on no object", **kw)
+        return outcome(EXECUTION_FAILURE, "facet lies on no object", failure="no_target", **kw)
+    fail_kind = ("hard_force_limit" if prim.aborted_by_force
+                 else "no_contact" if not prim.contact else "too_little_motion")
     if action == "push":
         ok = disp >= PUSH_MIN_MOVE_M and status[target] == "table"
         return outcome(SUCCESS if ok else EXECUTION_FAILURE,
-                       f"moved {disp * 100:.1f} cm ({prim.reason})", **kw)
+                       f"moved {disp * 100:.1f} cm ({prim.reason})", failure="" if ok else fail_kind, **kw)
     ok = (d0 - d1) >= PULL_MIN_TOWARD_M
     return outcome(SUCCESS if ok else EXECUTION_FAILURE,
-                   f"{(d0 - d1) * 100:.1f} cm toward the robot ({prim.reason})", **kw)
+                   f"{(d0 - d1) * 100:.1f} cm toward the robot ({prim.reason})",
+                   failure="" if ok else fail_kind, **kw)
 
 
 # ---- sessions -------------------------------------------------------------------------------

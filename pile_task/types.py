@@ -163,6 +163,16 @@ class Frame:
     frame_id: int = 0
 
 
+#: Failure kinds of an :class:`Outcome` (``failure``): no plan; the hand closed without
+#: touching anything; the object did not come up with the hand; it fell out between the lift
+#: and the release; the hard force limit stopped the motion; the simulation blew up; the
+#: object landed elsewhere than the bin after the release; a push/pull that did not move
+#: its target far enough; a facet that lies on no object.
+FAILURE_KINDS: tuple[str, ...] = ("planning", "no_contact", "slipped_on_lift", "dropped_in_transit",
+                                  "hard_force_limit", "blow_up", "missed_bin", "too_little_motion",
+                                  "no_target")
+
+
 @dataclass
 class Outcome:
     """The judged result of one attempted (facet, action).
@@ -181,6 +191,10 @@ class Outcome:
     sim_steps: int = 0
     wall_s: float = 0.0
     objects_in_bin: int = 0
+    #: why a failed action failed, one of FAILURE_KINDS ("" for a success)
+    failure: str = ""
+    #: how far the launch pose's palm normal leans from the primitive's nominal one, degrees
+    launch_deviation_deg: float = 0.0
 
     @property
     def success(self) -> bool:
@@ -198,4 +212,6 @@ class Outcome:
             "sim_steps": int(self.sim_steps),
             "wall_s": float(self.wall_s),
             "objects_in_bin": int(self.objects_in_bin),
+            "failure": str(self.failure),
+            "launch_deviation_deg": float(self.launch_deviation_deg),
         }

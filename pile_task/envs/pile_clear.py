@@ -16,7 +16,7 @@ from mani_skill.utils.building.ground import build_ground
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
-from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout
+from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
 from pile_task.objects import build_actor, load_object_set
 from pile_task.robot.kinematics import graspable_radii_cached
 from pile_task.robot.wam_bhand import WamBHand  # noqa: F401  (registers the agent)
@@ -39,7 +39,10 @@ class PileClearEnv(BaseEnv):
     **Randomisations:** each reset drops the chosen objects (default: the ``paper10`` set,
     the same 10 objects every episode, as in the paper) one by one, in a random order and
     random orientation, over a random point of the pile region, and lets each settle before
-    the next falls, so that they overlap and occlude each other. The object set itself is
+    the next falls, so that they overlap and occlude each other. Where the pile lies, and
+    which settled positions are dropped again, is the pile layout
+    (:data:`pile_task.envs.layout.PILE_LAYOUTS`; default ``"paper"``: the pile reaches the
+    white line but every object starts inside the graspable zone). The object set itself is
     drawn once from ``object_seed``; the pile from the episode seed. Same seed, same pile.
     Kinect depth noise (``pile_task.sensor``) is seeded per episode and frame.
 
@@ -48,7 +51,9 @@ class PileClearEnv(BaseEnv):
 
     Options (constructor keyword arguments): ``objects`` ("paper10", "manmade", "natural",
     "all", or a folder of meshes), ``num_objects``, ``object_seed``, ``depth_noise``,
-    ``camera_eye`` / ``camera_target`` (metres, world frame).
+    ``camera_eye`` / ``camera_target`` (metres, world frame), ``layout`` (a pile layout
+    name: "paper", "straddle", "far"). Reset option ``objects_in_play``: drop only these
+    object indices.
 
     The graspable zone (the paper's white line): the annulus around the robot base where a
     palm-down grasp is kinematically possible, from the fingertips at the table up to a
@@ -65,7 +70,7 @@ class PileClearEnv(BaseEnv):
                  num_objects: int | None = None, object_seed: int = 0, depth_noise: bool = True,
                  camera_eye: tuple[float, float, float] | None = None,
                  camera_target: tuple[float, float, float] | None = None,
-                 settle_max_s: float = 2.0, **kwargs):
+                 settle_max_s: float = 2.0, layout: str = "paper", **kwargs):
         if num_objects is not None and (not isinstance(num_objects, (int, np.integer)) or num_objects < 1):
             raise ValueError(f"expected num_objects to be a positive int or None, got {num_objects!r}")
         if not isinstance(objects, (str, Path)):
@@ -73,10 +78,10 @@ class PileClearEnv(BaseEnv):
         for name, v in (("camera_eye", camera_eye), ("camera_target", camera_target)):
             if v is not None and (np.shape(v) != (3,) or not np.all(np.isfinite(v))):
                 raise ValueError(f"expected {name} as 3 finite numbers (m), got {v!r}")
-        layout = CellLayout()
+        cell = CellLayout()
         self.layout = CellLayout(
-            camera_eye_m=tuple(camera_eye) if camera_eye is not None else layout.camera_eye_m,
-            camera_target_m=tuple(camera_target) if camera_target is not None else layout.camera_target_m,
+            camera_eye_m=tuple(camera_eye) if camera_eye is not None else cell.camera_eye_m,
+            camera_target_m=tuple(camera_target) if camera_target is not None else cell.camera_target_m,
         )
         if np.linalg.norm(np.subtract(self.layout.camera_eye_m, self.layout.camera_target_m)) < 0.3:
             raise ValueError("expected the camera eye at least 0.3 m from its target")
@@ -86,8 +91,17 @@ class PileClearEnv(BaseEnv):
         self.depth_noise = bool(depth_noise)
         self.settle_max_s = float(settle_max_s)
         self.grasp_r_min_m, self.grasp_r_max_m = graspable_radii_cached()
-        # The pile straddles the white line, as in the paper's Figure 1.
-        self.pile_center_xy = np.array([self.grasp_r_max_m - 0.07, 0.0])
+        self.pile_layout: PileLayout = pile_layout(layout)
+        self.pile_layout.band_radii_m(self.grasp_r_max_m)  # checks the band is non-empty
+        self.pile_center_xy = np.array([self.grasp_r_max_m + self.pile_layout.center_from_line_m, 0.0])
+        self._in_play = list(range(len(self.object_specs)))
+        self._beyond_line_set: set[int] = set()
+        #: objects that started the episode beyond the line (None before the first reset)
+        self.start_beyond_line: int | None = None
+        #: drops after the first one of each object, and objects laid down by the fallback,
+        #: in the last reset
+        self.pile_redrops = 0
+        self.pile_fallbacks = 0
         self._frame_counter = 0
         kwargs.setdefault("sim_backend", "physx_cpu")
         # Rebuild the scene at every reset: a plain reset keeps PhysX caches (contacts, solver
@@ -204,41 +218,110 @@ class PileClearEnv(BaseEnv):
                                  f"got {in_play!r}")
             order = [i for i in order if i in set(ids)]
         self._in_play = sorted(int(i) for i in order)
+        pl = self.pile_layout
+        n_band = pl.n_beyond_line(len(order))
+        # Drawn only when needed: a layout without a band ("far") keeps the original draws.
+        self._beyond_line_set = ({int(i) for i in rng.choice(order, size=n_band, replace=False)}
+                                 if n_band else set())
         self.settle_steps = 0
+        self.pile_redrops = self.pile_fallbacks = 0
         for i in order:
             self._drop(i, rng)
-        # Balls and cylinders can roll off the table: settle the whole pile, drop again what
-        # left the table, a few rounds at most.
-        for _ in range(6):
+        # Balls and cylinders can roll off the table, or beyond the layout's limits: settle
+        # the whole pile, drop again what strayed, a few rounds at most.
+        misplaced: list[int] = []
+        for _ in range(pl.redrop_rounds):
             n = self._settle(max_s=3.0)
             self.settle_steps += n
-            status = self.object_status()
-            off = [i for i in self._in_play if status[i] != "table"]
-            if not off and n < int(3.0 * self.sim_freq):  # at rest, and nothing strayed
+            misplaced = self._misplaced()
+            if not misplaced and n < int(3.0 * self.sim_freq):  # at rest, and nothing strayed
                 break
-            for i in off:
+            for i in misplaced:
                 self._drop(i, rng)
+                self.pile_redrops += 1
+        if pl.settle_rule != "table":
+            # Still misplaced after every round: lay it down where it can be grasped, so the
+            # pile is always clearable (a bounded number of tries; never loops forever).
+            for _ in range(3):
+                misplaced = self._misplaced()
+                if not misplaced:
+                    break
+                for i in misplaced:
+                    self._lay_down_safely(i, rng)
+                    self.pile_fallbacks += 1
+                self.settle_steps += self._settle(max_s=3.0)
         self._check_sane()
         self._initial_positions = self.object_positions()
+        self.start_beyond_line = self.objects_beyond_line()
+
+    def _misplaced(self) -> list[int]:
+        """In-play objects whose settled position the pile layout forbids (to drop again)."""
+        status = self.object_status()
+        pl = self.pile_layout
+        if pl.settle_rule == "table":
+            return [i for i in self._in_play if status[i] != "table"]
+        d = self.object_distances_m()
+        out = []
+        for i in self._in_play:
+            if i in self._beyond_line_set:
+                ok = self.grasp_r_max_m < d[i] <= pl.max_reach_m
+            else:
+                r_max = self.grasp_r_max_m if pl.settle_rule == "zone" else pl.max_reach_m
+                ok = self.grasp_r_min_m <= d[i] <= r_max
+            if status[i] != "table" or not ok:
+                out.append(i)
+        return out
 
     def _drop(self, i: int, rng: np.random.Generator) -> None:
-        """Drop object i with a random orientation over a random point of the pile region."""
-        r = self.layout.pile_radius_m * math.sqrt(rng.uniform())
-        a = rng.uniform(0, 2 * math.pi)
-        xy = self.pile_center_xy + r * np.array([math.cos(a), math.sin(a)])
+        """Drop object i with a random orientation over a random point of its region: the
+        pile's disc, or the band beyond the line for the layout's beyond-the-line objects."""
+        pl = self.pile_layout
+        if i in self._beyond_line_set:
+            r0, r1 = pl.band_radii_m(self.grasp_r_max_m)
+            r = math.sqrt(rng.uniform(r0 ** 2, r1 ** 2))  # uniform over the band's area
+            a = rng.uniform(-pl.band_half_angle_rad, pl.band_half_angle_rad)
+            base = np.asarray(self.layout.robot_base_m[:2], float)
+            xy = base + r * np.array([math.cos(a), math.sin(a)])
+            near_m = 0.15  # alone on the table out there: drop it from just above its neighbours
+        else:
+            r = pl.drop_radius_m * math.sqrt(rng.uniform())
+            a = rng.uniform(0, 2 * math.pi)
+            xy = self.pile_center_xy + r * np.array([math.cos(a), math.sin(a)])
+            near_m = None
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
         half_h = 0.5 * float(np.linalg.norm(self.object_specs[i].extents_m))
-        z = max(self._pile_top_z(), 0.0) + half_h + 0.03 + rng.uniform(0, self.layout.drop_height_m - 0.1)
-        self.objs[i].set_pose(sapien.Pose(p=[xy[0], xy[1], z], q=q))
-        self.objs[i].set_linear_velocity(torch.zeros(1, 3))
-        self.objs[i].set_angular_velocity(torch.zeros(1, 3))
+        top_z = self._pile_top_z(xy, near_m) if near_m is not None else self._pile_top_z()
+        z = max(top_z, 0.0) + half_h + 0.03 + rng.uniform(0, self.layout.drop_height_m - 0.1)
+        self._place(i, [xy[0], xy[1], z], q)
         self.settle_steps += self._settle()
 
-    def _pile_top_z(self) -> float:
-        zs = list(self.object_positions()[:, 2])
-        on = [z for z, o in zip(zs, self.objs) if z > -0.2]
-        return max(on) if on else 0.0
+    def _lay_down_safely(self, i: int, rng: np.random.Generator) -> None:
+        """Put object i just above the table, upright with a random heading, at a seeded
+        point well inside the graspable zone, nearer the robot than the pile (the re-drops'
+        last resort: a flat, free spot where it stays)."""
+        r = rng.uniform(self.grasp_r_min_m + 0.15, self.grasp_r_min_m + 0.25)
+        a = rng.uniform(-0.35, 0.35)
+        base = np.asarray(self.layout.robot_base_m[:2], float)
+        xy = base + r * np.array([math.cos(a), math.sin(a)])
+        yaw = rng.uniform(0, 2 * math.pi)
+        q = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        half_h = 0.5 * float(np.linalg.norm(self.object_specs[i].extents_m))
+        self._place(i, [xy[0], xy[1], max(self._pile_top_z(xy, 0.15), 0.0) + half_h + 0.01], q)
+        self.settle_steps += self._settle()
+
+    def _place(self, i: int, p, q) -> None:
+        self.objs[i].set_pose(sapien.Pose(p=p, q=q))
+        self.objs[i].set_linear_velocity(torch.zeros(1, 3))
+        self.objs[i].set_angular_velocity(torch.zeros(1, 3))
+
+    def _pile_top_z(self, xy: np.ndarray | None = None, within_m: float | None = None) -> float:
+        """Highest object frame on the cell, or of those within ``within_m`` of ``xy``."""
+        p = self.object_positions()
+        on = p[:, 2] > -0.2  # parked objects wait on the floor
+        if xy is not None and within_m is not None:
+            on &= np.linalg.norm(p[:, :2] - np.asarray(xy)[None], axis=1) <= within_m
+        return float(p[on, 2].max()) if on.any() else 0.0
 
     def _settle(self, lin_tol: float = 0.01, ang_tol: float = 0.1, max_s: float | None = None) -> int:
         """Step physics until every object is at rest (or ``max_s``, default ``settle_max_s``);
@@ -293,6 +376,18 @@ class PileClearEnv(BaseEnv):
         s = self.object_status()
         return dict(in_bin=s.count("bin"), on_table=s.count("table"), on_floor=s.count("floor"),
                     other=s.count("other"), total=len(s))
+
+    def object_distances_m(self) -> np.ndarray:
+        """(n,) horizontal distances of the objects' frames from the robot base, m."""
+        p = self.object_positions()
+        return np.linalg.norm(p[:, :2] - np.asarray(self.layout.robot_base_m[:2]), axis=1)
+
+    def objects_beyond_line(self) -> int:
+        """How many in-play objects lie on the table with their centre beyond the white line
+        (``grasp_r_max_m``): they must be pulled in before they can be grasped."""
+        status = self.object_status()
+        d = self.object_distances_m()
+        return sum(1 for i in self._in_play if status[i] == "table" and d[i] > self.grasp_r_max_m)
 
     def in_graspable_zone(self, points_world: np.ndarray) -> np.ndarray:
         """Whether points (..., 3) lie inside the graspable zone (horizontal distance test)."""

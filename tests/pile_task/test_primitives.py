@@ -16,6 +16,7 @@ from pile_task.primitives import (
     PrimitiveConfig,
     fingertip_offset,
     first_contact,
+    grasp_palm_normal,
     hand_contact_points,
     launch_pose,
     launch_pose_candidates,
@@ -126,12 +127,20 @@ def test_launch_pose_geometry(action, normal):
     assert np.allclose(R.T @ R, np.eye(3), atol=1e-9) and np.linalg.det(R) == pytest.approx(1.0)
     # palm z = -normal (palm parallel to the facet, facing it), a push's along push_direction;
     # the approach goes along it
-    want_z = push_direction(f.normal, cfg) if action == "push" else -f.normal
+    # (a grasp on a facet facing up within grasp_level_max_rad: the palm level)
+    grasp = action in ("grasp_p", "grasp_s")
+    want_z = (push_direction(f.normal, cfg) if action == "push"
+              else grasp_palm_normal(f.normal, cfg) if grasp else -f.normal)
+    if grasp:
+        assert np.allclose(want_z, [0.0, 0.0, -1.0])  # every normal here is within 35 deg of up
     assert np.allclose(R[:, 2], want_z, atol=1e-9)
     assert np.allclose(lp.approach_dir, R[:, 2])
-    # x along the chosen axis (either sign)
+    assert lp.deviation_rad == pytest.approx(0.0, abs=1e-9)
+    # x along the chosen axis (either sign), projected across the palm normal
     k = 1 if action == "grasp_s" else 0
-    assert abs(float(np.dot(R[:, 0], f.axes[k]))) == pytest.approx(1.0, abs=1e-6 if action == "push" else 1e-9) \
+    ax = f.axes[k] - np.dot(f.axes[k], R[:, 2]) * R[:, 2]
+    ax /= np.linalg.norm(ax)
+    assert abs(float(np.dot(R[:, 0], ax))) == pytest.approx(1.0, abs=1e-6 if action == "push" else 1e-9) \
         or action == "push"
     # the hand's first contact is the standoff away along the approach
     contact, travel = first_contact(T, lp.flex_rad, f.cog, f.normal)
@@ -146,7 +155,8 @@ def test_launch_pose_geometry(action, normal):
         assert lp.flex_rad == pytest.approx(want)
         # a cup-like pre-shape touches with its fingertips
         _, tip = fingertip_offset(lp.flex_rad)
-        assert float(np.dot(off, f.normal)) == pytest.approx(tip + cfg.standoff_m, abs=1e-9)
+        if np.allclose(f.normal, [0.0, 0.0, 1.0]):
+            assert float(np.dot(off, f.normal)) == pytest.approx(tip + cfg.standoff_m, abs=1e-9)
     else:
         assert lp.flex_rad == pytest.approx(cfg.fist_flex_rad)
     if action == "pull":
@@ -214,7 +224,8 @@ def test_flip_and_tilt():
     assert float(np.dot(c.approach_dir, -f.normal)) == pytest.approx(math.cos(t))
     to_robot = (BASE - f.cog)[:2]
     assert float(np.dot(c.approach_dir[:2], to_robot)) < 0
-    assert len(launch_pose_candidates(f, "grasp_s", BASE)) == 2
+    # grasps: the nominal pose and the cone (0, 15, 30 deg toward the robot), both wrist turns
+    assert len(launch_pose_candidates(f, "grasp_s", BASE)) == 6
     assert len(launch_pose_candidates(f, "push", BASE)) == 2 * len(MOVE_TILTS_RAD)
     # tilts that would leave the palm facing the facet edge-on are left out
     steep = make_facet(normal=(-0.6, 0.0, 0.8))
@@ -278,3 +289,35 @@ def test_tcp_jacobian_matches_finite_differences():
             assert np.allclose(W, -W.T, atol=1e-5)
             assert np.allclose(J[:3, i], v, atol=1e-5)
             assert np.allclose(J[3:, i], w, atol=1e-5)
+
+
+# ---- grasp palm normal and the launch cone --------------------------------------------------
+def test_grasp_palm_level_up_to_the_threshold_then_parallel():
+    cfg = PrimitiveConfig()
+    for deg in (0.0, 20.0, 34.0):
+        n = np.array([math.sin(math.radians(deg)), 0.0, math.cos(math.radians(deg))])
+        assert np.allclose(grasp_palm_normal(n, cfg), [0.0, 0.0, -1.0])
+    n = np.array([math.sin(math.radians(50.0)), 0.0, math.cos(math.radians(50.0))])
+    assert np.allclose(grasp_palm_normal(n, cfg), -n)
+
+
+def test_grasp_candidates_nominal_first_then_a_bounded_cone():
+    cfg = PrimitiveConfig()
+    side = make_facet(cog=(0.75, 0.1, 0.04), normal=(-0.7, 0.0, 0.71))  # 45 deg, toward the robot
+    cands = launch_pose_candidates(side, "grasp_s", BASE, cfg)
+    devs = [c.deviation_rad for c in cands]
+    assert devs[0] == pytest.approx(0.0) and devs[1] == pytest.approx(0.0)  # both wrist turns
+    assert np.allclose(cands[0].approach_dir, -side.normal)
+    assert devs == sorted(devs) and max(devs) <= cfg.grasp_cone_rad + 1e-9
+    assert len(cands) > 4
+    for c in cands:
+        assert float(np.dot(c.approach_dir, -side.normal)) >= math.cos(MAX_PALM_TO_FACET_RAD) - 1e-9
+        contact, travel = first_contact(c.tcp_world, c.flex_rad, side.cog, side.normal)
+        assert travel == pytest.approx(cfg.standoff_m, abs=1e-9)
+    # some candidate leans toward straight down
+    assert min(float(c.approach_dir[2]) for c in cands) < float(-side.normal[2]) - 0.1
+    # a level grasp can only lean toward the robot
+    top = make_facet()
+    cands = launch_pose_candidates(top, "grasp_p", BASE, cfg)
+    assert all(c.approach_dir[0] >= -1e-9 for c in cands)  # the palm tips over from the robot side
+    assert len({round(c.deviation_rad, 6) for c in cands}) == 3  # 0, 15 and 30 deg

@@ -1,0 +1,368 @@
+"""The grasp bench (``pile grasp-bench``): every object alone on the table, both grasps.
+
+Each trial of an object group (an object kind of a named set, or one mesh of a user folder):
+
+1. reset ``PileClear-v1`` with only that object in play (``objects_in_play``), then drop it
+   from 1 cm above its own height with a seeded random orientation at a seeded point inside
+   the graspable zone (distance ``r_range_m`` from the base, bearing ``bearing_range_rad``),
+   and let it come to rest;
+2. capture one RGB-D frame (Kinect noise on by default) and run the real facet pipeline;
+3. pick a facet by the **rule** of :func:`choose_bench_facet`: of the facets whose
+   ground-truth target is the object (privileged), the one with the most pixels among those
+   facing up within 45 degrees, or the largest one when none faces up;
+4. run ``grasp_p`` and ``grasp_s`` on that facet, each from the same exact simulator state
+   (:func:`pile_task.interaction.snapshot` / ``restore``) and judge it like ``pile eval``:
+   success when the object lies in the bin.
+
+Per group it reports the success rate of each grasp, of the better of the two per trial
+("at least one of the two grasps worked", the figure the issue's targets are on), and the
+failure kinds of :data:`pile_task.types.FAILURE_KINDS` (planning, no contact, slipped on
+lift, dropped in transit, hard force limit, ...). Output: ``trials.jsonl`` (one line per
+trial, resumable), ``grasp_bench.json`` and ``grasp_bench.md``.
+
+Units (group, trial) depend only on the seed, so the results do not depend on the number of
+workers; a finished unit is never run again after an interruption.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import math
+import multiprocessing
+import re
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pile_task.types import FAILURE_KINDS, GRASPS
+
+__all__ = ["GraspBenchArgs", "main", "choose_bench_facet", "object_groups", "summarize_bench",
+           "bench_markdown", "render"]
+
+#: A facet "faces up" for the bench's rule when its normal is within this of vertical.
+UP_FACET_RAD = math.radians(45.0)
+
+
+@dataclass
+class GraspBenchArgs:
+    """Grasp each object alone: success per object kind, grasp and failure reason."""
+
+    #: object set ("paper10", "all", "manmade", "natural") or a folder of meshes
+    objects: str = "paper10"
+    #: seed of the object set's dimensions and materials
+    object_seed: int = 0
+    #: trials per object group (kind of a named set, mesh of a folder)
+    trials: int = 20
+    #: base seed; trial t of group g draws its pose from (seed, g, t)
+    seed: int = 0
+    #: grasps tried on each trial's facet
+    grasps: tuple[str, ...] = GRASPS
+    #: Kinect depth noise on the frame the facets come from
+    depth_noise: bool = True
+    #: distance of the drop point from the robot base, m (inside the graspable zone)
+    r_range_m: tuple[float, float] = (0.50, 0.78)
+    #: bearing of the drop point, rad (0 = straight out from the robot)
+    bearing_range_rad: tuple[float, float] = (-0.35, 0.35)
+    #: worker processes
+    workers: int = 1
+    #: results folder (trials.jsonl, grasp_bench.json, grasp_bench.md)
+    out: str = "results/grasp_bench"
+    #: only these groups (names as in the table); default all
+    only: tuple[str, ...] = ()
+    #: write one video per group and grasp (the first trial) into out/videos
+    video: bool = False
+
+
+# ---- groups and the facet rule --------------------------------------------------------------
+def _group_name(spec_name: str) -> str:
+    # "rock_6" -> "rock"; a folder mesh "mug_0" -> "mug"
+    return re.sub(r"_\d+$", "", spec_name)
+
+
+def object_groups(specs) -> dict[str, list[int]]:
+    """Group name -> indices of the set's objects (paper10's two rocks form one group)."""
+    groups: dict[str, list[int]] = {}
+    for i, s in enumerate(specs):
+        groups.setdefault(_group_name(s.name), []).append(i)
+    return groups
+
+
+def choose_bench_facet(facets, frame, target: int):
+    """The bench's facet rule (see the module docstring); None when no facet is on the object."""
+    from pile_task.interaction import facet_target
+
+    own = [f for f in facets if facet_target(f, frame) == target]
+    if not own:
+        return None
+    up = [f for f in own if float(f.normal[2]) >= math.cos(UP_FACET_RAD)]
+    return max(up or own, key=lambda f: int(np.count_nonzero(f.mask)))
+
+
+# ---- one trial ------------------------------------------------------------------------------
+def _check_args(args: GraspBenchArgs) -> None:
+    if args.trials < 1:
+        raise ValueError(f"expected trials >= 1, got {args.trials}")
+    if args.workers < 1:
+        raise ValueError(f"expected workers >= 1, got {args.workers}")
+    bad = [g for g in args.grasps if g not in GRASPS]
+    if bad or not args.grasps:
+        raise ValueError(f"expected grasps among {GRASPS}, got {tuple(args.grasps)}")
+    lo, hi = args.r_range_m
+    if not 0.0 < lo <= hi:
+        raise ValueError(f"expected 0 < r_range_m[0] <= r_range_m[1], got {args.r_range_m}")
+
+
+class BenchRunner:
+    """One env and planner; ``run(group, g, obj, trial)`` plays one seeded trial."""
+
+    def __init__(self, args: GraspBenchArgs):
+        import gymnasium as gym
+
+        import pile_task  # noqa: F401  (registers PileClear-v1)
+        from pile_task.interaction import make_context
+
+        self.args = args
+        self.env = gym.make("PileClear-v1", obs_mode="none", objects=args.objects,
+                            object_seed=args.object_seed, depth_noise=args.depth_noise,
+                            control_mode="pd_joint_pos",
+                            render_mode="rgb_array" if args.video else None)
+        self.recorder = None
+        if args.video:
+            from mani_skill.utils.wrappers import RecordEpisode
+
+            self.recorder = RecordEpisode(self.env, str(Path(args.out) / "videos"), save_trajectory=False,
+                                          save_video=True, video_fps=5, save_on_reset=False,
+                                          save_video_trigger=lambda n: n % 4 == 0)
+        self.u = self.env.unwrapped
+        (self.recorder or self.env).reset(seed=0)
+        self.ctx = make_context(self.env)
+
+    def place(self, obj: int, rng: np.random.Generator) -> None:
+        """Drop object ``obj`` at a seeded point of the zone with a random orientation."""
+        import sapien
+        import torch
+
+        u = self.u
+        r = float(rng.uniform(*self.args.r_range_m))
+        a = float(rng.uniform(*self.args.bearing_range_rad))
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        z = 0.5 * float(np.linalg.norm(u.object_specs[obj].extents_m)) + 0.01
+        u.objs[obj].set_pose(sapien.Pose(p=[r * math.cos(a), r * math.sin(a), z], q=[float(v) for v in q]))
+        u.objs[obj].set_linear_velocity(torch.zeros(1, 3))
+        u.objs[obj].set_angular_velocity(torch.zeros(1, 3))
+        u._settle(max_s=3.0)
+
+    def run(self, group: str, g: int, obj: int, trial: int) -> dict:
+        from pile_task.interaction import execute, restore, snapshot
+        from pile_task.perception import detect_facets, scene_points_from_depth
+
+        t0 = time.perf_counter()
+        u = self.u
+        env_seed = int(np.random.default_rng([self.args.seed, g, trial]).integers(2**31))
+        u.reset(seed=env_seed, options=dict(reconfigure=True, objects_in_play=[obj]))
+        self.place(obj, np.random.default_rng([self.args.seed, g, trial, 1]))
+        start = u.object_positions()[obj].copy()
+        rec = dict(group=group, trial=trial, object=obj, object_name=u.object_specs[obj].name,
+                   env_seed=env_seed, start_xyz=[round(float(v), 4) for v in start],
+                   start_r_m=round(float(np.linalg.norm(start[:2])), 4), on_table=u.object_status()[obj] == "table")
+        frame = u.capture_frame()
+        depth = frame.depth_m.copy()
+        if frame.robot_mask is not None:
+            depth[frame.robot_mask] = 0.0
+        facets = detect_facets(depth, frame.K, frame.cam2world, rgb=frame.rgb,
+                               support_plane=frame.support_plane, frame_id=frame.frame_id)
+        facet = choose_bench_facet(facets, frame, obj)
+        rec["n_facets"] = len(facets)
+        rec["grasps"] = {}
+        if facet is None or not rec["on_table"]:
+            rec["status"] = "no_facet" if rec["on_table"] else "off_table"
+            rec["wall_s"] = round(time.perf_counter() - t0, 3)
+            return rec
+        rec.update(status="ok", facet_normal=[round(float(v), 3) for v in facet.normal],
+                   facet_lengths_m=[round(float(v), 4) for v in facet.lengths],
+                   facet_cog=[round(float(v), 4) for v in facet.cog],
+                   facet_tilt_deg=round(math.degrees(math.acos(min(1.0, max(-1.0, float(facet.normal[2]))))), 1))
+        points = scene_points_from_depth(depth, frame.K, frame.cam2world, stride=2)
+        saved = snapshot(self.env)
+        for k, action in enumerate(self.args.grasps):
+            if k:
+                restore(self.env, saved)
+            film = self.recorder is not None and trial == 0
+            env = self.recorder if film else u
+            out = execute(env, facet, action, frame, self.ctx, scene_points_world=points)
+            if film:
+                self.recorder.flush_video(name=f"{group}_{action}")
+            rec["grasps"][action] = dict(status=out.status, failure=out.failure, reason=out.reason,
+                                         peak_force_n=round(out.peak_force_n, 2),
+                                         launch_deviation_deg=round(out.launch_deviation_deg, 1))
+        rec["wall_s"] = round(time.perf_counter() - t0, 3)
+        return rec
+
+    def close(self) -> None:
+        (self.recorder or self.env).close()
+
+
+# ---- workers -----------------------------------------------------------------------------
+_RUNNER: BenchRunner | None = None
+
+
+def _worker_init(args_dict: dict) -> None:
+    global _RUNNER
+    args = GraspBenchArgs(**args_dict)
+    _RUNNER = BenchRunner(args)
+
+
+def _worker_run(unit: tuple) -> dict:
+    assert _RUNNER is not None
+    return _RUNNER.run(*unit)
+
+
+# ---- summary ---------------------------------------------------------------------------------
+def summarize_bench(records: list[dict], grasps: tuple[str, ...]) -> dict:
+    """Per group: trials, success counts and rates per grasp and of the better one, failure
+    kinds per grasp. Trials without a facet count as failures of every grasp ("no_facet")."""
+    out: dict = {}
+    for rec in records:
+        row = out.setdefault(rec["group"], dict(trials=0, no_facet=0, success={g: 0 for g in grasps},
+                                                 better=0, failures={g: Counter() for g in grasps}))
+        row["trials"] += 1
+        if rec["status"] != "ok":
+            row["no_facet"] += 1
+            for g in grasps:
+                row["failures"][g][rec["status"]] += 1
+            continue
+        any_ok = False
+        for g in grasps:
+            r = rec["grasps"].get(g)
+            if r is None:
+                continue
+            if r["status"] == "success":
+                row["success"][g] += 1
+                any_ok = True
+            else:
+                row["failures"][g][r["failure"] or r["status"]] += 1
+        row["better"] += int(any_ok)
+    for row in out.values():
+        n = row["trials"]
+        row["rate"] = {g: row["success"][g] / n for g in grasps}
+        row["better_rate"] = row["better"] / n
+        row["failures"] = {g: dict(sorted(c.items())) for g, c in row["failures"].items()}
+    return out
+
+
+def bench_markdown(summary: dict, grasps: tuple[str, ...]) -> str:
+    head = ("| object | trials | " + " | ".join(f"{g} success" for g in grasps)
+            + " | better of the two | failures (" + ", ".join(grasps) + ") |")
+    lines = [head, "|---|---:|" + "---:|" * len(grasps) + "---:|---|"]
+    tot_n = tot_b = 0
+    for name, row in summary.items():
+        n = row["trials"]
+        tot_n += n
+        tot_b += row["better"]
+        cells = [f"{row['success'][g]}/{n} ({100 * row['rate'][g]:.0f} %)" for g in grasps]
+        fails = "; ".join(
+            f"{g}: " + (", ".join(f"{k} {v}" for k, v in row["failures"][g].items()) or "-") for g in grasps)
+        lines.append(f"| {name} | {n} | " + " | ".join(cells)
+                     + f" | {row['better']}/{n} ({100 * row['better_rate']:.0f} %) | {fails} |")
+    if tot_n:
+        lines.append(f"| **all** | {tot_n} | " + " | ".join("" for _ in grasps)
+                     + f" | {tot_b}/{tot_n} ({100 * tot_b / tot_n:.0f} %) | |")
+    return "\n".join(lines)
+
+
+def _read_done(path: Path) -> list[dict]:
+    from eval.logs import read_jsonl, repair_jsonl
+
+    if not path.exists():
+        return []
+    repair_jsonl(path)
+    return list(read_jsonl(path))
+
+
+def main(args: GraspBenchArgs) -> dict:
+    """Run (or resume) the bench; return ``summary`` {group: ...}, ``markdown``, ``records``
+    and the output paths."""
+    from pile_task.objects import load_object_set
+
+    _check_args(args)
+    t0 = time.perf_counter()
+    specs = load_object_set(str(args.objects), seed=args.object_seed)  # errors early on bad input
+    groups = object_groups(specs)
+    if args.only:
+        unknown = [g for g in args.only if g not in groups]
+        if unknown:
+            raise ValueError(f"expected groups among {sorted(groups)}, got {unknown}")
+        groups = {g: v for g, v in groups.items() if g in args.only}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(args).items()
+           if k not in ("workers", "out", "video", "only")}
+    cfg_path = out / "config.json"
+    if cfg_path.exists():
+        old = json.loads(cfg_path.read_text())
+        if old != cfg:
+            raise ValueError(f"{out} holds a bench run with other settings ({old}); expected {cfg}: "
+                             "use another --out")
+    else:
+        cfg_path.write_text(json.dumps(cfg, indent=1, sort_keys=True))
+    names = list(object_groups(specs))
+    units = [(name, names.index(name), idx[t % len(idx)], t)
+             for name, idx in groups.items() for t in range(args.trials)]
+    trials_path = out / "trials.jsonl"
+    done = {(r["group"], r["trial"]): r for r in _read_done(trials_path)}
+    todo = [u for u in units if (u[0], u[3]) not in done]
+    from tqdm import tqdm
+
+    with open(trials_path, "a") as fh:
+        def write(rec):
+            done[(rec["group"], rec["trial"])] = rec
+            fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+
+        bar = tqdm(total=len(units), initial=len(units) - len(todo), desc="grasp bench", unit="trial",
+                   disable=None)
+        if todo and args.workers == 1:
+            runner = BenchRunner(args)
+            try:
+                for unit in todo:
+                    write(runner.run(*unit))
+                    bar.update()
+            finally:
+                runner.close()
+        elif todo:
+            ctx = multiprocessing.get_context("spawn")
+            with cf.ProcessPoolExecutor(args.workers, mp_context=ctx, initializer=_worker_init,
+                                        initargs=(asdict(args),)) as pool:
+                # Written as they finish; the report orders them by unit.
+                futs = [pool.submit(_worker_run, u) for u in todo]
+                for fut in cf.as_completed(futs):
+                    write(fut.result())
+                    bar.update()
+        bar.close()
+    records = [done[(u[0], u[3])] for u in units]
+    summary = summarize_bench(records, tuple(args.grasps))
+    md = bench_markdown(summary, tuple(args.grasps))
+    header = (f"Grasp bench: objects {args.objects} (object seed {args.object_seed}), {args.trials} trials per "
+              f"object, seed {args.seed}, depth noise {'on' if args.depth_noise else 'off'}, drop distance "
+              f"{args.r_range_m[0]:.2f}-{args.r_range_m[1]:.2f} m")
+    (out / "grasp_bench.md").write_text(header + "\n\n" + md + "\n")
+    (out / "grasp_bench.json").write_text(json.dumps(dict(config=cfg, summary=summary), indent=1))
+    return dict(summary=summary, markdown=header + "\n\n" + md, records=records,
+                paths=dict(trials=str(trials_path), json=str(out / "grasp_bench.json"),
+                           markdown=str(out / "grasp_bench.md")),
+                wall_s=time.perf_counter() - t0, failure_kinds=FAILURE_KINDS)
+
+
+def render(result: dict) -> str:
+    return result["markdown"] + f"\n\n({result['wall_s']:.0f} s; {result['paths']['markdown']})"
+
+
+if __name__ == "__main__":
+    import tyro
+
+    print(render(main(tyro.cli(GraspBenchArgs))))

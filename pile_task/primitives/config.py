@@ -1,0 +1,92 @@
+"""Parameters of the compliant primitives, and the blow-up error."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pile_task.robot import description as desc
+
+
+@dataclass(frozen=True)
+class PrimitiveConfig:
+    """Parameters of the compliant primitives (SI units)."""
+
+    #: free distance between the pre-shaped fingertips and the facet at the launch pose, m
+    standoff_m: float = 0.06
+    #: servo speed toward the facet, m/s
+    approach_speed_m_s: float = 0.10
+    #: wrist force magnitude that counts as contact, N
+    contact_force_n: float = 3.0
+    #: contact force on any finger link that counts as contact, N
+    finger_contact_n: float = 2.0
+    #: how far past the facet the approach may go before giving up, m
+    approach_overshoot_m: float = 0.06
+    #: any wrist force above this stops the motion at once, N
+    hard_force_limit_n: float = 90.0
+    #: push: distance along the normal after contact, m; force that ends the push, N
+    push_distance_m: float = 0.05
+    push_force_limit_n: float = 45.0
+    push_speed_m_s: float = 0.05
+    #: pull: distance toward the robot, m; pressing force kept along the normal, N
+    pull_distance_m: float = 0.10
+    pull_press_force_n: float = 8.0
+    pull_force_limit_n: float = 45.0
+    pull_speed_m_s: float = 0.05
+    #: pull: where the hand's first contact lands, as a fraction of the facet's half extent
+    #: beyond its COG (away from the robot): pulling at the near half tips a block over its
+    #: near edge instead of dragging it
+    pull_contact_far_frac: float = 0.5
+    #: push: the push goes at most this far below the horizontal (a push along the normal of
+    #: a tilted facet presses the object into its supports and jams) ...
+    push_max_descent_rad: float = math.radians(20.0)
+    #: ... unless the facet faces up within this angle, where it has no horizontal direction
+    push_flat_facet_rad: float = math.radians(15.0)
+    #: grasp: a facet facing up within this angle is grasped with the palm level (see
+    #: :func:`pile_task.primitives.launch.grasp_palm_normal`)
+    grasp_level_max_rad: float = math.radians(35.0)
+    #: grasp: the palm normal may deviate this far from the nominal one when that pose is out
+    #: of reach or collides (leaning toward straight down and/or toward the robot)
+    grasp_cone_rad: float = math.radians(35.0)
+    #: admittance gain: TCP speed per newton of force error, (m/s)/N
+    comply_gain_m_s_per_n: float = 0.004
+    comply_speed_limit_m_s: float = 0.06
+    #: grasp: finger closing time, s; pressing force kept against the support, N
+    close_time_s: float = 1.0
+    grasp_press_force_n: float = 4.0
+    hold_time_s: float = 0.3
+    #: grasp: follow the rising fingertips down while closing (see run_grasp), the fastest
+    #: the palm follows them, m/s, and the press above which it stops following, N
+    tip_hold: bool = True
+    tip_hold_speed_m_s: float = 0.08
+    grasp_tip_hold_max_force_n: float = 10.0
+    lift_height_m: float = 0.22
+    lift_speed_m_s: float = 0.15
+    #: extra half-aperture beyond the facet's half length, m
+    aperture_margin_m: float = 0.035
+    #: pre-shape flexion limits for grasps, rad
+    preshape_min_rad: float = math.radians(5.0)
+    preshape_max_rad: float = math.radians(70.0)
+    #: flexion of the fist used for pushes and pulls, rad
+    fist_flex_rad: float = math.radians(110.0)
+    #: closed finger target, rad
+    closed_flex_rad: float = desc.PROXIMAL_LIMIT_RAD
+    #: release height of the TCP above the bin rim, m
+    bin_release_height_m: float = 0.25
+    release_time_s: float = 0.8
+    #: retreat along the normal after a push or pull, m
+    retreat_m: float = 0.10
+    #: never command the TCP lower than this above the table top, m
+    min_tcp_height_m: float = 0.005
+    #: an object faster than this means the simulation blew up, m/s
+    blowup_speed_m_s: float = 6.0
+
+    @property
+    def max_approach_m(self) -> float:
+        """Longest guarded approach, m: the standoff, the allowed overshoot past the facet,
+        and 5 cm for the error of a facet's COG."""
+        return self.standoff_m + self.approach_overshoot_m + 0.05
+
+
+class PhysicsBlowUp(RuntimeError):
+    """Non-finite or absurd object states during a primitive."""

@@ -1,0 +1,183 @@
+"""The arm driver: joint-target stepping of the env, Cartesian velocity steps by damped least
+squares on the analytic Jacobian, the F/T history and the blow-up watch."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dataclasses import dataclass, field
+
+from pile_task.robot import description as desc
+from pile_task.robot.kinematics import FLANGE_TO_TCP_M
+
+from .config import PhysicsBlowUp, PrimitiveConfig
+
+
+def tcp_pose_and_jacobian(q: np.ndarray, base_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World TCP pose (4, 4) and geometric Jacobian (6, 7) (linear rows first)."""
+    frames = desc.wam_forward_kinematics(q)
+    T0 = base_world.copy()
+    T0[:3, 3] = base_world[:3, 3] + base_world[:3, 2] * desc.SHOULDER_HEIGHT_M
+    Ts = [T0] + [T0 @ F for F in frames]
+    T_tcp = Ts[-1].copy()
+    T_tcp[:3, 3] += T_tcp[:3, 2] * FLANGE_TO_TCP_M
+    p = T_tcp[:3, 3]
+    J = np.zeros((6, 7))
+    for i in range(7):
+        zi, pi = Ts[i][:3, 2], Ts[i][:3, 3]
+        J[:3, i] = np.cross(zi, p - pi)
+        J[3:, i] = zi
+    return T_tcp, J
+
+
+def rotation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Axis-angle vector (world) rotating R onto R_des."""
+    Re = R_des @ R.T
+    c = max(-1.0, min(1.0, (np.trace(Re) - 1) / 2))
+    ang = math.acos(c)
+    if ang < 1e-9:
+        return np.zeros(3)
+    axis = np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
+    s = np.linalg.norm(axis)
+    if s < 1e-9:
+        return np.zeros(3)
+    return axis / s * ang
+
+
+@dataclass
+class MotionLog:
+    """What one primitive did: forces over time and phase marks, for plots and judging."""
+
+    t_s: list = field(default_factory=list)
+    force_n: list = field(default_factory=list)  # |F| of the wrist sensor
+    phases: list = field(default_factory=list)  # (t_s, name)
+    contact_t_s: float | None = None
+    peak_force_n: float = 0.0
+    steps: int = 0
+
+
+class ArmDriver:
+    """Steps the env in ``pd_joint_pos`` with commanded arm and hand targets.
+
+    Keeps the commanded joint configuration (the controller's reference), the hand command,
+    the F/T history and a blow-up watch. ``env`` is the (possibly wrapped) gymnasium env: a
+    ``RecordEpisode`` wrapper around it records every step.
+    """
+
+    def __init__(self, env, config: PrimitiveConfig = PrimitiveConfig()):
+        self.env = env
+        self.u = env.unwrapped
+        self.agent = self.u.agent
+        self.config = config
+        self.dt = 1.0 / self.u.control_freq
+        q = self.agent.robot.get_qpos()[0].numpy().astype(np.float64)
+        self.q_cmd = q[:7].copy()
+        self.spread = float(q[7])
+        self.flex = np.array([q[9], q[10], q[11]], dtype=float)
+        self.base_world = self.agent.robot.pose.sp.to_transformation_matrix()
+        self.log = MotionLog()
+        self._t = 0.0
+
+    # ---- low level ----------------------------------------------------------------------
+    def qpos_full(self) -> np.ndarray:
+        return self.agent.robot.get_qpos()[0].numpy().astype(np.float64)
+
+    def measured_flex(self) -> np.ndarray:
+        """The three proximal flexions as they are (a blocked finger lags its command), rad."""
+        q = self.qpos_full()
+        return np.array([q[9], q[10], q[11]], dtype=float)
+
+    def planning_qpos(self) -> np.ndarray:
+        """Full qpos with the arm at its command and the hand at its pre-shape targets."""
+        q = self.qpos_full()
+        q[:7] = self.q_cmd
+        return q
+
+    def action(self) -> np.ndarray:
+        hand = self.agent.hand_action(self.spread, tuple(self.flex))
+        return np.concatenate([self.q_cmd, hand]).astype(np.float32)
+
+    def step(self) -> np.ndarray:
+        """One control step; returns the wrist wrench (6,) after it."""
+        self.env.step(self.action())
+        self.log.steps += 1
+        self._t += self.dt
+        w = self.agent.wrist_wrench()
+        f = float(np.linalg.norm(w[:3]))
+        self.log.t_s.append(self._t)
+        self.log.force_n.append(f)
+        self.log.peak_force_n = max(self.log.peak_force_n, f)
+        speeds = self.u.object_speeds()
+        if not np.all(np.isfinite(speeds)) or speeds.max() > self.config.blowup_speed_m_s:
+            raise PhysicsBlowUp(f"object speed {float(np.nanmax(speeds)):.1f} m/s")
+        return w
+
+    def mark(self, phase: str) -> None:
+        self.log.phases.append((self._t, phase))
+
+    def tcp_cmd(self) -> np.ndarray:
+        return tcp_pose_and_jacobian(self.q_cmd, self.base_world)[0]
+
+    def tcp_measured(self) -> np.ndarray:
+        return self.agent.tcp_pose_matrix()
+
+    def wrist_force_world(self, wrench: np.ndarray) -> np.ndarray:
+        """The force of a sensor-frame wrench (6,) in world axes (3,), N."""
+        R = self.agent.ft_link.pose.sp.to_transformation_matrix()[:3, :3]
+        return R @ np.asarray(wrench[:3], float)
+
+    # ---- motions ------------------------------------------------------------------------
+    def follow(self, positions: np.ndarray) -> None:
+        """Play a planned arm trajectory (one row per control step), then settle briefly."""
+        for q in np.asarray(positions):
+            self.q_cmd = np.asarray(q, float).copy()
+            self.step()
+        for _ in range(3):
+            self.step()
+
+    def move_joints(self, q_goal: np.ndarray, speed_rad_s: float = 1.0) -> None:
+        """Straight joint-space interpolation (used where no obstacle can be in the way)."""
+        q0 = self.q_cmd.copy()
+        n = max(2, int(math.ceil(np.max(np.abs(q_goal - q0)) / (speed_rad_s * self.dt))))
+        for s in np.linspace(0, 1, n + 1)[1:]:
+            self.q_cmd = q0 + s * (q_goal - q0)
+            self.step()
+
+    def set_hand(self, flex: float | np.ndarray, spread: float | None = None, duration_s: float = 0.5) -> None:
+        """Move the fingers to ``flex`` (rad, one or three values) over ``duration_s``."""
+        f0 = self.flex.copy()
+        f1 = np.broadcast_to(np.asarray(flex, float), (3,)).copy()
+        s0 = self.spread
+        s1 = s0 if spread is None else float(spread)
+        n = max(1, int(round(duration_s / self.dt)))
+        for i in range(1, n + 1):
+            a = i / n
+            self.flex = f0 + a * (f1 - f0)
+            self.spread = s0 + a * (s1 - s0)
+            self.step()
+
+    def cartesian_step(self, v_world: np.ndarray, R_des: np.ndarray | None = None) -> np.ndarray:
+        """Advance the commanded TCP by ``v_world * dt`` (orientation held at ``R_des``)."""
+        T, J = tcp_pose_and_jacobian(self.q_cmd, self.base_world)
+        v = np.asarray(v_world, float).copy()
+        # Never command the TCP into the table.
+        z_next = T[2, 3] + v[2] * self.dt
+        z_min = self.config.min_tcp_height_m
+        if z_next < z_min:
+            v[2] = (z_min - T[2, 3]) / self.dt
+        w = np.zeros(3) if R_des is None else 2.0 * rotation_error(R_des, T[:3, :3])
+        twist = np.concatenate([v, w])
+        lam = 0.02
+        dq = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(6), twist) * self.dt
+        lo = np.array([a for a, _ in desc.WAM_LIMITS])
+        hi = np.array([b for _, b in desc.WAM_LIMITS])
+        self.q_cmd = np.clip(self.q_cmd + dq, lo, hi)
+        return self.step()
+
+    def in_contact(self, wrench: np.ndarray) -> bool:
+        if float(np.linalg.norm(wrench[:3])) > self.config.contact_force_n:
+            return True
+        fingers = self.agent.finger_contact_forces()
+        return max(fingers.values()) > self.config.finger_contact_n

@@ -1,0 +1,155 @@
+"""The compliant motions: guarded approach, grasp (close, hold, lift), push, pull, retreat."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pile_task.types import ACTIONS
+
+from .driver import ArmDriver
+from .hand import fingertip_offset
+from .launch import LaunchPose
+
+
+@dataclass
+class PrimitiveResult:
+    """How a primitive ended (not yet judged against the objective)."""
+
+    executed: bool
+    reason: str = ""
+    contact: bool = False
+    travelled_m: float = 0.0
+    aborted_by_force: bool = False
+
+
+def _pressing_force(w: np.ndarray) -> float:
+    # The sensor's z is the palm normal; the world pushing the hand back reads negative Fz.
+    return float(-w[2])
+
+
+def guarded_approach(drv: ArmDriver, lp: LaunchPose, max_travel_m: float) -> tuple[bool, float, np.ndarray]:
+    """Servo along the palm normal until contact; returns (contact, travelled, last wrench)."""
+    cfg = drv.config
+    R = lp.tcp_world[:3, :3]
+    travelled = 0.0
+    w = np.zeros(6)
+    while travelled < max_travel_m:
+        w = drv.cartesian_step(lp.approach_dir * cfg.approach_speed_m_s, R)
+        travelled += cfg.approach_speed_m_s * drv.dt
+        if float(np.linalg.norm(w[:3])) > cfg.hard_force_limit_n:
+            return True, travelled, w
+        if drv.in_contact(w):
+            drv.log.contact_t_s = drv._t
+            return True, travelled, w
+    return False, travelled, w
+
+
+def _tip_depth_m(flexes: np.ndarray) -> float:
+    """Depth of the lowest fingertip in front of the palm for three proximal flexions, m."""
+    return max(fingertip_offset(float(f))[1] for f in flexes)
+
+
+def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
+    """Approach, close while complying, hold, lift. (Carrying to the bin is separate.)
+
+    While the fingers close, two terms move the palm along its normal: the admittance that
+    keeps a light press (``grasp_press_force_n``) on whatever the hand touches, and the *tip
+    hold*: past about 60 degrees of flexion the fingertips rise toward the palm (from 10.1 cm
+    in front of it at 60 degrees to 7.9 cm at 90), so the palm follows them down by the
+    measured rise. The tips then sweep along the table (or stay at the height where they
+    touched) and close under a low object's equator instead of passing over it. The hold
+    stops while the press exceeds ``grasp_tip_hold_max_force_n``.
+    """
+    cfg = drv.config
+    R = lp.tcp_world[:3, :3]
+    drv.mark("approach")
+    contact, travelled, _ = guarded_approach(
+        drv, lp, cfg.max_approach_m)
+    drv.mark("close")
+    n = max(1, int(round(cfg.close_time_s / drv.dt)))
+    f0 = drv.flex.copy()
+    depth0 = _tip_depth_m(drv.measured_flex())
+    held_m = 0.0  # how far the tip hold has moved the palm, m
+    for i in range(1, n + int(round(cfg.hold_time_s / drv.dt)) + 1):
+        a = min(1.0, i / n)
+        drv.flex = f0 + a * (cfg.closed_flex_rad - f0)
+        w = drv.step() if i == 1 else w  # noqa: F821 (first step reads the sensor)
+        p = _pressing_force(w)
+        # Admittance along the palm normal: keep a light press on the support.
+        v = cfg.comply_gain_m_s_per_n * (cfg.grasp_press_force_n - p)
+        v = float(np.clip(v, -cfg.comply_speed_limit_m_s, cfg.comply_speed_limit_m_s * 0.3))
+        if not contact:
+            v = min(v, 0.0)
+        if cfg.tip_hold and p < cfg.grasp_tip_hold_max_force_n:
+            rise = depth0 - _tip_depth_m(drv.measured_flex())
+            v_hold = float(np.clip((rise - held_m) / drv.dt, 0.0, cfg.tip_hold_speed_m_s))
+            held_m += v_hold * drv.dt
+            v += v_hold
+        w = drv.cartesian_step(lp.approach_dir * v, R)
+        if float(np.linalg.norm(w[:3])) > cfg.hard_force_limit_n:
+            return PrimitiveResult(True, "hard force limit while closing", contact, travelled, True)
+    drv.mark("lift")
+    lifted = 0.0
+    while lifted < cfg.lift_height_m:
+        drv.cartesian_step(np.array([0.0, 0.0, cfg.lift_speed_m_s]), R)
+        lifted += cfg.lift_speed_m_s * drv.dt
+    return PrimitiveResult(True, "closed and lifted" if contact else "closed and lifted without contact",
+                           contact, travelled)
+
+
+def run_push(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
+    cfg = drv.config
+    R = lp.tcp_world[:3, :3]
+    drv.mark("approach")
+    contact, travelled, _ = guarded_approach(drv, lp, cfg.max_approach_m)
+    if not contact:
+        return PrimitiveResult(True, "no contact along the normal", False, travelled)
+    drv.mark("push")
+    pushed = 0.0
+    while pushed < cfg.push_distance_m:
+        w = drv.cartesian_step(lp.approach_dir * cfg.push_speed_m_s, R)
+        pushed += cfg.push_speed_m_s * drv.dt
+        if float(np.linalg.norm(w[:3])) > min(cfg.push_force_limit_n, cfg.hard_force_limit_n):
+            return PrimitiveResult(True, f"force limit after {pushed:.3f} m", True, pushed, True)
+    return PrimitiveResult(True, "pushed", True, pushed)
+
+
+def run_pull(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
+    cfg = drv.config
+    R = lp.tcp_world[:3, :3]
+    drv.mark("approach")
+    contact, travelled, w = guarded_approach(drv, lp, cfg.max_approach_m)
+    if not contact:
+        return PrimitiveResult(True, "no contact along the normal", False, travelled)
+    drv.mark("pull")
+    pulled = 0.0
+    while pulled < cfg.pull_distance_m:
+        # Press along the facet's normal (not the tilted palm's): a press with a component
+        # away from the robot works against the pull.
+        p = -float(np.dot(drv.wrist_force_world(w), lp.press_dir))
+        v_n = float(np.clip(cfg.comply_gain_m_s_per_n * (cfg.pull_press_force_n - p),
+                            -cfg.comply_speed_limit_m_s, cfg.comply_speed_limit_m_s))
+        v = lp.pull_dir * cfg.pull_speed_m_s + lp.press_dir * v_n
+        w = drv.cartesian_step(v, R)
+        pulled += cfg.pull_speed_m_s * drv.dt
+        if float(np.linalg.norm(w[:3])) > min(cfg.pull_force_limit_n, cfg.hard_force_limit_n):
+            return PrimitiveResult(True, f"force limit after {pulled:.3f} m", True, pulled, True)
+    return PrimitiveResult(True, "pulled", True, pulled)
+
+
+def retreat(drv: ArmDriver, lp: LaunchPose, distance_m: float) -> None:
+    """Back off along the palm normal (or straight up when that would go down)."""
+    d = -lp.approach_dir
+    if d[2] < 0.3:
+        d = np.array([0.0, 0.0, 1.0])
+    moved = 0.0
+    speed = 0.15
+    while moved < distance_m:
+        drv.cartesian_step(d * speed, None)
+        moved += speed * drv.dt
+
+
+PRIMITIVES = {"grasp_p": run_grasp, "grasp_s": run_grasp, "push": run_push, "pull": run_pull}
+assert set(PRIMITIVES) == set(ACTIONS)

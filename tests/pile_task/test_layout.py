@@ -1,0 +1,234 @@
+"""Pile layouts: the registry, the ``layout`` option of PileClear-v1, where seeded piles start."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+from pile_task.envs.layout import MAX_REACH_M, PILE_LAYOUTS, PileLayout, pile_layout
+
+
+# ---- the registry ---------------------------------------------------------------------------
+def test_registry_names_and_default() -> None:
+    assert {"paper", "straddle", "far"} <= set(PILE_LAYOUTS)
+    for name, pl in PILE_LAYOUTS.items():
+        assert pl.name == name and pl.doc
+        assert pl.max_reach_m == MAX_REACH_M == 0.95
+    paper, straddle, far = (PILE_LAYOUTS[n] for n in ("paper", "straddle", "far"))
+    assert paper.beyond_line_share == 0.0 and paper.settle_rule == "zone"
+    assert -0.15 <= paper.center_from_line_m <= -0.12
+    assert straddle.beyond_line_share == pytest.approx(0.2) and straddle.settle_rule == "reach"
+    assert (far.center_from_line_m, far.drop_radius_m, far.settle_rule) == (-0.07, 0.10, "table")
+    assert far.beyond_line_share == 0.0 and far.redrop_rounds == 6
+
+
+def test_layout_is_frozen_and_counts_the_band() -> None:
+    pl = pile_layout("straddle")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        pl.drop_radius_m = 0.5  # type: ignore[misc]
+    assert [pl.n_beyond_line(n) for n in (1, 4, 10, 13)] == [0, 1, 2, 3]
+    r0, r1 = pl.band_radii_m(0.839)
+    assert 0.839 < r0 < r1 < MAX_REACH_M
+
+
+@pytest.mark.parametrize("name", ["nope", "", "Paper", None, ["paper"]])
+def test_unknown_layout_names_the_known_ones(name) -> None:
+    with pytest.raises(ValueError, match=r"expected a pile layout in \['far', 'paper', 'straddle'\]"):
+        pile_layout(name)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(beyond_line_share=1.5), "beyond_line_share"),
+    (dict(drop_radius_m=-0.1), "drop_radius_m"),
+    (dict(settle_rule="floor"), "settle_rule"),
+    (dict(redrop_rounds=0), "redrop_rounds"),
+])
+def test_bad_layout_fields_are_refused(kw, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        PileLayout("bad", **{"center_from_line_m": -0.1, "drop_radius_m": 0.1, **kw})
+
+
+def test_empty_band_is_refused() -> None:
+    pl = PileLayout("tight", center_from_line_m=-0.1, drop_radius_m=0.1, max_reach_m=0.86)
+    with pytest.raises(ValueError, match="band beyond the line"):
+        pl.band_radii_m(0.839)
+
+
+# ---- the env option -------------------------------------------------------------------------
+def test_env_layout_option(make_pile_env, pile_env) -> None:
+    u = pile_env.unwrapped
+    assert u.pile_layout is PILE_LAYOUTS["paper"]  # the default
+    json.dumps(pile_env.spec.kwargs)  # registration kwargs stay JSON-serialisable
+    env = make_pile_env(num_objects=4, layout="far")
+    assert env.unwrapped.pile_layout.name == "far"
+    assert env.spec.kwargs["layout"] == "far"
+    np.testing.assert_allclose(env.unwrapped.pile_center_xy, [u.grasp_r_max_m - 0.07, 0.0])
+
+
+def test_env_unknown_layout_is_refused(make_pile_env) -> None:
+    with pytest.raises(ValueError, match="expected a pile layout in .*'paper'.*got 'nowhere'"):
+        make_pile_env(layout="nowhere")
+
+
+def test_objects_beyond_line_counts_in_play_objects_on_the_table(pile_env) -> None:
+    pile_env.reset(seed=1)
+    u = pile_env.unwrapped
+    d = u.object_distances_m()
+    assert d.shape == (4,)
+    np.testing.assert_allclose(d, np.linalg.norm(u.object_positions()[:, :2], axis=1))
+    assert u.objects_beyond_line() == u.start_beyond_line == int(np.sum(d > u.grasp_r_max_m)) == 0
+
+
+def test_objects_in_play_with_a_layout(make_pile_env) -> None:
+    """Only the objects in play are dropped (inside the zone under "paper"); the others stay
+    parked and do not count as beyond the line."""
+    env = make_pile_env(num_objects=4)
+    u = env.unwrapped
+    env.reset(seed=2, options=dict(reconfigure=True, objects_in_play=[1, 3]))
+    status = u.object_status()
+    assert [status[i] for i in (1, 3)] == ["table", "table"]
+    assert status[0] == status[2] == "floor"
+    assert all(u.in_graspable_zone(u.object_positions()[[1, 3]]))
+    assert u.start_beyond_line == u.objects_beyond_line() == 0
+    with pytest.raises(ValueError, match="objects_in_play"):
+        env.reset(seed=2, options=dict(objects_in_play=[7]))
+
+
+def test_fallback_lays_objects_down_inside_the_zone(make_pile_env, monkeypatch) -> None:
+    """A layout whose every drop lands beyond the line, with one round: the re-drops give up
+    and the objects are laid down inside the zone (bounded; the pile stays clearable)."""
+    bad = PileLayout("test_outside", center_from_line_m=0.2, drop_radius_m=0.02,
+                     settle_rule="zone", redrop_rounds=1)
+    monkeypatch.setitem(PILE_LAYOUTS, bad.name, bad)
+    env = make_pile_env(num_objects=3, layout=bad.name)
+    u = env.unwrapped
+    env.reset(seed=0)
+    assert u.pile_fallbacks >= 3 and u.pile_redrops == 3
+    assert u.counts()["on_table"] == 3
+    assert all(u.in_graspable_zone(u.object_positions()))
+    assert u.start_beyond_line == 0
+    p0 = u.object_positions()
+    env.reset(seed=0, options=dict(reconfigure=True))
+    np.testing.assert_allclose(u.object_positions(), p0, atol=1e-6)  # still seeded
+
+
+# ---- "far" is the original placement --------------------------------------------------------
+def _reference_env_class():
+    """PileClear-v1 with the placement code as it was before pile layouts (commit bc7a923),
+    verbatim but for the pile centre and radius, which were attributes of the env."""
+    import sapien
+    import torch
+
+    from pile_task.envs.pile_clear import PileClearEnv
+
+    class ReferencePile(PileClearEnv):
+        def _initialize_episode(self, env_idx, options):
+            self._old_center_xy = np.array([self.grasp_r_max_m - 0.07, 0.0])
+            rng = np.random.default_rng(self.episode_seed)
+            self._frame_counter = 0
+            qpos = self.agent.keyframes["perceive"].qpos
+            self.agent.reset(torch.as_tensor(qpos, dtype=torch.float32)[None])
+            self.agent.robot.set_joint_drive_targets(torch.as_tensor(qpos, dtype=torch.float32)[None],
+                                                     joints=self.agent.robot.get_active_joints())
+            for i, obj in enumerate(self.objs):
+                obj.set_pose(self._park_pose(i))
+                obj.set_linear_velocity(torch.zeros(1, 3))
+                obj.set_angular_velocity(torch.zeros(1, 3))
+            order = list(rng.permutation(len(self.objs)))
+            self._in_play = sorted(int(i) for i in order)
+            self.settle_steps = 0
+            for i in order:
+                self._old_drop(i, rng)
+            for _ in range(6):
+                n = self._settle(max_s=3.0)
+                self.settle_steps += n
+                status = self.object_status()
+                off = [i for i in self._in_play if status[i] != "table"]
+                if not off and n < int(3.0 * self.sim_freq):
+                    break
+                for i in off:
+                    self._old_drop(i, rng)
+
+        def _old_drop(self, i, rng):
+            r = 0.10 * math.sqrt(rng.uniform())
+            a = rng.uniform(0, 2 * math.pi)
+            xy = self._old_center_xy + r * np.array([math.cos(a), math.sin(a)])
+            q = rng.normal(size=4)
+            q /= np.linalg.norm(q)
+            half_h = 0.5 * float(np.linalg.norm(self.object_specs[i].extents_m))
+            zs = list(self.object_positions()[:, 2])
+            on = [z for z in zs if z > -0.2]
+            top = max(on) if on else 0.0
+            z = max(top, 0.0) + half_h + 0.03 + rng.uniform(0, 0.22 - 0.1)
+            self.objs[i].set_pose(sapien.Pose(p=[xy[0], xy[1], z], q=q))
+            self.objs[i].set_linear_velocity(torch.zeros(1, 3))
+            self.objs[i].set_angular_velocity(torch.zeros(1, 3))
+            self.settle_steps += self._settle()
+
+    return ReferencePile
+
+
+def test_far_reproduces_the_original_placement(make_pile_env) -> None:
+    """Seed 3 of paper10: "far" puts every object where the original code did (same machine,
+    so exact), and "paper" does not (the comparison can tell placements apart)."""
+    ref = _reference_env_class()(obs_mode="state", depth_noise=False, control_mode="pd_joint_pos",
+                                 render_backend="none")
+    try:
+        ref.reset(seed=3)
+        p_ref = ref.object_positions()
+    finally:
+        ref.close()
+    far = make_pile_env(layout="far")
+    far.reset(seed=3, options=dict(reconfigure=True))
+    np.testing.assert_allclose(far.unwrapped.object_positions(), p_ref, atol=1e-5)
+    paper = make_pile_env(layout="paper")
+    paper.reset(seed=3, options=dict(reconfigure=True))
+    assert np.abs(paper.unwrapped.object_positions() - p_ref).max() > 0.01
+
+
+# ---- where seeded piles start ---------------------------------------------------------------
+@pytest.mark.slow
+def test_paper_piles_start_inside_the_zone(make_pile_env, report) -> None:
+    """50 seeded piles of paper10 under "paper": every object on the table with its centre
+    inside the graspable zone (so a grasp can reach each), none beyond the line."""
+    env = make_pile_env(layout="paper")
+    u = env.unwrapped
+    times, redrops, fallbacks = [], [], []
+    for seed in range(50):
+        t = time.perf_counter()
+        env.reset(seed=seed, options=dict(reconfigure=True))
+        times.append(time.perf_counter() - t)
+        d = u.object_distances_m()
+        c = u.counts()
+        assert c["on_table"] == c["total"] == 10, (seed, u.object_status())
+        assert np.all((d >= u.grasp_r_min_m) & (d <= u.grasp_r_max_m)), (seed, d.round(3).tolist())
+        assert u.start_beyond_line == 0
+        redrops.append(u.pile_redrops)
+        fallbacks.append(u.pile_fallbacks)
+    report(f"50 'paper' piles: reset mean {np.mean(times):.2f} s (max {max(times):.2f} s), "
+           f"re-drops {np.mean(redrops):.2f} / pile, fallbacks {np.mean(fallbacks):.2f} / pile")
+
+
+@pytest.mark.slow
+def test_straddle_piles_start_within_reach(make_pile_env, report) -> None:
+    """20 seeded piles under "straddle": every object on the table within a pull's reach;
+    the band's share (2 of 10) starts beyond the line."""
+    env = make_pile_env(layout="straddle")
+    u = env.unwrapped
+    beyond = []
+    for seed in range(20):
+        env.reset(seed=seed, options=dict(reconfigure=True))
+        d = u.object_distances_m()
+        c = u.counts()
+        assert c["on_table"] == c["total"] == 10, (seed, u.object_status())
+        assert np.all((d >= u.grasp_r_min_m) & (d <= MAX_REACH_M)), (seed, d.round(3).tolist())
+        assert u.start_beyond_line == int(np.sum(d > u.grasp_r_max_m))
+        if u.pile_fallbacks == 0:
+            assert u.start_beyond_line >= 2, seed
+        beyond.append(u.start_beyond_line)
+    report(f"20 'straddle' piles: {np.mean(beyond):.2f} objects beyond the line per pile")
