@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -114,6 +114,10 @@ class TrialResult:
         One of :data:`STOP_REASONS`, or ``"incomplete"`` for a log without its end record.
     wall_s : float
         Wall-clock time of the episode, s.
+    start_beyond_line : int or None
+        Objects whose centre lay beyond the graspable zone's outer radius (the white line)
+        when the episode started; ``None`` when the session does not say (and in records
+        written before this field existed).
     """
 
     agent: str
@@ -145,18 +149,19 @@ class TrialResult:
     interactions: int
     stop_reason: str
     wall_s: float
+    start_beyond_line: int | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "TrialResult":
-        """Build from a dict with (at least) every field; extra keys are ignored."""
-        names = [f.name for f in fields(cls)]
-        missing = [n for n in names if n not in d]
+        """Build from a dict with (at least) every field without a default; extra keys are
+        ignored, and fields added later (``start_beyond_line``) default for old records."""
+        missing = [f.name for f in fields(cls) if f.name not in d and f.default is MISSING]
         if missing:
             raise ValueError(f"expected a trial record with {missing}")
-        return cls(**{n: d[n] for n in names})
+        return cls(**{f.name: d[f.name] for f in fields(cls) if f.name in d})
 
 
 def _check_counts(c: Mapping[str, Any]) -> dict:
@@ -164,6 +169,15 @@ def _check_counts(c: Mapping[str, Any]) -> dict:
     if missing:
         raise ValueError(f"expected session.counts() with keys {COUNT_KEYS}, missing {missing}")
     return {k: int(c[k]) for k in COUNT_KEYS}
+
+
+def _start_beyond_line(session: Any) -> int | None:
+    """How many objects started beyond the white line, if the session can tell: its
+    ``start_beyond_line()`` method, else its env's ``u.start_beyond_line`` (PileClear-v1, as
+    :class:`pile_task.interaction.SimSession` exposes it), else ``None``."""
+    fn = getattr(session, "start_beyond_line", None)
+    value = fn() if callable(fn) else getattr(getattr(session, "u", None), "start_beyond_line", None)
+    return None if value is None else int(value)
 
 
 def _check_ranking(ranked: Any, n: int, agent_name: str) -> list[tuple[int, str]]:
@@ -269,6 +283,7 @@ def run_episode(
     agent.reset(seed)
     counts = _check_counts(session.counts())
     counts_start = dict(counts)
+    beyond_start = _start_beyond_line(session)
     records: list[dict] = []
 
     def emit(rec: dict) -> None:
@@ -343,6 +358,7 @@ def run_episode(
         "actions": actions,
         "interactions": step,
         "counts_start": counts_start,
+        "start_beyond_line": beyond_start,
         "counts": counts,
         "action_cap": config.action_cap,
         "stall_limit": stall_limit,

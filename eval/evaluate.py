@@ -44,8 +44,12 @@ DEFAULT_KNOWN_AGENTS: tuple[str, ...] = (
 )
 
 #: EvalArgs fields that change results; a resumed run must match them.
-_RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "action_cap",
+_RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "layout", "action_cap",
                                    "stall_limit", "model")
+
+#: Values of result fields missing from a config.json written before the field existed:
+#: runs made before pile layouts placed their piles as the "far" layout does now.
+_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far"}
 
 
 @dataclass
@@ -65,6 +69,10 @@ class EvalArgs:
         Object set given to the session factory (``"paper10"``: the default 10 objects).
     num_objects : int or None
         Objects per pile (count); None: all of the object set.
+    layout : str
+        Pile layout (``pile_task.envs.layout.PILE_LAYOUTS``: "paper", the default, starts
+        every object inside the graspable zone; "straddle" a fifth beyond the line; "far"
+        the placement of runs made before layouts existed).
     workers : int
         Worker processes (>= 1); 1 runs every unit in this process.
     out : Path
@@ -87,6 +95,7 @@ class EvalArgs:
     seed: int = 0
     objects: str = "paper10"
     num_objects: int | None = None
+    layout: str = "paper"
     workers: int = 1
     out: Path = Path("results/eval")
     action_cap: int = 50
@@ -152,6 +161,9 @@ def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
         raise ValueError(f"expected --workers >= 1, got {args.workers}")
     if args.num_objects is not None and int(args.num_objects) < 1:
         raise ValueError(f"expected --num-objects >= 1 (or None), got {args.num_objects}")
+    from pile_task.envs.layout import pile_layout
+
+    pile_layout(args.layout)  # an unknown name fails here, listing the known ones
     EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)  # checks both
     if args.model is not None and not Path(args.model).is_file():
         raise FileNotFoundError(f"model file not found: {args.model}")
@@ -173,22 +185,31 @@ def run_unit(args: EvalArgs, agent_name: str, trial: int,
     config = EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)
     session = session_factory(args)
     try:
+        _check_session_layout(session, args.layout)
         agent = agent_factory(agent_name, args)
         with AttemptLog(path) as alog:
             result: TrialResult = run_episode(
                 session, agent, seed, config, alog,
                 {"agent": agent_name, "trial": int(trial), "objects": args.objects,
-                 "num_objects": args.num_objects})
+                 "num_objects": args.num_objects, "layout": args.layout})
     finally:
         session.close()
     return result.to_dict()
+
+
+def _check_session_layout(session: Any, layout: str) -> None:
+    # A session factory that ignores args.layout would label results with the wrong layout.
+    pl = getattr(getattr(session, "u", None), "pile_layout", None)
+    if pl is not None and pl.name != layout:
+        raise ValueError(f"expected the session's env to place piles with layout {layout!r}, "
+                         f"got {pl.name!r}: the session factory does not pass args.layout on")
 
 
 def _check_resume_config(out: Path, args: EvalArgs) -> None:
     cfg_path = out / "config.json"
     want = args.result_config()
     if cfg_path.exists():
-        have = json.loads(cfg_path.read_text(encoding="utf-8"))
+        have = {**_LEGACY_RESULT_VALUES, **json.loads(cfg_path.read_text(encoding="utf-8"))}
         diff = {k: (have.get(k), want[k]) for k in want if have.get(k) != want[k]}
         if diff:
             raise ValueError(

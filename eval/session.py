@@ -80,6 +80,10 @@ class PileSession(Protocol):
 #: ``try_candidate(facet_index, action) -> bool``, which saves the exact state, executes the
 #: pair on the last observation, judges it, restores the state and returns True on success.
 #: :func:`eval.episode.run_episode` binds it to agents that have ``bind`` (the oracle).
+#:
+#: Optional: ``start_beyond_line() -> int``, how many objects started the episode beyond the
+#: graspable zone's outer radius (the white line); without it the runner reads
+#: ``session.u.start_beyond_line`` (a PileClear-v1 env), else records ``None``.
 
 
 #: Default per-action success probabilities of :class:`FakeSession` (executed attempts).
@@ -198,6 +202,7 @@ class FakeSession:
             )
             for k in range(self.num_objects)
         ]
+        self._start_out_of_zone = sum(not obj.in_zone for obj in self._objects)
         self._owners = None
         self._frame_id = 0
         self._ready = True
@@ -271,6 +276,12 @@ class FakeSession:
             return outcome(EXECUTION_FAILURE, "object fell off the table", sim_steps=200)
         reason = "object slipped out of the hand" if action in GRASPS else "moved too little"
         return outcome(EXECUTION_FAILURE, reason, displacement_m=0.005, sim_steps=150)
+
+    def start_beyond_line(self) -> int:
+        """Objects that started the episode beyond the graspable zone (toy: ``in_zone``
+        false at reset)."""
+        self._check_ready()
+        return self._start_out_of_zone
 
     def try_candidate(self, facet_index: int, action: str) -> bool:
         """Privileged lookahead: would ``execute(facet_index, action)`` succeed now?

@@ -142,6 +142,9 @@ def trial_stats(records: Iterable[Mapping[str, Any]]) -> dict:
         "interactions": interactions,
         "stop_reason": stop_reason,
         "wall_s": wall_s,
+        # written by the runner since pile layouts exist; older logs have none
+        "start_beyond_line": None if end is None or end.get("start_beyond_line") is None
+        else int(end["start_beyond_line"]),
     }
 
 

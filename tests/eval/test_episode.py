@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eval.episode import EpisodeConfig, facet_scores, run_episode
+from eval.episode import EpisodeConfig, TrialResult, facet_scores, run_episode
 from eval.logs import AttemptLog, read_jsonl
 from eval.session import FakeSession, PileSession
 from eval.stats import trial_stats
@@ -371,3 +371,39 @@ def test_try_candidate_leaves_the_session_unchanged() -> None:
     for pair in [(0, "grasp_s")]:
         assert a.execute(*pair).to_dict() == b.execute(*pair).to_dict()
     np.testing.assert_array_equal(a.observe().features, b.observe().features)
+
+
+# ---- start_beyond_line: objects that started beyond the white line --------------------------
+def test_start_beyond_line_from_the_session_method() -> None:
+    sess = FakeSession(num_objects=10, p_out_of_zone=0.5)
+    r = run_episode(sess, RandomAgent(), 4, EpisodeConfig(action_cap=5))
+    sess.reset(4)  # the same pile again, before any action
+    expected = sum(not o.in_zone for o in sess._objects)
+    assert r.start_beyond_line == sess.start_beyond_line() == expected > 0
+
+
+class _EnvLike:
+    start_beyond_line = 3
+
+
+def test_start_beyond_line_from_the_env_and_absent(tmp_path: Path) -> None:
+    """A session exposing its env as ``u`` (SimSession) gives the env's count; one with
+    neither gives None; both land in the end record and the trial row."""
+    sess = ScriptedSession([S], n_objects=1)
+    sess.u = _EnvLike()
+    path = tmp_path / "u.jsonl"
+    with AttemptLog(path) as alog:
+        r = run_episode(sess, ListAgent(GRASP3), seed=1, log=alog)
+    recs = read_jsonl(path)
+    assert r.start_beyond_line == recs[-1]["start_beyond_line"] == 3
+    assert trial_stats(recs) == r.to_dict()
+    r2 = run_episode(ScriptedSession([S], n_objects=1), ListAgent(GRASP3), seed=1)
+    assert r2.start_beyond_line is None
+
+
+def test_old_trial_records_without_start_beyond_line_load() -> None:
+    r = run_episode(ScriptedSession([S], n_objects=1), ListAgent(GRASP3), seed=1)
+    old = {k: v for k, v in r.to_dict().items() if k != "start_beyond_line"}
+    assert TrialResult.from_dict(old).start_beyond_line is None
+    with pytest.raises(ValueError, match="stop_reason"):
+        TrialResult.from_dict({k: v for k, v in old.items() if k != "stop_reason"})

@@ -177,6 +177,59 @@ def test_more_trials_extend_and_settings_must_match(reference, tmp_path: Path) -
         _run(out, seed=5)
     with pytest.raises(ValueError, match="other settings.*action_cap"):
         _run(out, action_cap=20)
+    with pytest.raises(ValueError, match="other settings.*layout"):
+        _run(out, layout="far")
+
+
+def test_layout_in_config_and_trial_rows(reference, tmp_path: Path) -> None:
+    out, _ = reference
+    assert json.loads((out / "config.json").read_text())["layout"] == "paper"
+    rows = read_jsonl(out / "trials.jsonl")
+    assert all(isinstance(r["start_beyond_line"], int) for r in rows)
+    assert any(r["start_beyond_line"] > 0 for r in rows)
+    end = read_jsonl(attempt_log_path(out, rows[0]["agent"], rows[0]["trial"]))[-1]
+    assert end["meta"]["layout"] == "paper"
+
+
+def test_old_config_without_layout_resumes_as_far(reference, tmp_path: Path) -> None:
+    """A results folder from before pile layouts: its config.json has no "layout" and its
+    trial rows no "start_beyond_line". It was placed as "far" is now: resuming it needs
+    --layout far, and its old rows still load."""
+    ref, _ = reference
+    out = tmp_path / "old"
+    shutil.copytree(ref, out)
+    cfg = json.loads((out / "config.json").read_text())
+    del cfg["layout"]
+    (out / "config.json").write_text(json.dumps(cfg))
+    rows = read_jsonl(out / "trials.jsonl")
+    (out / "trials.jsonl").write_text("".join(
+        json.dumps({k: v for k, v in r.items() if k != "start_beyond_line"}) + "\n" for r in rows))
+    with pytest.raises(ValueError, match=r"other settings.*'layout': \('far', 'paper'\)"):
+        _run(out)
+    summary = _run(out, layout="far")  # nothing left to run: the old rows are summarised
+    assert summary["heuristic"]["n_trials"] == 3
+
+
+class _WrongLayoutEnv:
+    class pile_layout:  # noqa: N801  (stands in for a PileLayout)
+        name = "far"
+
+
+def make_session_ignoring_layout(args: EvalArgs):
+    sess = make_fake_session(args)
+    sess.u = _WrongLayoutEnv()
+    return sess
+
+
+def test_session_with_another_layout_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(RuntimeError, match="failed"):
+        main(_args(tmp_path / "wl", trials=1), session_factory=make_session_ignoring_layout,
+             agent_factory=make_agent)
+    with pytest.raises(ValueError, match="layout 'paper', got 'far'"):
+        from eval.evaluate import run_unit
+
+        run_unit(_args(tmp_path / "wl2", trials=1), "heuristic", 0, make_session_ignoring_layout,
+                 make_agent)
 
 
 @pytest.mark.parametrize("kw, exc, match", [
@@ -189,6 +242,7 @@ def test_more_trials_extend_and_settings_must_match(reference, tmp_path: Path) -
     (dict(action_cap=0), ValueError, "action_cap"),
     (dict(stall_limit=-1), ValueError, "stall_limit"),
     (dict(num_objects=0), ValueError, "num-objects"),
+    (dict(layout="nowhere"), ValueError, "pile layout in .*'paper'"),
     (dict(model=Path("/nonexistent/model.json")), FileNotFoundError, "model.json"),
 ])
 def test_bad_input_fails_before_any_work(tmp_path: Path, kw, exc, match) -> None:

@@ -57,10 +57,18 @@ def test_trial_stats_hand_computed() -> None:
         "max_consecutive_failures": 2, "cleared": True,
         "objects_in_bin": 3, "objects_dropped": 1, "objects_on_table": 0, "objects_total": 4,
         "interactions": 7, "stop_reason": "cleared", "wall_s": 12.5,
+        "start_beyond_line": None,  # an end record written before the field existed
     }
     assert row == pytest.approx(expected)
     # the row is exactly a TrialResult
     assert TrialResult.from_dict(row).to_dict() == row
+
+
+def test_trial_stats_start_beyond_line_from_the_end_record() -> None:
+    recs = make_log()
+    recs[-1]["start_beyond_line"] = 2
+    assert trial_stats(recs)["start_beyond_line"] == 2
+    assert trial_stats(recs[:-1])["start_beyond_line"] is None  # no end record
 
 
 def test_trial_stats_without_end_record() -> None:
