@@ -22,6 +22,8 @@ class DemoArgs:
     seed: int = 0
     objects: str = "paper10"
     num_objects: int | None = None
+    layout: str = "paper"
+    """pile layout: paper, straddle or far (pile_task.envs.layout.PILE_LAYOUTS)"""
     out: Path = Path("results/demo")
     action_cap: int = 50
     video: bool = True
@@ -45,6 +47,7 @@ def main(args: DemoArgs) -> dict:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     session = SimSession(SessionConfig(objects=args.objects, num_objects=args.num_objects,
+                                       layout=args.layout,
                                        video_dir=str(out / "video") if args.video else None,
                                        video_every=args.video_every))
     pictures = PictureSession(session, out / "steps")

@@ -141,21 +141,32 @@ class BenchRunner:
         (self.recorder or self.env).reset(seed=0)
         self.ctx = make_context(self.env)
 
-    def place(self, obj: int, rng: np.random.Generator) -> None:
-        """Drop object ``obj`` at a seeded point of the zone with a random orientation."""
+    def place(self, obj: int, rng: np.random.Generator) -> int:
+        """Drop object ``obj`` at a seeded point of the zone with a random orientation and let
+        it come to rest; a dowel or ball that rolls out of ``r_range_m`` (by more than 3 cm)
+        or off the table is dropped again, up to 8 times. Returns the drops it took."""
         import sapien
         import torch
 
         u = self.u
-        r = float(rng.uniform(*self.args.r_range_m))
-        a = float(rng.uniform(*self.args.bearing_range_rad))
-        q = rng.normal(size=4)
-        q /= np.linalg.norm(q)
-        z = 0.5 * float(np.linalg.norm(u.object_specs[obj].extents_m)) + 0.01
-        u.objs[obj].set_pose(sapien.Pose(p=[r * math.cos(a), r * math.sin(a), z], q=[float(v) for v in q]))
-        u.objs[obj].set_linear_velocity(torch.zeros(1, 3))
-        u.objs[obj].set_angular_velocity(torch.zeros(1, 3))
-        u._settle(max_s=3.0)
+        lo, hi = self.args.r_range_m
+        for k in range(1, 9):
+            r = float(rng.uniform(lo, hi))
+            a = float(rng.uniform(*self.args.bearing_range_rad))
+            q = rng.normal(size=4)
+            q /= np.linalg.norm(q)
+            z = 0.5 * float(np.linalg.norm(u.object_specs[obj].extents_m)) + 0.01
+            u.objs[obj].set_pose(sapien.Pose(p=[r * math.cos(a), r * math.sin(a), z], q=[float(v) for v in q]))
+            u.objs[obj].set_linear_velocity(torch.zeros(1, 3))
+            u.objs[obj].set_angular_velocity(torch.zeros(1, 3))
+            # Round things roll for seconds (PhysX has no rolling resistance; the angular
+            # damping decays a rolling dowel with a time constant of about 3 s).
+            u._settle(max_s=10.0)
+            p = u.object_positions()[obj]
+            r_now = float(np.linalg.norm(p[:2]))
+            if u.object_status()[obj] == "table" and lo - 0.03 <= r_now <= hi + 0.03:
+                return k
+        return k
 
     def run(self, group: str, g: int, obj: int, trial: int) -> dict:
         from pile_task.interaction import execute, restore, snapshot
@@ -165,10 +176,10 @@ class BenchRunner:
         u = self.u
         env_seed = int(np.random.default_rng([self.args.seed, g, trial]).integers(2**31))
         u.reset(seed=env_seed, options=dict(reconfigure=True, objects_in_play=[obj]))
-        self.place(obj, np.random.default_rng([self.args.seed, g, trial, 1]))
+        drops = self.place(obj, np.random.default_rng([self.args.seed, g, trial, 1]))
         start = u.object_positions()[obj].copy()
         rec = dict(group=group, trial=trial, object=obj, object_name=u.object_specs[obj].name,
-                   env_seed=env_seed, start_xyz=[round(float(v), 4) for v in start],
+                   env_seed=env_seed, drops=drops, start_xyz=[round(float(v), 4) for v in start],
                    start_r_m=round(float(np.linalg.norm(start[:2])), 4), on_table=u.object_status()[obj] == "table")
         frame = u.capture_frame()
         depth = frame.depth_m.copy()

@@ -355,6 +355,8 @@ class SessionConfig:
     num_objects: int | None = None
     object_seed: int = 0
     depth_noise: bool = True
+    #: pile layout name (``pile_task.envs.layout.PILE_LAYOUTS``)
+    layout: str = "paper"
     #: back-projection stride for the scene cloud (freeSpace and planning obstacles), px
     cloud_stride: int = 2
     #: facets whose COG is outside the table top (grown by this margin) are not candidates:
@@ -388,7 +390,7 @@ class SimSession:
         if env is None:
             env = gym.make("PileClear-v1", obs_mode="none", objects=config.objects,
                            num_objects=config.num_objects, object_seed=config.object_seed,
-                           depth_noise=config.depth_noise,
+                           depth_noise=config.depth_noise, layout=config.layout,
                            render_mode="rgb_array" if config.video_dir else None)
             if config.video_dir:
                 from mani_skill.utils.wrappers import RecordEpisode
@@ -506,11 +508,13 @@ class SimSession:
 
 
 def make_session(args) -> SimSession:
-    """Session factory for ``eval.evaluate`` (reads ``objects``, ``num_objects``, ``video``, ``out``)."""
+    """Session factory for ``eval.evaluate`` (reads ``objects``, ``num_objects``, ``layout``,
+    ``video``, ``out``)."""
     video_dir = None
     if getattr(args, "video", False):
         from pathlib import Path
 
         video_dir = str(Path(args.out) / "videos")
     return SimSession(SessionConfig(objects=str(args.objects), num_objects=args.num_objects,
+                                    layout=str(getattr(args, "layout", "paper")),
                                     video_dir=video_dir))

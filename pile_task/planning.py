@@ -74,6 +74,16 @@ def rotation_to_quat_wxyz(R: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
+def quat_wxyz_to_rotation(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = (float(v) for v in np.asarray(q, float) / np.linalg.norm(q))
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
 def voxel_downsample(points: np.ndarray, voxel_m: float) -> np.ndarray:
     """One point (the mean) per occupied voxel."""
     if len(points) == 0:
@@ -145,16 +155,42 @@ class MotionPlanner:
         return len(pts)
 
     # ---- queries ------------------------------------------------------------------------
-    def _seeds(self, qpos_full: np.ndarray) -> list[np.ndarray]:
-        """IK start configurations: the current one, then a fixed seeded set (deterministic:
-        mplib's own IK restarts draw from an unseeded C++ generator)."""
+    def _structured_seeds(self, goal_base: np.ndarray) -> list[np.ndarray]:
+        """Arm starts shaped like a reach toward the goal: J1 turned to its bearing, the
+        shoulder and elbow bent by a few amounts, J6 pitching the hand toward the goal's
+        palm normal, J7 at three headings (random starts alone often miss palm-down poses
+        at the edge of the workspace, e.g. over the bin)."""
+        p = goal_base[:3]
+        yaw = math.atan2(float(p[1]), float(p[0]))
+        R = quat_wxyz_to_rotation(goal_base[3:])
+        # pitch of the palm normal in the arm's vertical plane, from straight up (0) to down (pi)
+        z = R[:, 2]
+        horiz = float(z[0] * math.cos(yaw) + z[1] * math.sin(yaw))
+        pitch = math.atan2(horiz, float(z[2]))
+        lo = np.array([a for a, _ in desc.WAM_LIMITS])
+        hi = np.array([b for _, b in desc.WAM_LIMITS])
+        out = []
+        for j2, j4 in ((0.5, 1.3), (0.9, 1.9), (0.3, 2.2), (1.2, 1.0)):
+            j6 = pitch - j2 - j4
+            for j7 in (0.0, 1.5, -1.5):
+                q = np.array([yaw, j2, 0.0, j4, 0.0, j6, j7])
+                out.append(np.clip(q, lo + 1e-3, hi - 1e-3))
+        return out
+
+    def _seeds(self, qpos_full: np.ndarray, goal_base: np.ndarray | None = None) -> list[np.ndarray]:
+        """IK start configurations: the current one, starts shaped toward the goal, then a
+        fixed seeded set (deterministic: mplib's own IK restarts draw from an unseeded C++
+        generator)."""
         if not hasattr(self, "_seed_bank"):
             rng = np.random.default_rng(12345)
             lo = np.array([a for a, _ in desc.WAM_LIMITS])
             hi = np.array([b for _, b in desc.WAM_LIMITS])
             self._seed_bank = rng.uniform(lo, hi, size=(self.config.ik_restarts, self.n_arm))
         out = [np.asarray(qpos_full, float).copy()]
-        for arm in self._seed_bank:
+        bank = list(self._seed_bank)
+        if goal_base is not None:
+            bank = self._structured_seeds(goal_base) + bank
+        for arm in bank:
             q = np.asarray(qpos_full, float).copy()
             q[: self.n_arm] = arm
             out.append(q)
@@ -176,7 +212,7 @@ class MotionPlanner:
         mask = [False] * self.n_arm + [True] * (n - self.n_arm)  # the hand keeps its shape
         q0 = np.asarray(qpos_full, float)
         best, best_d, why = None, math.inf, "no IK solution within the joint limits"
-        for start in self._seeds(q0):
+        for start in self._seeds(q0, goal):
             q, ok, _err = pl.pinocchio_model.compute_IK_CLIK(index, goal, start, mask)
             q = np.asarray(q, float)
             if not ok or not pl.wrap_joint_limit(q):

@@ -44,6 +44,8 @@ class LabelArgs:
     """worker processes"""
     objects: str = "paper10"
     num_objects: int | None = None
+    layout: str = "paper"
+    """pile layout: paper, straddle or far (pile_task.envs.layout.PILE_LAYOUTS)"""
     max_facets: int = 12
     """facets labelled per scene (a seeded subset when there are more)"""
     disturb_share: float = 0.5
@@ -63,7 +65,7 @@ def _session(args: dict):
         from pile_task.interaction import SessionConfig, SimSession
 
         _SESSION = SimSession(SessionConfig(objects=args["objects"], num_objects=args["num_objects"],
-                                            depth_noise=args["depth_noise"]))
+                                            depth_noise=args["depth_noise"], layout=args["layout"]))
     return _SESSION
 
 
@@ -148,6 +150,9 @@ def main(args: LabelArgs) -> dict:
     from pile_task.objects import load_object_set
 
     load_object_set(args.objects, seed=0, num_objects=args.num_objects)  # fail before any work
+    from pile_task.envs.layout import pile_layout
+
+    pile_layout(args.layout)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     versions = _versions()

@@ -16,6 +16,9 @@ class PrimitiveConfig:
     standoff_m: float = 0.06
     #: servo speed toward the facet, m/s
     approach_speed_m_s: float = 0.10
+    #: the last part of the standoff is covered at this slower speed, m/s, over this, m
+    approach_slow_m_s: float = 0.03
+    approach_slow_zone_m: float = 0.015
     #: wrist force magnitude that counts as contact, N
     contact_force_n: float = 3.0
     #: contact force on any finger link that counts as contact, N
@@ -56,10 +59,12 @@ class PrimitiveConfig:
     grasp_press_force_n: float = 4.0
     hold_time_s: float = 0.3
     #: grasp: follow the rising fingertips down while closing (see run_grasp), the fastest
-    #: the palm follows them, m/s, and the press above which it stops following, N
+    #: the palm follows them, m/s, the press above which it stops following, N, and the
+    #: lowest the fingertips go above the table top, m
     tip_hold: bool = True
     tip_hold_speed_m_s: float = 0.08
     grasp_tip_hold_max_force_n: float = 10.0
+    tip_clearance_m: float = 0.006
     lift_height_m: float = 0.22
     lift_speed_m_s: float = 0.15
     #: extra half-aperture beyond the facet's half length, m

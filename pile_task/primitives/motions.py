@@ -9,7 +9,7 @@ import numpy as np
 from pile_task.types import ACTIONS
 
 from .driver import ArmDriver
-from .hand import fingertip_offset
+from .hand import hand_contact_points
 from .launch import LaunchPose
 
 
@@ -30,14 +30,20 @@ def _pressing_force(w: np.ndarray) -> float:
 
 
 def guarded_approach(drv: ArmDriver, lp: LaunchPose, max_travel_m: float) -> tuple[bool, float, np.ndarray]:
-    """Servo along the palm normal until contact; returns (contact, travelled, last wrench)."""
+    """Servo along the palm normal until contact; returns (contact, travelled, last wrench).
+
+    Full speed over the standoff less ``approach_slow_zone_m``, then ``approach_slow_m_s``:
+    contact is checked once a control step, and at full speed a stiff contact (a fingertip
+    on the table) builds up tens of newtons within that step."""
     cfg = drv.config
     R = lp.tcp_world[:3, :3]
     travelled = 0.0
     w = np.zeros(6)
+    slow_after = max(0.0, cfg.standoff_m - cfg.approach_slow_zone_m)
     while travelled < max_travel_m:
-        w = drv.cartesian_step(lp.approach_dir * cfg.approach_speed_m_s, R)
-        travelled += cfg.approach_speed_m_s * drv.dt
+        speed = cfg.approach_speed_m_s if travelled < slow_after else cfg.approach_slow_m_s
+        w = drv.cartesian_step(lp.approach_dir * speed, R)
+        travelled += speed * drv.dt
         if float(np.linalg.norm(w[:3])) > cfg.hard_force_limit_n:
             return True, travelled, w
         if drv.in_contact(w):
@@ -46,21 +52,28 @@ def guarded_approach(drv: ArmDriver, lp: LaunchPose, max_travel_m: float) -> tup
     return False, travelled, w
 
 
-def _tip_depth_m(flexes: np.ndarray) -> float:
-    """Depth of the lowest fingertip in front of the palm for three proximal flexions, m."""
-    return max(fingertip_offset(float(f))[1] for f in flexes)
+def lowest_tip_z_m(drv: ArmDriver) -> float:
+    """World height of the lowest fingertip, m, from the measured TCP pose and flexions."""
+    T = drv.tcp_measured()
+    flex = drv.measured_flex()  # F1, F2, F3
+    # hand_contact_points rows 3, 4, 5: the fingertips of F3, F1, F2
+    tips = [T[:3, 3] + T[:3, :3] @ hand_contact_points(float(f))[row]
+            for row, f in ((3, flex[2]), (4, flex[0]), (5, flex[1]))]
+    return float(min(p[2] for p in tips))
 
 
 def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     """Approach, close while complying, hold, lift. (Carrying to the bin is separate.)
 
     While the fingers close, two terms move the palm along its normal: the admittance that
-    keeps a light press (``grasp_press_force_n``) on whatever the hand touches, and the *tip
-    hold*: past about 60 degrees of flexion the fingertips rise toward the palm (from 10.1 cm
-    in front of it at 60 degrees to 7.9 cm at 90), so the palm follows them down by the
-    measured rise. The tips then sweep along the table (or stay at the height where they
-    touched) and close under a low object's equator instead of passing over it. The hold
-    stops while the press exceeds ``grasp_tip_hold_max_force_n``.
+    backs off when the hand presses harder than ``grasp_press_force_n`` on whatever it
+    touches, and the *tip hold*: past about 60 degrees of flexion the fingertips rise toward
+    the palm (from 10.1 cm in front of it at 60 degrees to 7.9 cm at 90), so the palm
+    follows them down and keeps the lowest fingertip at the height where it touched, never
+    lower than ``tip_clearance_m`` above the table top (the support plane the robot knows).
+    The tips then sweep along the table and close under a low object's equator instead of
+    passing over it. The hold pauses while the press exceeds ``grasp_tip_hold_max_force_n``,
+    and applies to palms facing down within 60 degrees.
     """
     cfg = drv.config
     R = lp.tcp_world[:3, :3]
@@ -70,8 +83,9 @@ def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     drv.mark("close")
     n = max(1, int(round(cfg.close_time_s / drv.dt)))
     f0 = drv.flex.copy()
-    depth0 = _tip_depth_m(drv.measured_flex())
-    held_m = 0.0  # how far the tip hold has moved the palm, m
+    down = -float(lp.approach_dir[2])  # how much a step along the approach lowers the hand
+    z_ref = max(lowest_tip_z_m(drv), cfg.tip_clearance_m)
+    hold = cfg.tip_hold and down > 0.5
     for i in range(1, n + int(round(cfg.hold_time_s / drv.dt)) + 1):
         a = min(1.0, i / n)
         drv.flex = f0 + a * (cfg.closed_flex_rad - f0)
@@ -80,13 +94,11 @@ def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
         # Admittance along the palm normal: keep a light press on the support.
         v = cfg.comply_gain_m_s_per_n * (cfg.grasp_press_force_n - p)
         v = float(np.clip(v, -cfg.comply_speed_limit_m_s, cfg.comply_speed_limit_m_s * 0.3))
-        if not contact:
+        if not contact or hold:
             v = min(v, 0.0)
-        if cfg.tip_hold and p < cfg.grasp_tip_hold_max_force_n:
-            rise = depth0 - _tip_depth_m(drv.measured_flex())
-            v_hold = float(np.clip((rise - held_m) / drv.dt, 0.0, cfg.tip_hold_speed_m_s))
-            held_m += v_hold * drv.dt
-            v += v_hold
+        if hold and p < cfg.grasp_tip_hold_max_force_n:
+            err = lowest_tip_z_m(drv) - z_ref  # > 0: the tips rose
+            v += float(np.clip(0.5 * err / (down * drv.dt), -cfg.tip_hold_speed_m_s, cfg.tip_hold_speed_m_s))
         w = drv.cartesian_step(lp.approach_dir * v, R)
         if float(np.linalg.norm(w[:3])) > cfg.hard_force_limit_n:
             return PrimitiveResult(True, "hard force limit while closing", contact, travelled, True)
