@@ -113,3 +113,45 @@ def as_rng(seed: int | np.random.Generator | None) -> np.random.Generator:
     if isinstance(seed, np.random.Generator):
         return seed
     return np.random.default_rng(seed)
+
+
+class FailureMemory:
+    """The (facet, action) pairs that failed in this episode, to try something else next.
+
+    A deterministic ranking meets the same frame again after a failure that moved nothing,
+    and would choose the same failing pair until the action cap (measured: 27 identical
+    grasp failures in a row on one ball). :meth:`demote` moves every pair whose facet
+    matches a failed one (COG within ``cog_tol_m``, normals within ``normal_tol_deg``, the
+    same action) to the end of the ranking, in their order; the facet's other actions keep
+    their places. Cleared by :meth:`clear` (at each episode's reset).
+    """
+
+    def __init__(self, cog_tol_m: float = 0.015, normal_tol_deg: float = 20.0) -> None:
+        self.cog_tol_m = float(cog_tol_m)
+        self.cos_tol = float(np.cos(np.radians(normal_tol_deg)))
+        self._failed: list[tuple[np.ndarray, np.ndarray, str]] = []
+
+    def clear(self) -> None:
+        self._failed = []
+
+    def __len__(self) -> int:
+        return len(self._failed)
+
+    def record(self, candidates: CandidateSet, facet_index: int, action: str, outcome: Outcome) -> None:
+        """Remember a failed try (planning or execution failure); successes are not kept."""
+        if outcome.success or not 0 <= facet_index < len(candidates):
+            return
+        f = candidates.facets[facet_index]
+        self._failed.append((np.asarray(f.cog, float).copy(), np.asarray(f.normal, float).copy(), action))
+
+    def matches(self, facet, action: str) -> bool:
+        c = np.asarray(facet.cog, float)
+        n = np.asarray(facet.normal, float)
+        return any(a == action and float(np.linalg.norm(c - c0)) <= self.cog_tol_m
+                   and float(np.dot(n, n0)) >= self.cos_tol for c0, n0, a in self._failed)
+
+    def demote(self, pairs: list[Pair], candidates: CandidateSet) -> list[Pair]:
+        if not self._failed:
+            return pairs
+        bad = [self.matches(candidates.facets[i], a) for i, a in pairs]
+        return [p for p, b in zip(pairs, bad) if not b] + [p for p, b in zip(pairs, bad) if b]

@@ -6,7 +6,7 @@ import numpy as np
 
 from pile_task.types import FEATURE_NAMES, GRASPS, CandidateSet
 
-from .base import Agent, Pair, as_rng
+from .base import Agent, FailureMemory, Pair, as_rng
 
 #: Column of the ``height`` feature (height of the facet above the support surface).
 HEIGHT = FEATURE_NAMES.index("height")
@@ -106,12 +106,25 @@ class HeuristicAgent(Agent):
     ----------
     pulls_after_grasps : bool
         Put every grasp before every pull (default False: one height order for both).
+    avoid_repeats : bool
+        Try last a pair that already failed on a facet that has not moved since
+        (:class:`~agents.base.FailureMemory`; default True).
     """
 
     name = "heuristic"
 
-    def __init__(self, pulls_after_grasps: bool = False) -> None:
+    def __init__(self, pulls_after_grasps: bool = False, avoid_repeats: bool = True) -> None:
         self.pulls_after_grasps = pulls_after_grasps
+        #: pairs that failed in this episode, tried last while their facet has not moved
+        self.memory = FailureMemory() if avoid_repeats else None
+
+    def reset(self, seed: int) -> None:
+        if self.memory is not None:
+            self.memory.clear()
+
+    def observe(self, candidates: CandidateSet, facet_index: int, action: str, outcome) -> None:
+        if self.memory is not None:
+            self.memory.record(candidates, facet_index, action, outcome)
 
     def rank(self, candidates: CandidateSet) -> list[Pair]:
         n = len(candidates)
@@ -128,5 +141,6 @@ class HeuristicAgent(Agent):
                 first.append((i, "pull"))
         if self.pulls_after_grasps:
             first = [p for p in first if p[1] != "pull"] + [p for p in first if p[1] == "pull"]
-        return first + [(i, "push") for i in by_height]
+        pairs = first + [(i, "push") for i in by_height]
+        return self.memory.demote(pairs, candidates) if self.memory is not None else pairs
 

@@ -33,7 +33,7 @@ from pile_task.types import (
     Outcome,
 )
 
-from .base import ACTION_ORDER, Agent, Pair
+from .base import ACTION_ORDER, Agent, FailureMemory, Pair
 
 #: Name and version written into, and required from, every model file.
 MODEL_FORMAT = "pile-task-affordance-svm"
@@ -494,12 +494,15 @@ class SVMAgent(Agent):
 
     name = "svm"
 
-    def __init__(self, model: AffordanceSVM, n_grasps: int = 3, n_moves: int = 3) -> None:
+    def __init__(self, model: AffordanceSVM, n_grasps: int = 3, n_moves: int = 3,
+                 avoid_repeats: bool = True) -> None:
         check_is_fitted(model, ("coef_", "intercept_", "scaler_"))
         self.model = model
         self.n_grasps = n_grasps
         self.n_moves = n_moves
         self.last_decision: np.ndarray | None = None
+        #: pairs that failed in this episode, tried last while their facet has not moved
+        self.memory = FailureMemory() if avoid_repeats else None
 
     @property
     def last_scores(self) -> dict[str, np.ndarray] | None:
@@ -514,9 +517,20 @@ class SVMAgent(Agent):
             return []
         d = self.model.decision_function(candidates.features)
         self.last_decision = d
-        return paper_ranking(
+        pairs = paper_ranking(
             d[:, list(ACTION_COLUMNS)], d[:, ACTIONABLE] >= 0, self.n_grasps, self.n_moves
         )
+        return self.memory.demote(pairs, candidates) if self.memory is not None else pairs
+
+    def reset(self, seed: int) -> None:
+        if self.memory is not None:
+            self.memory.clear()
+
+    def observe(
+        self, candidates: CandidateSet, facet_index: int, action: str, outcome: Outcome
+    ) -> None:
+        if self.memory is not None:
+            self.memory.record(candidates, facet_index, action, outcome)
 
 
 def labels_from_outcome(action: str, outcome: Outcome) -> np.ndarray:
@@ -569,6 +583,7 @@ class OnlineSVMAgent(SVMAgent):
         self.carry_over = carry_over
 
     def reset(self, seed: int) -> None:
+        super().reset(seed)
         if not self.carry_over:
             self.model = copy.deepcopy(self._initial)
 
@@ -579,6 +594,7 @@ class OnlineSVMAgent(SVMAgent):
             raise ValueError(f"expected a facet index in [0, {len(candidates)}), got {facet_index}")
         if outcome.action != action:
             raise ValueError(f"expected an outcome of action {action!r}, got {outcome.action!r}")
+        super().observe(candidates, facet_index, action, outcome)
         row = labels_from_outcome(action, outcome)
         self.model.partial_fit(candidates.features[facet_index : facet_index + 1], row[None])
 

@@ -47,7 +47,13 @@ class PrimitiveConfig:
     push_flat_facet_rad: float = math.radians(15.0)
     #: grasp: a facet facing up within this angle is grasped with the palm level (see
     #: :func:`pile_task.primitives.launch.grasp_palm_normal`)
-    grasp_level_max_rad: float = math.radians(35.0)
+    grasp_level_max_rad: float = math.radians(45.0)
+    #: grasp: a facet tilted this far or more whose top is at most this high is the side of
+    #: a low object, grasped from above (see ``launch.is_wall_grasp``); the nominal half
+    #: thickness of the object behind it, m
+    grasp_wall_min_rad: float = math.radians(55.0)
+    grasp_wall_max_top_m: float = 0.10
+    grasp_wall_half_thickness_m: float = 0.015
     #: grasp: the palm normal may deviate this far from the nominal one when that pose is out
     #: of reach or collides (leaning toward straight down and/or toward the robot)
     grasp_cone_rad: float = math.radians(35.0)
@@ -59,12 +65,12 @@ class PrimitiveConfig:
     grasp_press_force_n: float = 4.0
     hold_time_s: float = 0.3
     #: grasp: follow the rising fingertips down while closing (see run_grasp), the fastest
-    #: the palm follows them, m/s, the press above which it stops following, N, and the
-    #: lowest the fingertips go above the table top, m
+    #: the palm follows them, m/s, the press above which it stops following, N, and how
+    #: close the fingers' lowest point comes to the table top, m
     tip_hold: bool = True
     tip_hold_speed_m_s: float = 0.08
     grasp_tip_hold_max_force_n: float = 10.0
-    tip_clearance_m: float = 0.006
+    tip_clearance_m: float = 0.003
     lift_height_m: float = 0.22
     lift_speed_m_s: float = 0.15
     #: extra half-aperture beyond the facet's half length, m

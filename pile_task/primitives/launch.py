@@ -79,26 +79,52 @@ def _faces(z: np.ndarray, n: np.ndarray) -> bool:
 _DOWN = np.array([0.0, 0.0, -1.0])
 
 
-def grasp_palm_normal(normal: np.ndarray, config: PrimitiveConfig = PrimitiveConfig()) -> np.ndarray:
+def facet_top_z_m(facet: Facet) -> float:
+    """Height of the facet's highest point, m (its points, or its COG and extent)."""
+    pts = np.asarray(facet.points_world, float)
+    if pts.ndim == 2 and pts.shape[1] == 3 and len(pts):
+        z = pts[:, 2][np.isfinite(pts[:, 2])]
+        if z.size:
+            return float(z.max())
+    axes = np.asarray(facet.axes, float)
+    return float(facet.cog[2] + 0.5 * np.sum(np.asarray(facet.lengths, float) * np.abs(axes[:, 2])))
+
+
+def is_wall_grasp(normal: np.ndarray, top_z_m: float | None,
+                  config: PrimitiveConfig = PrimitiveConfig()) -> bool:
+    """Whether a grasp on a facet is taken from above although the facet is steep: a facet
+    tilted ``grasp_wall_min_rad`` or more whose top is at most ``grasp_wall_max_top_m``
+    above the table (the side of a low object: a side grasp would drive the fingers into
+    the table, so the hand straddles the object from above instead)."""
+    n = _unit(np.asarray(normal, float))
+    return (top_z_m is not None and float(n[2]) <= math.cos(config.grasp_wall_min_rad)
+            and top_z_m <= config.grasp_wall_max_top_m)
+
+
+def grasp_palm_normal(normal: np.ndarray, config: PrimitiveConfig = PrimitiveConfig(),
+                      top_z_m: float | None = None) -> np.ndarray:
     """Nominal palm normal (world, unit) of a grasp on a facet with outward ``normal``.
 
-    The paper's palm parallel to the facet, except for facets facing up within
-    ``grasp_level_max_rad``: there the palm is level (straight down). On a narrow object the
-    pixel normals of its top facet lean toward the side face below it (a 5-pixel normal
-    window is as wide as a 2.5 cm stick's top), and a palm following that lean puts one
-    fingertip on the table while the others close over the object's top.
+    The paper's palm parallel to the facet, except:
+
+    - facets facing up within ``grasp_level_max_rad``: the palm is level (straight down). On
+      a narrow object the pixel normals of its top facet lean toward the side face below it
+      (a 5-pixel normal window is as wide as a 2.5 cm stick's top), and a palm following
+      that lean puts one fingertip on the table while the others close over the object's top;
+    - the steep side of a low object (:func:`is_wall_grasp`, needs ``top_z_m``): level too.
     """
     n = _unit(np.asarray(normal, float))
-    if float(n[2]) >= math.cos(config.grasp_level_max_rad):
+    if float(n[2]) >= math.cos(config.grasp_level_max_rad) or is_wall_grasp(n, top_z_m, config):
         return _DOWN.copy()
     return -n
 
 
-def _nominal_palm_normal(n: np.ndarray, action: str, config: PrimitiveConfig) -> np.ndarray:
+def _nominal_palm_normal(n: np.ndarray, action: str, config: PrimitiveConfig,
+                         top_z_m: float | None = None) -> np.ndarray:
     if action == "push":
         return push_direction(n, config)
     if action in ("grasp_p", "grasp_s"):
-        return grasp_palm_normal(n, config)
+        return grasp_palm_normal(n, config, top_z_m)
     return -n
 
 
@@ -113,11 +139,11 @@ def _lean_down(z0: np.ndarray, lean_rad: float) -> np.ndarray:
 
 
 def _palm_normal(n: np.ndarray, cog: np.ndarray, action: str, robot_base_world: np.ndarray,
-                 config: PrimitiveConfig, tilt_rad: float, lean_rad: float = 0.0
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 config: PrimitiveConfig, tilt_rad: float, lean_rad: float = 0.0,
+                 top_z_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(palm normal z, direction d toward the robot across it), both unit, world: the nominal
     normal leaned ``lean_rad`` toward straight down, then tilted ``tilt_rad`` toward the robot."""
-    z0 = _lean_down(_nominal_palm_normal(n, action, config), lean_rad)
+    z0 = _lean_down(_nominal_palm_normal(n, action, config, top_z_m), lean_rad)
     d = np.asarray(robot_base_world, float) - cog
     d[2] = 0.0
     d = d - np.dot(d, z0) * z0  # toward the robot, across the palm's primary normal
@@ -149,14 +175,23 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
     n = _unit(np.asarray(facet.normal, float))
     cog = np.asarray(facet.cog, float)
     to_base = np.asarray(robot_base_world, float) - cog
-    z, d = _palm_normal(n, cog, action, robot_base_world, config, tilt_rad, lean_rad)
-    z_nominal = _nominal_palm_normal(n, action, config)
+    grasp = action in ("grasp_p", "grasp_s")
+    top = facet_top_z_m(facet) if grasp else None
+    wall = grasp and is_wall_grasp(n, top, config)
+    z, d = _palm_normal(n, cog, action, robot_base_world, config, tilt_rad, lean_rad, top)
+    z_nominal = _nominal_palm_normal(n, action, config, top)
     deviation = math.acos(float(np.clip(np.dot(z, z_nominal), -1.0, 1.0)))
-    if not _faces(z, n):
+    if not wall and not _faces(z, n):
         raise ValueError(f"expected the palm within {math.degrees(MAX_PALM_TO_FACET_RAD):.0f} deg of facing "
                          f"the facet, got {math.degrees(math.acos(float(np.clip(np.dot(z, -n), -1, 1)))):.0f} deg")
     k = 1 if action == "grasp_s" else 0
     x = axes[k] - np.dot(axes[k], z) * z
+    half_aperture = 0.5 * float(lengths[k]) * float(np.linalg.norm(x))
+    if wall and np.linalg.norm(x) < 0.5:
+        # the facet's axis runs up the wall: close across the wall, along its normal (the
+        # object's thickness there is unseen: a nominal one)
+        x = n - np.dot(n, z) * z
+        half_aperture = config.grasp_wall_half_thickness_m
     if np.linalg.norm(x) < 1e-6:
         x = np.cross(z, [0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.cross(z, [1.0, 0.0, 0.0])
     x = _unit(x)
@@ -164,16 +199,22 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
     if (np.dot(x, to_base) > 0) != flip:
         x = -x
     y = np.cross(z, x)
-    if action in ("grasp_p", "grasp_s"):
-        flex = preshape_for_aperture(0.5 * float(lengths[k]) + config.aperture_margin_m, config)
+    if grasp:
+        flex = preshape_for_aperture(half_aperture + config.aperture_margin_m, config)
     else:
         flex = config.fist_flex_rad
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2] = x, y, z
     T[:3, 3] = cog
+    plane_p, plane_n = cog, n
+    if wall:
+        # over the object behind the wall, the standoff measured from the wall's top
+        n_h = _unit(np.array([n[0], n[1], 0.0]))
+        T[:3, 3] = cog - n_h * config.grasp_wall_half_thickness_m
+        plane_p, plane_n = np.array([cog[0], cog[1], top]), np.array([0.0, 0.0, 1.0])
     # Back off along the palm normal until the hand's first contact is standoff_m away (for a
     # tilted fist that is a knuckle, not the palm centre's line).
-    _, travel = first_contact(T, flex, cog, n)
+    _, travel = first_contact(T, flex, plane_p, plane_n)
     T[:3, 3] -= z * (config.standoff_m - travel)
     if action != "pull":
         return LaunchPose(tcp_world=T, flex_rad=flex, spread_rad=0.0, approach_dir=z, deviation_rad=deviation)
@@ -209,15 +250,16 @@ GRASP_LEANS_RAD = (0.0, math.radians(15.0), math.radians(30.0))
 GRASP_TILTS_RAD = (0.0, math.radians(15.0), math.radians(30.0))
 
 
-def _grasp_deviations(n, cog, action, robot_base_world, config) -> list[tuple[float, float]]:
+def _grasp_deviations(n, cog, action, robot_base_world, config, top_z_m=None) -> list[tuple[float, float]]:
     """(lean, tilt) pairs of the grasp cone, sorted by deviation, duplicates dropped."""
-    z0 = _nominal_palm_normal(n, action, config)
+    z0 = _nominal_palm_normal(n, action, config, top_z_m)
+    wall = is_wall_grasp(n, top_z_m, config)
     seen, out = [], []
     for lean in GRASP_LEANS_RAD:
         for tilt in GRASP_TILTS_RAD:
-            z = _palm_normal(n, cog, action, robot_base_world, config, tilt, lean)[0]
+            z = _palm_normal(n, cog, action, robot_base_world, config, tilt, lean, top_z_m)[0]
             dev = math.acos(float(np.clip(np.dot(z, z0), -1.0, 1.0)))
-            if dev > config.grasp_cone_rad + 1e-6 or not _faces(z, n):
+            if dev > config.grasp_cone_rad + 1e-6 or not (wall or _faces(z, n)):
                 continue
             if any(float(np.dot(z, zs)) > math.cos(math.radians(3.0)) for zs in seen):
                 continue
@@ -244,6 +286,6 @@ def launch_pose_candidates(facet: Facet, action: str, robot_base_world: np.ndarr
         pairs = [(0.0, t) for t in MOVE_TILTS_RAD
                  if _faces(_palm_normal(n, cog, action, robot_base_world, config, t)[0], n)]
     else:
-        pairs = _grasp_deviations(n, cog, action, robot_base_world, config)
+        pairs = _grasp_deviations(n, cog, action, robot_base_world, config, facet_top_z_m(facet))
     return [launch_pose(facet, action, robot_base_world, config, tilt_rad=t, flip=f, lean_rad=lean)
             for lean, t in pairs for f in (False, True)]

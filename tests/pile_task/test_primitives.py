@@ -17,6 +17,7 @@ from pile_task.primitives import (
     fingertip_offset,
     first_contact,
     grasp_palm_normal,
+    is_wall_grasp,
     hand_contact_points,
     launch_pose,
     launch_pose_candidates,
@@ -132,7 +133,7 @@ def test_launch_pose_geometry(action, normal):
     want_z = (push_direction(f.normal, cfg) if action == "push"
               else grasp_palm_normal(f.normal, cfg) if grasp else -f.normal)
     if grasp:
-        assert np.allclose(want_z, [0.0, 0.0, -1.0])  # every normal here is within 35 deg of up
+        assert np.allclose(want_z, [0.0, 0.0, -1.0])  # every normal here is within 45 deg of up
     assert np.allclose(R[:, 2], want_z, atol=1e-9)
     assert np.allclose(lp.approach_dir, R[:, 2])
     assert lp.deviation_rad == pytest.approx(0.0, abs=1e-9)
@@ -151,7 +152,9 @@ def test_launch_pose_geometry(action, normal):
         # the palm's axis goes through the COG
         assert np.linalg.norm(np.cross(off, R[:, 2])) < 1e-9
     if action in ("grasp_p", "grasp_s"):
-        want = preshape_for_aperture(0.5 * f.lengths[k] + cfg.aperture_margin_m, cfg)
+        # the aperture from the facet's length along that axis, as seen across the palm
+        proj = float(np.linalg.norm(f.axes[k] - np.dot(f.axes[k], R[:, 2]) * R[:, 2]))
+        want = preshape_for_aperture(0.5 * f.lengths[k] * proj + cfg.aperture_margin_m, cfg)
         assert lp.flex_rad == pytest.approx(want)
         # a cup-like pre-shape touches with its fingertips
         _, tip = fingertip_offset(lp.flex_rad)
@@ -294,16 +297,16 @@ def test_tcp_jacobian_matches_finite_differences():
 # ---- grasp palm normal and the launch cone --------------------------------------------------
 def test_grasp_palm_level_up_to_the_threshold_then_parallel():
     cfg = PrimitiveConfig()
-    for deg in (0.0, 20.0, 34.0):
+    for deg in (0.0, 20.0, 44.0):
         n = np.array([math.sin(math.radians(deg)), 0.0, math.cos(math.radians(deg))])
         assert np.allclose(grasp_palm_normal(n, cfg), [0.0, 0.0, -1.0])
-    n = np.array([math.sin(math.radians(50.0)), 0.0, math.cos(math.radians(50.0))])
+    n = np.array([math.sin(math.radians(52.0)), 0.0, math.cos(math.radians(52.0))])
     assert np.allclose(grasp_palm_normal(n, cfg), -n)
 
 
 def test_grasp_candidates_nominal_first_then_a_bounded_cone():
     cfg = PrimitiveConfig()
-    side = make_facet(cog=(0.75, 0.1, 0.04), normal=(-0.7, 0.0, 0.71))  # 45 deg, toward the robot
+    side = make_facet(cog=(0.75, 0.1, 0.04), normal=(-0.766, 0.0, 0.643))  # 50 deg, toward the robot
     cands = launch_pose_candidates(side, "grasp_s", BASE, cfg)
     devs = [c.deviation_rad for c in cands]
     assert devs[0] == pytest.approx(0.0) and devs[1] == pytest.approx(0.0)  # both wrist turns
@@ -321,3 +324,27 @@ def test_grasp_candidates_nominal_first_then_a_bounded_cone():
     cands = launch_pose_candidates(top, "grasp_p", BASE, cfg)
     assert all(c.approach_dir[0] >= -1e-9 for c in cands)  # the palm tips over from the robot side
     assert len({round(c.deviation_rad, 6) for c in cands}) == 3  # 0, 15 and 30 deg
+
+
+def test_the_steep_side_of_a_low_object_is_grasped_from_above():
+    cfg = PrimitiveConfig()
+    # a standing plate seen from the side: its facet vertical, facing the robot, top at 6 cm
+    n = np.array([-1.0, 0.0, 0.0])
+    f = make_facet(cog=(0.6, 0.0, 0.03), normal=n, principal=(0.0, 1.0, 0.0), lengths=(0.12, 0.06))
+    assert is_wall_grasp(n, 0.06, cfg) and not is_wall_grasp(n, 0.3, cfg)
+    assert not is_wall_grasp(np.array([0.0, 0.0, 1.0]), 0.06, cfg)
+    s = launch_pose(f, "grasp_s", BASE, cfg)
+    assert np.allclose(s.approach_dir, [0.0, 0.0, -1.0])
+    # grasp_s: its axis runs up the wall, so the hand closes across the wall (along x)
+    assert abs(float(s.tcp_world[0, 0])) == pytest.approx(1.0)
+    # centred behind the wall, the fingertips a standoff above its top
+    assert s.tcp_world[0, 3] == pytest.approx(0.6 + cfg.grasp_wall_half_thickness_m)
+    _, tip = fingertip_offset(s.flex_rad)
+    assert s.tcp_world[2, 3] - tip == pytest.approx(0.06 + cfg.standoff_m, abs=1e-9)
+    p = launch_pose(f, "grasp_p", BASE, cfg)
+    assert abs(float(p.tcp_world[1, 0])) == pytest.approx(1.0)  # along the wall
+    # the candidates exist although a level palm does not face a vertical facet
+    assert launch_pose_candidates(f, "grasp_s", BASE, cfg)
+    # a tall object's side keeps the paper's side grasp
+    tall = make_facet(cog=(0.6, 0.0, 0.15), normal=n, principal=(0.0, 1.0, 0.0), lengths=(0.12, 0.25))
+    assert np.allclose(launch_pose(tall, "grasp_s", BASE, cfg).approach_dir, -n)
