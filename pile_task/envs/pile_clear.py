@@ -160,6 +160,7 @@ class PileClearEnv(BaseEnv):
                                            q=[math.cos(a / 2), 0, 0, math.sin(a / 2)]),
                                half_size=[0.004, r * 0.027, 0.0005],
                                material=sapien.render.RenderMaterial(base_color=[1, 1, 1, 1]))
+        arc.initial_pose = sapien.Pose()  # its parts are placed in world coordinates
         self.white_line = arc.build_static(name="white_line")
         self._build_bin()
         self.objs = [build_actor(self.scene, spec, name=f"obj{i}_{spec.name}")
@@ -183,6 +184,7 @@ class PileClearEnv(BaseEnv):
         for half, pos in parts:
             b.add_box_collision(sapien.Pose(p=pos), half_size=half)
             b.add_box_visual(sapien.Pose(p=pos), half_size=half, material=mat)
+        b.initial_pose = sapien.Pose()  # its parts are placed in world coordinates
         self.bin = b.build_static(name="bin")
         # A stand under the bin, down to the floor.
         self._static_box("bin_stand", [ix, iy, (L.table_height_m + z0 - t) / 2],

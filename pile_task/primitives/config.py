@@ -66,11 +66,12 @@ class PrimitiveConfig:
     hold_time_s: float = 0.3
     #: grasp: follow the rising fingertips down while closing (see run_grasp), the fastest
     #: the palm follows them, m/s, the press above which it stops following, N, and how
-    #: close the fingers' lowest point comes to the table top, m
+    #: close the fingertip ends (on the link axes; the 8 mm pads reach 2-8 mm lower) come
+    #: to the table top, m
     tip_hold: bool = True
     tip_hold_speed_m_s: float = 0.08
     grasp_tip_hold_max_force_n: float = 10.0
-    tip_clearance_m: float = 0.003
+    tip_clearance_m: float = 0.006
     lift_height_m: float = 0.22
     lift_speed_m_s: float = 0.15
     #: extra half-aperture beyond the facet's half length, m
@@ -83,7 +84,7 @@ class PrimitiveConfig:
     #: closed finger target, rad
     closed_flex_rad: float = desc.PROXIMAL_LIMIT_RAD
     #: release height of the TCP above the bin rim, m
-    bin_release_height_m: float = 0.25
+    bin_release_height_m: float = 0.15
     release_time_s: float = 0.8
     #: retreat along the normal after a push or pull, m
     retreat_m: float = 0.10

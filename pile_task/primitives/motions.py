@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pile_task.robot import description as desc
 from pile_task.types import ACTIONS
 
 from .driver import ArmDriver
@@ -54,15 +53,14 @@ def guarded_approach(drv: ArmDriver, lp: LaunchPose, max_travel_m: float) -> tup
 
 
 def lowest_tip_z_m(drv: ArmDriver) -> float:
-    """World height of the lowest point of the fingers, m: the lowest middle joint or
-    fingertip (the measured TCP pose and flexions) less half a finger's thickness. Curled
-    past about 90 degrees, a finger's lowest point is its middle joint, not its tip."""
+    """World height of the lowest fingertip end (on the link axis; the 8 mm pad reaches up
+    to 8 mm lower), m, from the measured TCP pose and flexions."""
     T = drv.tcp_measured()
     flex = drv.measured_flex()  # F1, F2, F3
-    # hand_contact_points rows 0-2 / 3-5: middle joints / fingertips of F3, F1, F2
-    pts = [T[:3, 3] + T[:3, :3] @ hand_contact_points(float(f))[row]
-           for rows, f in (((0, 3), flex[2]), ((1, 4), flex[0]), ((2, 5), flex[1])) for row in rows]
-    return float(min(p[2] for p in pts)) - 0.5 * desc.FINGER_THICK_M
+    # hand_contact_points rows 3, 4, 5: the fingertips of F3, F1, F2
+    tips = [T[:3, 3] + T[:3, :3] @ hand_contact_points(float(f))[row]
+            for row, f in ((3, flex[2]), (4, flex[0]), (5, flex[1]))]
+    return float(min(p[2] for p in tips))
 
 
 def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
