@@ -181,6 +181,25 @@ def _held(u, target: int, drv: ArmDriver, before: np.ndarray) -> bool:
     return bool(near and p[2] > before[target][2] + 0.05)
 
 
+def _shake_free(drv: ArmDriver, cfg: PrimitiveConfig) -> bool:
+    """After the release: while the wrist still feels a load (an object wedged in the gap
+    between F1 and F2 stays with the open hand), spread F1/F2 apart and back, at most twice.
+    Sensed, not privileged: the F/T reading and the finger contacts. Returns whether it had
+    to spread."""
+    spread = False
+    for _ in range(2):
+        w = drv.step()
+        fingers = drv.agent.finger_contact_forces()
+        if float(np.linalg.norm(w[:3])) < cfg.release_load_n and max(fingers.values()) < cfg.release_load_n:
+            break
+        spread = True
+        drv.set_hand(0.0, spread=cfg.release_spread_rad, duration_s=0.5)
+        for _ in range(6):
+            drv.step()
+        drv.set_hand(0.0, spread=0.0, duration_s=0.5)
+    return spread
+
+
 def _go(drv: ArmDriver, ctx: ExecutionContext, goal_q: np.ndarray | None = None,
         goal_T: np.ndarray | list[np.ndarray] | None = None, obstacles: np.ndarray | None = None) -> str:
     """Planned move to a joint goal or to the first reachable of one or more pose goals; falls
@@ -290,6 +309,7 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
             drv.set_hand(0.0, duration_s=cfg.release_time_s)
             for _ in range(10):
                 drv.step()
+            _shake_free(drv, cfg)
         else:
             retreat(drv, lp, cfg.retreat_m)
         drv.mark("return")

@@ -86,6 +86,10 @@ class PrimitiveConfig:
     #: release height of the TCP above the bin rim, m
     bin_release_height_m: float = 0.15
     release_time_s: float = 0.8
+    #: after the release, a wrist or finger load above this means something still hangs in
+    #: the hand (N); F1/F2 then spread this far apart to let it go (rad)
+    release_load_n: float = 0.5
+    release_spread_rad: float = math.radians(90.0)
     #: retreat along the normal after a push or pull, m
     retreat_m: float = 0.10
     #: never command the TCP lower than this above the table top, m
