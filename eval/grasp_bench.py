@@ -75,6 +75,29 @@ class GraspBenchArgs:
     only: tuple[str, ...] = ()
     #: write one video per group and grasp (the first trial) into out/videos
     video: bool = False
+    #: primitive parameters to change, as NAME=VALUE (fields of PrimitiveConfig, SI units)
+    set: tuple[str, ...] = ()
+
+
+def primitive_config_from(overrides: tuple[str, ...]):
+    """A :class:`~pile_task.primitives.PrimitiveConfig` with ``NAME=VALUE`` overrides."""
+    import dataclasses
+
+    from pile_task.primitives import PrimitiveConfig
+
+    fields = {f.name: f for f in dataclasses.fields(PrimitiveConfig)}
+    kw = {}
+    for item in overrides:
+        name, sep, value = str(item).partition("=")
+        if not sep or name not in fields:
+            raise ValueError(f"expected NAME=VALUE with NAME a PrimitiveConfig field "
+                             f"({', '.join(sorted(fields))}), got {item!r}")
+        default = getattr(PrimitiveConfig(), name)
+        try:
+            kw[name] = (value.lower() in ("1", "true", "yes")) if isinstance(default, bool) else type(default)(value)
+        except ValueError:
+            raise ValueError(f"expected a {type(default).__name__} for {name}, got {value!r}") from None
+    return PrimitiveConfig(**kw)
 
 
 # ---- groups and the facet rule --------------------------------------------------------------
@@ -114,6 +137,7 @@ def _check_args(args: GraspBenchArgs) -> None:
     lo, hi = args.r_range_m
     if not 0.0 < lo <= hi:
         raise ValueError(f"expected 0 < r_range_m[0] <= r_range_m[1], got {args.r_range_m}")
+    primitive_config_from(args.set)
 
 
 class BenchRunner:
@@ -139,7 +163,7 @@ class BenchRunner:
                                           save_video_trigger=lambda n: n % 4 == 0)
         self.u = self.env.unwrapped
         (self.recorder or self.env).reset(seed=0)
-        self.ctx = make_context(self.env)
+        self.ctx = make_context(self.env, primitive_config=primitive_config_from(args.set))
 
     def place(self, obj: int, rng: np.random.Generator) -> int:
         """Drop object ``obj`` at a seeded point of the zone with a random orientation and let

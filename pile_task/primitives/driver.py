@@ -90,9 +90,14 @@ class ArmDriver:
         return np.array([q[9], q[10], q[11]], dtype=float)
 
     def planning_qpos(self) -> np.ndarray:
-        """Full qpos with the arm at its command and the hand at its pre-shape targets."""
+        """Full qpos with the arm at its command and the hand as it is, clipped to the hand's
+        joint limits (a finger squeezing an object sits a hair past its limit, and the
+        planner then rejects every IK solution as outside the limits)."""
         q = self.qpos_full()
         q[:7] = self.q_cmd
+        lo = np.zeros(8)
+        hi = np.array([desc.SPREAD_LIMIT_RAD] * 2 + [desc.PROXIMAL_LIMIT_RAD] * 3 + [desc.DISTAL_LIMIT_RAD] * 3)
+        q[7:15] = np.clip(q[7:15], lo, hi)
         return q
 
     def action(self) -> np.ndarray:
