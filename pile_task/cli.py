@@ -240,6 +240,8 @@ COMMANDS: dict[str, Command] = {
     "grasp-bench": Command("eval.grasp_bench:GraspBenchArgs", "eval.grasp_bench:main",
                            "Grasp every object alone on the table: success per object kind and failure reasons.",
                            render="eval.grasp_bench:render"),
+    "grasp-report": Command("eval.grasp_report:GraspReportArgs", "eval.grasp_report:main",
+                            "Where the grasps of a pile eval run went: planning failures, success, failure kinds, objects."),
     "perception-eval": Command("eval.perception_eval:PerceptionEvalArgs", "eval.perception_eval:main",
                                "Score facet perception against ground-truth segmentation."),
 }

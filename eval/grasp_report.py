@@ -1,0 +1,138 @@
+"""Where the grasps of an evaluation run went (``pile grasp-report RUN_DIR``).
+
+Reads the per-attempt logs of a finished (or running) ``pile eval`` folder
+(``attempts/AGENT-TRIAL.jsonl``) and reports per agent:
+
+- grasp attempts, and among those on facets inside the graspable-zone line the share that
+  ended as planning failures;
+- grasp success over executed grasps and over all attempted grasps (planning failures
+  counted: the paper's Fig. 7 definition);
+- the failure kinds of the failed grasps (``Outcome.failure``);
+- the median palm deviation of the executed grasps from their nominal pose;
+- per target object (ground truth, the object set's names): executed grasps and successes.
+
+Writes ``grasps.md`` and ``grasps.json`` into the run folder.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections import Counter, defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tyro
+
+__all__ = ["GraspReportArgs", "grasp_breakdown", "breakdown_markdown", "main"]
+
+GRASPS = ("grasp_p", "grasp_s")
+
+
+@dataclass
+class GraspReportArgs:
+    """Grasp outcomes of an evaluation run, per agent and per object."""
+
+    #: the ``pile eval`` results folder (with attempts/ and config.json)
+    run_dir: tyro.conf.Positional[Path]
+
+
+def _object_names(run_dir: Path) -> list[str] | None:
+    cfg = run_dir / "config.json"
+    if not cfg.exists():
+        return None
+    try:
+        conf = json.loads(cfg.read_text())
+        from pile_task.objects import load_object_set
+
+        specs = load_object_set(str(conf.get("objects", "paper10")), seed=0, num_objects=conf.get("num_objects"))
+    except (OSError, ValueError):
+        return None
+    return [re.sub(r"_\d+$", "", s.name) for s in specs]
+
+
+def grasp_breakdown(attempts: list[dict], object_names: list[str] | None = None) -> dict:
+    """Per agent: the figures of the module docstring, from attempt records."""
+    out: dict = {}
+    for r in attempts:
+        if r.get("kind", "attempt") != "attempt" or r.get("action") not in GRASPS:
+            continue
+        o = r["outcome"]
+        a = out.setdefault(r["agent"], dict(attempts=0, in_zone=0, pf_in_zone=0, executed=0, successes=0,
+                                            failures=Counter(), deviations=[], objects=defaultdict(lambda: [0, 0])))
+        a["attempts"] += 1
+        pf = o["status"] == "planning_failure"
+        if r.get("in_graspable_zone"):
+            a["in_zone"] += 1
+            a["pf_in_zone"] += pf
+        if not pf:
+            a["executed"] += 1
+            a["deviations"].append(float(o.get("launch_deviation_deg", 0.0)))
+            t = int(o.get("target", -1))
+            name = (object_names[t] if object_names and 0 <= t < len(object_names) else str(t)) if t >= 0 else "none"
+            a["objects"][name][0] += 1
+            a["objects"][name][1] += o["status"] == "success"
+        if o["status"] == "success":
+            a["successes"] += 1
+        else:
+            a["failures"][o.get("failure") or o["status"]] += 1
+    for a in out.values():
+        a["pf_in_zone_pct"] = 100.0 * a["pf_in_zone"] / a["in_zone"] if a["in_zone"] else None
+        a["executed_success_pct"] = 100.0 * a["successes"] / a["executed"] if a["executed"] else None
+        a["attempted_success_pct"] = 100.0 * a["successes"] / a["attempts"] if a["attempts"] else None
+        a["median_deviation_deg"] = float(np.median(a["deviations"])) if a["deviations"] else None
+        a["deviated_share_pct"] = (100.0 * float(np.mean(np.asarray(a["deviations"]) > 0.5))
+                                   if a["deviations"] else None)
+        del a["deviations"]
+        a["failures"] = dict(a["failures"].most_common())
+        a["objects"] = {k: {"executed": v[0], "successes": v[1]} for k, v in sorted(a["objects"].items())}
+    return out
+
+
+def _f(v, fmt="{:.0f}"):
+    return "-" if v is None else fmt.format(v)
+
+
+def breakdown_markdown(b: dict) -> str:
+    lines = ["| agent | grasp attempts | planning failures inside the line | executed grasps succeed | "
+             "attempted grasps succeed (Fig. 7) | executed with a deviated palm | failed grasps by kind |",
+             "|---|---:|---:|---:|---:|---:|---|"]
+    for name, a in b.items():
+        kinds = ", ".join(f"{k} {v}" for k, v in a["failures"].items()) or "-"
+        lines.append(f"| {name} | {a['attempts']} | {a['pf_in_zone']}/{a['in_zone']} ({_f(a['pf_in_zone_pct'])} %) | "
+                     f"{a['successes']}/{a['executed']} ({_f(a['executed_success_pct'])} %) | "
+                     f"{a['successes']}/{a['attempts']} ({_f(a['attempted_success_pct'])} %) | "
+                     f"{_f(a['deviated_share_pct'])} % | {kinds} |")
+    objs = sorted({k for a in b.values() for k in a["objects"]})
+    if objs:
+        lines += ["", "Executed grasps that put the target in the bin, by target object:", "",
+                  "| agent | " + " | ".join(objs) + " |", "|---|" + "---:|" * len(objs)]
+        for name, a in b.items():
+            cells = []
+            for k in objs:
+                v = a["objects"].get(k)
+                cells.append(f"{v['successes']}/{v['executed']}" if v else "-")
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(args: GraspReportArgs) -> dict:
+    from eval.logs import read_jsonl
+
+    run_dir = Path(args.run_dir)
+    att_dir = run_dir / "attempts"
+    if not att_dir.is_dir():
+        raise FileNotFoundError(f"expected a pile eval folder with attempts/, got {run_dir}")
+    records: list[dict] = []
+    for p in sorted(att_dir.glob("*.jsonl")):
+        records.extend(read_jsonl(p, repair=False))
+    b = grasp_breakdown(records, _object_names(run_dir))
+    md = breakdown_markdown(b)
+    (run_dir / "grasps.md").write_text(md + "\n")
+    (run_dir / "grasps.json").write_text(json.dumps(b, indent=1))
+    return dict(breakdown=b, markdown=md, paths=dict(markdown=str(run_dir / "grasps.md")))
+
+
+if __name__ == "__main__":
+    print(main(tyro.cli(GraspReportArgs))["markdown"])

@@ -1,0 +1,52 @@
+"""eval.grasp_report on hand-made attempt logs: shares, kinds, objects, bad folders."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from eval.grasp_report import GraspReportArgs, breakdown_markdown, grasp_breakdown, main
+
+
+def _att(agent, action, status, zone, target=0, failure="", dev=0.0):
+    return {"kind": "attempt", "agent": agent, "action": action, "in_graspable_zone": zone,
+            "outcome": {"status": status, "failure": failure, "target": target, "launch_deviation_deg": dev}}
+
+
+RECORDS = [
+    _att("svm", "grasp_s", "success", True, 0),
+    _att("svm", "grasp_p", "planning_failure", True, 1, "planning"),
+    _att("svm", "grasp_p", "planning_failure", False, 1, "planning"),
+    _att("svm", "grasp_s", "execution_failure", True, 1, "slipped_on_lift", dev=15.0),
+    _att("svm", "push", "success", True, 1),  # not a grasp
+    {"kind": "episode_end", "agent": "svm"},
+    _att("heuristic", "grasp_s", "success", True, 2),
+]
+
+
+def test_breakdown_shares_kinds_and_objects():
+    b = grasp_breakdown(RECORDS, ["block", "stick", "ball"])
+    s = b["svm"]
+    assert s["attempts"] == 4 and s["in_zone"] == 3 and s["pf_in_zone"] == 1
+    assert s["pf_in_zone_pct"] == pytest.approx(100 / 3)
+    assert s["executed"] == 2 and s["successes"] == 1
+    assert s["executed_success_pct"] == 50.0 and s["attempted_success_pct"] == 25.0
+    assert s["failures"] == {"planning": 2, "slipped_on_lift": 1}
+    assert s["objects"] == {"block": {"executed": 1, "successes": 1}, "stick": {"executed": 1, "successes": 0}}
+    assert s["deviated_share_pct"] == 50.0
+    assert b["heuristic"]["objects"] == {"ball": {"executed": 1, "successes": 1}}
+    md = breakdown_markdown(b)
+    assert "| svm | 4 | 1/3 (33 %) | 1/2 (50 %) | 1/4 (25 %) | 50 % | planning 2, slipped_on_lift 1 |" in md
+    assert "| heuristic | 1/1 | - | - |" in md and "| svm | - | 1/1 | 0/1 |" in md
+
+
+def test_main_reads_a_run_folder_and_refuses_others(tmp_path):
+    with pytest.raises(FileNotFoundError, match="attempts"):
+        main(GraspReportArgs(tmp_path))
+    (tmp_path / "attempts").mkdir()
+    (tmp_path / "attempts" / "svm-000.jsonl").write_text("".join(json.dumps(r) + "\n" for r in RECORDS))
+    out = main(GraspReportArgs(tmp_path))
+    assert (tmp_path / "grasps.md").read_text().startswith("| agent |")
+    assert json.loads((tmp_path / "grasps.json").read_text())["svm"]["attempts"] == 4
+    assert "svm" in out["breakdown"]
