@@ -10,7 +10,7 @@ Output folder (``args.out``)::
     config.json              the settings that determine results (checked on resume)
     attempts/{agent}-{trial:03d}.jsonl   one attempt log per unit (its own file)
     trials.jsonl             one TrialResult per finished unit, written by the parent only
-    summary.json, summary.md, table3.md, fig6.png, fig7.png
+    summary.json, summary.md, table3.md, fig6.png, fig7.png, grasps.md, grasps.json
 
 Resume: units already in ``trials.jsonl`` are skipped (a truncated last line from a killed
 run is repaired first); a unit with an attempt log but no trial line is rerun from scratch.
@@ -340,6 +340,11 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
     plot_fig6(summary, out / "fig6.png")
     plot_fig7(summary, out / "fig7.png")
     (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
+    # grasps.md / grasps.json: where the grasps went (planning failures, kinds, objects)
+    from .grasp_report import GraspReportArgs
+    from .grasp_report import main as grasp_report
+
+    grasp_report(GraspReportArgs(out))
     return summary
 
 

@@ -88,7 +88,7 @@ def reference(tmp_path_factory) -> tuple[Path, dict]:
 def test_outputs_and_paired_seeds(reference) -> None:
     out, summary = reference
     for name in ("config.json", "trials.jsonl", "summary.json", "summary.md", "table3.md",
-                 "fig6.png", "fig7.png"):
+                 "fig6.png", "fig7.png", "grasps.md", "grasps.json"):
         assert (out / name).is_file(), name
     assert sorted(p.name for p in (out / "attempts").iterdir()) == sorted(
         f"{a}-{t:03d}.jsonl" for a in AGENTS.split(",") for t in range(3))
