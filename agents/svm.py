@@ -576,9 +576,10 @@ class OnlineSVMAgent(SVMAgent):
     name = "svm_online"
 
     def __init__(
-        self, model: AffordanceSVM, carry_over: bool = False, n_grasps: int = 3, n_moves: int = 3
+        self, model: AffordanceSVM, carry_over: bool = False, n_grasps: int = 3, n_moves: int = 3,
+        avoid_repeats: bool = True,
     ) -> None:
-        super().__init__(copy.deepcopy(model), n_grasps, n_moves)
+        super().__init__(copy.deepcopy(model), n_grasps, n_moves, avoid_repeats)
         self._initial = copy.deepcopy(model)
         self.carry_over = carry_over
 

@@ -180,14 +180,16 @@ class BenchRunner:
             q = rng.normal(size=4)
             q /= np.linalg.norm(q)
             z = 0.5 * float(np.linalg.norm(u.object_specs[obj].extents_m)) + 0.01
-            u.objs[obj].set_pose(sapien.Pose(p=[r * math.cos(a), r * math.sin(a), z], q=[float(v) for v in q]))
+            bx, by = float(u.layout.robot_base_m[0]), float(u.layout.robot_base_m[1])
+            u.objs[obj].set_pose(sapien.Pose(p=[bx + r * math.cos(a), by + r * math.sin(a), z],
+                                             q=[float(v) for v in q]))
             u.objs[obj].set_linear_velocity(torch.zeros(1, 3))
             u.objs[obj].set_angular_velocity(torch.zeros(1, 3))
             # Round things roll for seconds (PhysX has no rolling resistance; the angular
             # damping decays a rolling dowel with a time constant of about 3 s).
             u._settle(max_s=10.0)
             p = u.object_positions()[obj]
-            r_now = float(np.linalg.norm(p[:2]))
+            r_now = float(np.linalg.norm(p[:2] - np.asarray(u.layout.robot_base_m[:2])))
             if u.object_status()[obj] == "table" and lo - 0.03 <= r_now <= hi + 0.03:
                 return k
         return k
@@ -224,9 +226,10 @@ class BenchRunner:
                    facet_tilt_deg=round(math.degrees(math.acos(min(1.0, max(-1.0, float(facet.normal[2]))))), 1))
         points = scene_points_from_depth(depth, frame.K, frame.cam2world, stride=2)
         saved = snapshot(self.env)
-        for k, action in enumerate(self.args.grasps):
-            if k:
-                restore(self.env, saved)
+        for action in self.args.grasps:
+            # every grasp from the same rebuilt state (a rebuilt scene has fresh PhysX caches;
+            # the first grasp would otherwise run on the warm one)
+            restore(self.env, saved)
             film = self.recorder is not None and trial == 0
             env = self.recorder if film else u
             out = execute(env, facet, action, frame, self.ctx, scene_points_world=points)
@@ -267,7 +270,7 @@ def summarize_bench(records: list[dict], grasps: tuple[str, ...]) -> dict:
                                                  better=0, failures={g: Counter() for g in grasps}))
         row["trials"] += 1
         if rec["status"] != "ok":
-            row["no_facet"] += 1
+            row["no_facet"] += rec["status"] == "no_facet"
             for g in grasps:
                 row["failures"][g][rec["status"]] += 1
             continue
@@ -310,6 +313,10 @@ def bench_markdown(summary: dict, grasps: tuple[str, ...]) -> str:
     return "\n".join(lines)
 
 
+#: Settings added after the first bench runs, with the value those runs had.
+_LEGACY_DEFAULTS = {"set": []}
+
+
 def _read_done(path: Path) -> list[dict]:
     from eval.logs import read_jsonl, repair_jsonl
 
@@ -337,9 +344,10 @@ def main(args: GraspBenchArgs) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     cfg = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(args).items()
            if k not in ("workers", "out", "video", "only")}
+    cfg["set"] = sorted(cfg["set"])
     cfg_path = out / "config.json"
     if cfg_path.exists():
-        old = json.loads(cfg_path.read_text())
+        old = {**_LEGACY_DEFAULTS, **json.loads(cfg_path.read_text())}
         if old != cfg:
             raise ValueError(f"{out} holds a bench run with other settings ({old}); expected {cfg}: "
                              "use another --out")

@@ -303,7 +303,7 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
         prim = PRIMITIVES[action](drv, lp)
         if action in GRASPS:
             lifted = _held(u, target, drv, before)
-            _go(drv, ctx, goal_T=_bin_poses(env, drv.tcp_cmd(), cfg), obstacles=scene_points_world)
+            to_bin = _go(drv, ctx, goal_T=_bin_poses(env, drv.tcp_cmd(), cfg), obstacles=scene_points_world)
             carried = _held(u, target, drv, before)
             drv.mark("release")
             drv.set_hand(0.0, duration_s=cfg.release_time_s)
@@ -342,12 +342,12 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
             why = "hard_force_limit"
         elif target < 0:
             why = "no_target"
-        elif not prim.contact:
-            why = "no_contact"
         elif not lifted:
-            why = "slipped_on_lift"
+            why = "slipped_on_lift" if prim.contact else "no_contact"
         elif not carried:
             why = "dropped_in_transit"
+        elif to_bin == "unreachable":
+            why = "bin_unreachable"
         else:
             why = "missed_bin"
         return outcome(EXECUTION_FAILURE, f"not in the bin: {why.replace('_', ' ')} ({prim.reason})",
@@ -357,6 +357,8 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
     fail_kind = ("hard_force_limit" if prim.aborted_by_force
                  else "no_contact" if not prim.contact else "too_little_motion")
     if action == "push":
+        if status[target] != "table" and disp >= PUSH_MIN_MOVE_M:
+            fail_kind = "pushed_off_table"
         ok = disp >= PUSH_MIN_MOVE_M and status[target] == "table"
         return outcome(SUCCESS if ok else EXECUTION_FAILURE,
                        f"moved {disp * 100:.1f} cm ({prim.reason})", failure="" if ok else fail_kind, **kw)

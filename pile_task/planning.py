@@ -167,6 +167,8 @@ class MotionPlanner:
         z = R[:, 2]
         horiz = float(z[0] * math.cos(yaw) + z[1] * math.sin(yaw))
         pitch = math.atan2(horiz, float(z[2]))
+        if pitch < -0.5 * math.pi:  # facing down and back toward the robot: past pi, not -pi
+            pitch += 2.0 * math.pi
         lo = np.array([a for a, _ in desc.WAM_LIMITS])
         hi = np.array([b for _, b in desc.WAM_LIMITS])
         out = []

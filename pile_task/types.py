@@ -165,12 +165,13 @@ class Frame:
 
 #: Failure kinds of an :class:`Outcome` (``failure``): no plan; the hand closed without
 #: touching anything; the object did not come up with the hand; it fell out between the lift
-#: and the release; the hard force limit stopped the motion; the simulation blew up; the
-#: object landed elsewhere than the bin after the release; a push/pull that did not move
-#: its target far enough; a facet that lies on no object.
+#: and the release; the hard force limit stopped the motion; the simulation blew up; no
+#: release pose over the bin could be reached (released where the hand was); the object
+#: landed elsewhere than the bin after the release; a push/pull that did not move its target
+#: far enough; a push that moved it off the table; a facet that lies on no object.
 FAILURE_KINDS: tuple[str, ...] = ("planning", "no_contact", "slipped_on_lift", "dropped_in_transit",
-                                  "hard_force_limit", "blow_up", "missed_bin", "too_little_motion",
-                                  "no_target")
+                                  "hard_force_limit", "blow_up", "bin_unreachable", "missed_bin",
+                                  "too_little_motion", "pushed_off_table", "no_target")
 
 
 @dataclass

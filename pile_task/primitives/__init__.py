@@ -15,7 +15,8 @@ that reacts to the wrist F/T sensor:
   for ``pull_distance_m`` or until the force is unsafe; the hand first touches the far half of
   the facet (``pull_contact_far_frac``).
 
-Any force above ``hard_force_limit_n`` stops the motion, and the commanded TCP never goes
+Any wrist force above ``hard_force_limit_n`` stops the motion (while the fingers close, the
+press along the palm normal: the simulated sensor over-reads sideways during a pinch), and the commanded TCP never goes
 below ``min_tcp_height_m`` above the table. The arm is driven through ``pd_joint_pos``:
 Cartesian velocities become joint targets by damped least squares on the analytic Jacobian.
 """

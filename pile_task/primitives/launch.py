@@ -97,8 +97,9 @@ def is_wall_grasp(normal: np.ndarray, top_z_m: float | None,
     above the table (the side of a low object: a side grasp would drive the fingers into
     the table, so the hand straddles the object from above instead)."""
     n = _unit(np.asarray(normal, float))
+    # a wall faces sideways: a facet facing down (seen from below) is no wall
     return (top_z_m is not None and float(n[2]) <= math.cos(config.grasp_wall_min_rad)
-            and top_z_m <= config.grasp_wall_max_top_m)
+            and float(np.hypot(n[0], n[1])) >= 0.5 and top_z_m <= config.grasp_wall_max_top_m)
 
 
 def grasp_palm_normal(normal: np.ndarray, config: PrimitiveConfig = PrimitiveConfig(),
@@ -131,7 +132,7 @@ def _nominal_palm_normal(n: np.ndarray, action: str, config: PrimitiveConfig,
 def _lean_down(z0: np.ndarray, lean_rad: float) -> np.ndarray:
     """``z0`` turned toward straight down by ``lean_rad`` (no further than down itself)."""
     ang = math.acos(float(np.clip(np.dot(z0, _DOWN), -1.0, 1.0)))
-    if lean_rad <= 0.0 or ang < 1e-6:
+    if lean_rad <= 0.0 or ang < 1e-6 or ang > math.pi - 1e-6:  # (straight up: no unique way down)
         return z0
     t = min(lean_rad, ang)
     # slerp from z0 toward down by t
@@ -147,7 +148,9 @@ def _palm_normal(n: np.ndarray, cog: np.ndarray, action: str, robot_base_world: 
     d = np.asarray(robot_base_world, float) - cog
     d[2] = 0.0
     d = d - np.dot(d, z0) * z0  # toward the robot, across the palm's primary normal
-    d = _unit(d) if np.linalg.norm(d) > 1e-6 else _unit(np.cross(z0, [0.0, 1.0, 0.0]) + 1e-9)
+    if np.linalg.norm(d) <= 1e-6:  # right above the base: any direction across the palm
+        d = np.cross(z0, [0.0, 1.0, 0.0] if abs(z0[1]) < 0.9 else [1.0, 0.0, 0.0])
+    d = _unit(d)
     return _unit(z0 * math.cos(tilt_rad) - d * math.sin(tilt_rad)), d
 
 
@@ -163,10 +166,14 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
     side; used for pushes and pulls beyond the top-down reach). ``flip`` swaps the sides of
     F3 and F1/F2.
 
-    Two departures from "palm parallel, over the COG", both where the paper's definition
-    fails in simulation: a push faces :func:`push_direction` (no steeper than
-    ``push_max_descent_rad``), and a pull is shifted within the facet so that the hand's
-    first contact lands on the far half (``pull_contact_far_frac``).
+    Departures from "palm parallel, over the COG", each where the paper's definition fails
+    in simulation: a push faces :func:`push_direction` (no steeper than
+    ``push_max_descent_rad``); a pull is shifted within the facet so that the hand's first
+    contact lands on the far half (``pull_contact_far_frac``); a grasp keeps the palm level
+    on facets facing up within ``grasp_level_max_rad`` and on the steep side of a low object,
+    where it straddles the object from above (:func:`grasp_palm_normal`,
+    :func:`is_wall_grasp`). ``lean_rad`` turns the palm normal toward straight down (the
+    grasp cone of :func:`launch_pose_candidates`).
     """
     check_action(action)
     _check_facet(facet)

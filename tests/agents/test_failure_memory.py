@@ -1,4 +1,5 @@
-"""FailureMemory: a pair that failed on an unmoved facet is tried last (svm and heuristic)."""
+"""FailureMemory: a pair that failed on an unmoved facet is tried last (the heuristic here;
+the SVM agents in test_svm.py)."""
 
 from __future__ import annotations
 

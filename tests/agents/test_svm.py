@@ -506,3 +506,28 @@ def test_load_other_expected_features(fitted, tmp_path):
     p = save_model(model, tmp_path / "m.json")
     with pytest.raises(ValueError, match="expected 40 feature names"):
         load_model(p, feature_names=FEATURE_NAMES[:40])
+
+
+def test_svm_agents_try_a_failed_pair_on_an_unmoved_facet_last():
+    model = hand_model([0.0, 0.1, -0.3, 0.2, 0.0], [1.0, 0.0, 0.0, 0.0, 1.0])
+    X = np.zeros((3, N_FEATURES))
+    X[:, FEATURE_NAMES.index("height")] = [0.4, -0.6, 1.0]
+    c = candidate_set(X)
+    for i, f in enumerate(c.facets):  # three facets apart from each other
+        f.cog = np.array([0.5 + 0.1 * i, 0.0, 0.02])
+    for agent in (SVMAgent(model), OnlineSVMAgent(model)):
+        first = agent.rank(c)[0]
+        agent.observe(c, first[0], first[1], Outcome(status="planning_failure", action=first[1]))
+        r = agent.rank(c)
+        assert r[0] != first and r[-1] == first
+        agent.reset(0)
+        assert agent.rank(c)[0] == first
+    plain = SVMAgent(model, avoid_repeats=False)
+    first = plain.rank(c)[0]
+    plain.observe(c, first[0], first[1], Outcome(status="execution_failure", action=first[1]))
+    assert plain.rank(c)[0] == first
+    # the online agent still learns from the outcome it remembers
+    online = OnlineSVMAgent(model)
+    before = online.model.decision_function(X)
+    online.observe(c, 2, "grasp_s", Outcome(status="execution_failure", action="grasp_s"))
+    assert online.model.decision_function(X)[2, 4] < before[2, 4]

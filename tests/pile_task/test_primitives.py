@@ -348,3 +348,16 @@ def test_the_steep_side_of_a_low_object_is_grasped_from_above():
     # a tall object's side keeps the paper's side grasp
     tall = make_facet(cog=(0.6, 0.0, 0.15), normal=n, principal=(0.0, 1.0, 0.0), lengths=(0.12, 0.25))
     assert np.allclose(launch_pose(tall, "grasp_s", BASE, cfg).approach_dir, -n)
+
+
+@pytest.mark.parametrize("cog_z", [0.03, 0.3])
+@pytest.mark.parametrize("normal", [(0.0, 0.0, -1.0), (1e-9, 0.0, -1.0), (0.0, -1.0, 0.0)])
+def test_odd_facet_normals_give_candidates_not_exceptions(cog_z, normal):
+    """Facets facing down or sideways at any height: launch poses (an IK failure later, at
+    worst), never an exception out of the geometry (straight-up palms, wall test)."""
+    f = make_facet(cog=(0.6, 0.0, cog_z), normal=normal, principal=(0.0, 0.0, 1.0) if normal[2] == 0 else (1, 0, 0))
+    assert not is_wall_grasp(np.array([0.0, 0.0, -1.0]), 0.03)
+    for action in ACTIONS:
+        for lp in launch_pose_candidates(f, action, BASE):
+            assert np.all(np.isfinite(lp.tcp_world))
+            assert np.linalg.det(lp.tcp_world[:3, :3]) == pytest.approx(1.0)

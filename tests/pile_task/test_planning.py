@@ -1,0 +1,52 @@
+"""pile_task.planning without the simulator: quaternions and the IK starts shaped toward the goal."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pile_task.planning import MotionPlanner, quat_wxyz_to_rotation, rotation_to_quat_wxyz
+from pile_task.robot import description as desc
+
+
+def _rot_from_z(z):
+    z = np.asarray(z, float) / np.linalg.norm(z)
+    x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1.0, 0.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def test_quaternion_round_trip():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        R = q * np.sign(np.linalg.det(q))
+        np.testing.assert_allclose(quat_wxyz_to_rotation(rotation_to_quat_wxyz(R)), R, atol=1e-12)
+
+
+@pytest.mark.parametrize("lean_deg", [-40.0, -23.0, 0.0, 30.0])
+@pytest.mark.parametrize("p", [(0.7, 0.0, 0.1), (0.4, -0.66, 0.23 + 0.346), (0.6, 0.4, 0.05)])
+def test_a_shaped_start_points_the_palm_at_the_goal(lean_deg, p):
+    """The starts turn J1 to the goal's bearing and pitch the palm toward its normal in that
+    vertical plane: for a normal in that plane (straight down leaned ``lean_deg`` away from
+    the robot; negative: toward it) one start matches it within 2 degrees (a wrong branch of
+    the pitch once put every start 130-170 degrees off for palms facing down and back)."""
+    bearing = math.atan2(p[1], p[0])
+    radial = np.array([math.cos(bearing), math.sin(bearing), 0.0])
+    t = math.radians(lean_deg)
+    z = math.cos(t) * np.array([0.0, 0.0, -1.0]) + math.sin(t) * radial
+    R = _rot_from_z(z)
+    goal = np.concatenate([np.asarray(p, float), rotation_to_quat_wxyz(R)])
+    seeds = MotionPlanner._structured_seeds(None, goal)
+    assert len(seeds) == 12
+    lo = np.array([a for a, _ in desc.WAM_LIMITS])
+    hi = np.array([b for _, b in desc.WAM_LIMITS])
+    best = math.pi
+    for q in seeds:
+        assert np.all(q >= lo) and np.all(q <= hi)
+        assert q[0] == pytest.approx(bearing)
+        zq = desc.wam_forward_kinematics(q)[-1][:3, 2]
+        best = min(best, math.acos(float(np.clip(np.dot(zq, R[:, 2]), -1, 1))))
+    assert math.degrees(best) < 2.0
