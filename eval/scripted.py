@@ -11,8 +11,9 @@ Scenes (targets of the issue in brackets):
 
 - ``block``: an isolated 8 x 5 x 5 cm block of 0.2 kg inside the graspable zone, about
   0.6 m from the base: grasp-S [>= 90 %], grasp-P;
-- ``block_far``: the same block beyond the white line (about 0.95 m): grasps should fail in
-  planning; pull should bring it >= 3 cm closer [>= 80 %];
+- ``block_far``: the same block beyond the white line (about 0.95 m): pull should bring it
+  >= 3 cm closer [>= 80 %]; grasps (issue 4: planning failures; since issue 10 the grasp
+  cone leans the palm toward the robot and reaches it, reported);
 - ``ball``: a 7 cm ball inside the zone: grasp-S, grasp-P;
 - ``stick``: a 25 x 2.5 x 2.5 cm stick (square rod) inside the zone: grasp-S vs grasp-P;
 - ``leaning``: a 12 x 5 x 2 cm slab leaning at 40 degrees on a block 0.8 m out, leaning away
@@ -44,8 +45,10 @@ SCENE_ACTIONS: dict[str, tuple[str, ...]] = {
 #: (scene, action) -> what the issue asks of the success rate (for the table).
 TARGETS: dict[tuple[str, str], str] = {
     ("block", "grasp_s"): ">= 90 % success",
-    ("block_far", "grasp_s"): "planning failure",
-    ("block_far", "grasp_p"): "planning failure",
+    # issue 4 asked for planning failures here; since issue 10 the grasp cone (palm leaned
+    # up to 30 degrees toward the robot) reaches 0.95 m: reported, no target
+    ("block_far", "grasp_s"): "(report; was: planning failure)",
+    ("block_far", "grasp_p"): "(report; was: planning failure)",
     ("block_far", "pull"): ">= 80 % success",
     ("leaning", "push"): ">= 90 % success",
 }

@@ -65,14 +65,21 @@ def test_facet_from_another_frame_is_refused(block_runner):
 
 
 def test_planning_failure_leaves_the_scene_untouched(block_runner):
-    from pile_task.interaction import execute
+    import dataclasses
 
+    from pile_task.interaction import ExecutionContext, execute
+
+    # Beyond the line (0.95 m) with the grasp cone off: only the palm-parallel pose, out of
+    # reach (the cone's palms leaned toward the robot do reach it).
     frame, facet, points = _scene(block_runner, "block_far")
     u = block_runner.u
+    ctx = ExecutionContext(planner=block_runner.ctx.planner, primitive_config=dataclasses.replace(
+        block_runner.ctx.primitive_config, grasp_cone_rad=0.0))
     before = u.object_positions().copy()
     q_before = u.agent.robot.get_qpos()[0].numpy().copy()
-    out = execute(u, facet, "grasp_s", frame, block_runner.ctx, scene_points_world=points)
+    out = execute(u, facet, "grasp_s", frame, ctx, scene_points_world=points)
     assert out.status == "planning_failure", out
+    assert out.failure == "planning"
     assert out.sim_steps == 0
     assert np.array_equal(u.object_positions(), before)
     assert np.array_equal(u.agent.robot.get_qpos()[0].numpy(), q_before)
