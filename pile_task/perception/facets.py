@@ -80,6 +80,12 @@ class FacetConfig:
     regrow_plane_m : float
         A pixel regrows into a label only within this distance of the label's plane
         (metres).
+    residual_min_pixels : int
+        Unlabelled, non-blocked regions (full-resolution pixels) at least this large whose
+        border touches facets on at most ``residual_max_contact`` of its length become facets
+        of their own: thin curved objects, whose colour regions are all slivers (0 disables).
+    residual_max_contact : float
+        See ``residual_min_pixels``.
     axis_tolerance_m : float
         A point is "on" an axis when its in-plane distance to the axis line through the COG
         is below this (metres); the axis length is the span of those points.
@@ -113,6 +119,8 @@ class FacetConfig:
     sliver_pixels: int = 8
     regrow_px: int = 7
     regrow_plane_m: float = 0.008
+    residual_min_pixels: int = 150
+    residual_max_contact: float = 0.25
     axis_tolerance_m: float = 0.005
     planarity_ratio: float = 0.05
     use_rgb_edges: bool = False
@@ -561,6 +569,32 @@ def _regions(
     return labels
 
 
+def _residual_regions(labels: np.ndarray, free: np.ndarray, min_pixels: int, max_contact: float) -> np.ndarray:
+    """Add the 8-connected unlabelled ``free`` regions of at least ``min_pixels`` whose
+    one-pixel ring touches existing labels on at most ``max_contact`` of its length (a
+    crease between two facets touches them all along: not a new facet)."""
+    rest = (labels == 0) & free
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(rest.astype(np.uint8), connectivity=8,
+                                                         ltype=cv2.CV_32S)
+    out = labels.copy()
+    nxt = int(labels.max()) + 1
+    kernel = np.ones((3, 3), np.uint8)
+    H, W = labels.shape
+    for k in range(1, n):
+        if stats[k, cv2.CC_STAT_AREA] < min_pixels:
+            continue
+        x, y, w, h = (int(stats[k, i]) for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
+                                                 cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+        y0, y1, x0, x1 = max(0, y - 1), min(H, y + h + 1), max(0, x - 1), min(W, x + w + 1)
+        mine = comp[y0:y1, x0:x1] == k
+        ring = (cv2.dilate(mine.astype(np.uint8), kernel) > 0) & ~mine
+        if not ring.any() or float(np.mean(labels[y0:y1, x0:x1][ring] > 0)) > max_contact:
+            continue
+        out[y0:y1, x0:x1][mine] = nxt
+        nxt += 1
+    return out
+
+
 def _upsample_labels(labels: np.ndarray, shape: tuple[int, int], scale: int) -> np.ndarray:
     if scale == 1:
         return labels.copy()
@@ -738,6 +772,13 @@ def segment_scene(
         labels, (~blocked | disc_near) & ~support, config.regrow_px, planes, depth, ray_x,
         ray_y, config.regrow_plane_m,
     )
+
+    # 5b. thin curved objects (a 1.5 cm branch or dowel): their normals turn too fast for the
+    # colour regions, which break them into slivers and drop them; what stays unlabelled,
+    # above the support and mostly apart from every facet becomes a facet of its own
+    if config.residual_min_pixels > 0:
+        labels = _residual_regions(labels, valid & ~disc & ~support, config.residual_min_pixels,
+                                   config.residual_max_contact)
 
     # 6. per facet, in full resolution
     normals_world_lo = normals_cam @ R.T

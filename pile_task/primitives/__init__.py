@@ -32,6 +32,7 @@ from .launch import (
     LaunchPose,
     launch_pose,
     facet_top_z_m,
+    grasp_tip_floor_m,
     grasp_palm_normal,
     is_wall_grasp,
     launch_pose_candidates,
@@ -43,7 +44,7 @@ from .motions import PRIMITIVES, PrimitiveResult, guarded_approach, retreat, run
 __all__ = [
     "PhysicsBlowUp", "PrimitiveConfig", "ArmDriver", "MotionLog", "rotation_error", "tcp_pose_and_jacobian",
     "first_contact", "fingertip_offset", "hand_contact_points", "preshape_for_aperture",
-    "GRASP_LEANS_RAD", "GRASP_TILTS_RAD", "grasp_palm_normal", "facet_top_z_m", "is_wall_grasp", "MAX_PALM_TO_FACET_RAD", "MOVE_TILTS_RAD", "LaunchPose", "launch_pose", "launch_pose_candidates",
+    "GRASP_LEANS_RAD", "GRASP_TILTS_RAD", "grasp_palm_normal", "facet_top_z_m", "grasp_tip_floor_m", "is_wall_grasp", "MAX_PALM_TO_FACET_RAD", "MOVE_TILTS_RAD", "LaunchPose", "launch_pose", "launch_pose_candidates",
     "push_direction", "stroke_end_pose", "PRIMITIVES", "PrimitiveResult", "guarded_approach", "retreat",
     "run_grasp", "run_pull", "run_push",
 ]

@@ -67,11 +67,12 @@ class PrimitiveConfig:
     #: grasp: follow the rising fingertips down while closing (see run_grasp), the fastest
     #: the palm follows them, m/s, the press above which it stops following, N, and how
     #: close the fingertip ends (on the link axes; the 8 mm pads reach 2-8 mm lower) come
-    #: to the table top, m
+    #: to the table top, m: at most / at least (low objects; ``launch.grasp_tip_floor_m``)
     tip_hold: bool = True
     tip_hold_speed_m_s: float = 0.08
     grasp_tip_hold_max_force_n: float = 10.0
     tip_clearance_m: float = 0.006
+    tip_clearance_min_m: float = 0.002
     lift_height_m: float = 0.22
     lift_speed_m_s: float = 0.15
     #: extra half-aperture beyond the facet's half length, m

@@ -44,6 +44,9 @@ class LaunchPose:
     press_dir: np.ndarray | None = None  # unit, world, for pull: into the facet (-normal)
     #: angle between this pose's palm normal and the primitive's nominal one, rad
     deviation_rad: float = 0.0
+    #: grasps: the lowest the fingertip ends go above the table top while closing, m
+    #: (:func:`grasp_tip_floor_m`)
+    tip_floor_m: float = 0.006
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -88,6 +91,15 @@ def facet_top_z_m(facet: Facet) -> float:
             return float(z.max())
     axes = np.asarray(facet.axes, float)
     return float(facet.cog[2] + 0.5 * np.sum(np.asarray(facet.lengths, float) * np.abs(axes[:, 2])))
+
+
+def grasp_tip_floor_m(thickness_m: float, config: PrimitiveConfig = PrimitiveConfig()) -> float:
+    """How close the closing fingertips come to the table for an object ``thickness_m``
+    thick (the facet's top height or its width, the smaller): the 8 mm fingertip pads must
+    meet a thin object below its middle, so half its thickness less 6 mm, between
+    ``tip_clearance_min_m`` and ``tip_clearance_m`` (a 1.5 cm branch: 2 mm; a 2.4 cm stick:
+    6 mm)."""
+    return float(np.clip(0.5 * float(thickness_m) - 0.006, config.tip_clearance_min_m, config.tip_clearance_m))
 
 
 def is_wall_grasp(normal: np.ndarray, top_z_m: float | None,
@@ -224,7 +236,9 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
     _, travel = first_contact(T, flex, plane_p, plane_n)
     T[:3, 3] -= z * (config.standoff_m - travel)
     if action != "pull":
-        return LaunchPose(tcp_world=T, flex_rad=flex, spread_rad=0.0, approach_dir=z, deviation_rad=deviation)
+        floor = grasp_tip_floor_m(min(top, float(lengths[1])), config) if grasp else config.tip_clearance_m
+        return LaunchPose(tcp_world=T, flex_rad=flex, spread_rad=0.0, approach_dir=z, deviation_rad=deviation,
+                          tip_floor_m=floor)
     half_extent = 0.5 * float(np.sum(lengths * np.abs(axes @ d)))
     target = cog - d * (config.pull_contact_far_frac * half_extent)
     shift = target - first_contact(T, flex, cog, n)[0]

@@ -71,7 +71,8 @@ def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     touches, and the *tip hold*: past about 60 degrees of flexion the fingertips rise toward
     the palm (from 10.1 cm in front of it at 60 degrees to 7.9 cm at 90), so the palm
     follows them down and keeps the lowest fingertip at the height where it touched, never
-    lower than ``tip_clearance_m`` above the table top (the support plane the robot knows).
+    lower than ``lp.tip_floor_m`` above the table top (the support plane the robot knows;
+    2-6 mm by the object's height, :func:`~pile_task.primitives.launch.grasp_tip_floor_m`).
     The tips then sweep along the table and close under a low object's equator instead of
     passing over it. The hold pauses while the press exceeds ``grasp_tip_hold_max_force_n``,
     and applies to palms facing down within 60 degrees.
@@ -85,7 +86,7 @@ def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     n = max(1, int(round(cfg.close_time_s / drv.dt)))
     f0 = drv.flex.copy()
     down = -float(lp.approach_dir[2])  # how much a step along the approach lowers the hand
-    z_ref = max(lowest_tip_z_m(drv), cfg.tip_clearance_m)
+    z_ref = max(lowest_tip_z_m(drv), lp.tip_floor_m)
     hold = cfg.tip_hold and down > 0.5
     for i in range(1, n + int(round(cfg.hold_time_s / drv.dt)) + 1):
         a = min(1.0, i / n)

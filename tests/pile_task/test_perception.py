@@ -117,6 +117,29 @@ def test_lying_cylinder_is_one_facet_along_its_axis():
     assert f.normal[2] > 0.8
 
 
+@pytest.mark.parametrize("noise", [False, True])
+def test_a_thin_dowel_is_a_facet_of_its_own(noise):
+    """A 1.5 cm dowel: its normals turn too fast for the colour regions (all slivers); the
+    residual regions make it a facet (measured in sim: a 1.5 cm branch had no facet in 18 of
+    20 bench trials without them)."""
+    import dataclasses
+
+    cyl = Cylinder((0.0, 0.0, 0.0075), 0.0075, 0.2, 0.4)
+    depth, ids, T = render([Plane(), cyl], tilt_deg=30)
+    if noise:
+        depth = apply_kinect_noise(depth, K, np.random.default_rng(0))
+    facets = detect_facets(depth, K, T, support_plane=TABLE)
+    on = [f for f in facets if np.mean(ids[f.mask] == 1) > 0.9]
+    assert len(on) >= 1
+    assert max(int(np.count_nonzero(f.mask)) for f in on) > 0.5 * np.count_nonzero(ids == 1)
+    assert max(f.lengths[0] for f in on) > 0.1
+    off = detect_facets(depth, K, T, support_plane=TABLE,
+                        config=dataclasses.replace(FacetConfig(), residual_min_pixels=0))
+    covered_off = sum(int(np.count_nonzero(f.mask & (ids == 1))) for f in off)
+    covered_on = sum(int(np.count_nonzero(f.mask & (ids == 1))) for f in facets)
+    assert covered_on > covered_off
+
+
 def test_two_touching_boxes_of_different_heights():
     low = Box((0.0, 0.0, 0.03), (0.10, 0.08, 0.06))
     high = Box((0.10, 0.01, 0.06), (0.10, 0.06, 0.12))

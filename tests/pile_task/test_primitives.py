@@ -361,3 +361,16 @@ def test_odd_facet_normals_give_candidates_not_exceptions(cog_z, normal):
         for lp in launch_pose_candidates(f, action, BASE):
             assert np.all(np.isfinite(lp.tcp_world))
             assert np.linalg.det(lp.tcp_world[:3, :3]) == pytest.approx(1.0)
+
+
+def test_fingertips_come_closer_to_the_table_for_thin_objects():
+    from pile_task.primitives import grasp_tip_floor_m
+
+    cfg = PrimitiveConfig()
+    assert grasp_tip_floor_m(0.015, cfg) == pytest.approx(cfg.tip_clearance_min_m)  # a 1.5 cm branch
+    assert grasp_tip_floor_m(0.018, cfg) == pytest.approx(0.003)
+    assert grasp_tip_floor_m(0.05, cfg) == pytest.approx(cfg.tip_clearance_m)
+    thin = launch_pose(make_facet(cog=(0.6, 0.0, 0.012), lengths=(0.18, 0.015)), "grasp_s", BASE, cfg)
+    block = launch_pose(make_facet(cog=(0.6, 0.0, 0.05), lengths=(0.08, 0.05)), "grasp_s", BASE, cfg)
+    assert thin.tip_floor_m == pytest.approx(cfg.tip_clearance_min_m)
+    assert block.tip_floor_m == pytest.approx(cfg.tip_clearance_m)
