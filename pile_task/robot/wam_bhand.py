@@ -92,7 +92,9 @@ class WamBHand(BaseAgent):
     # (maniskill-notes: about 20 / 0.5, 2 N m proximal, 1 N m distal).
     hand_stiffness = [40.0, 40.0, 20.0, 20.0, 40.0, 20.0, 20.0, 40.0]
     hand_damping = [2.0, 2.0, 0.5, 0.5, 1.0, 0.5, 0.5, 1.0]
-    # F3 opposes F1 + F2 alone: twice their drive keeps the object centred.
+    # F3 opposes F1 + F2 alone: twice their drive keeps the object centred. Against the facts
+    # sheet (15 N active at a fingertip): F1/F2 give about 16-20 N at the tip, F3 about twice
+    # that, a known departure kept since the first grasp experiments.
     hand_force_limit = [3.0, 3.0, 2.0, 2.0, 4.0, 1.0, 1.0, 2.0]
 
     ft_spec = FTSensorSpec()
