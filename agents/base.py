@@ -123,10 +123,12 @@ class FailureMemory:
     grasp failures in a row on one ball). :meth:`demote` moves every pair whose facet
     matches a failed one (COG within ``cog_tol_m``, normals within ``normal_tol_deg``, the
     same action) to the end of the ranking, in their order; the facet's other actions keep
-    their places. Cleared by :meth:`clear` (at each episode's reset).
+    their places. Cleared by :meth:`clear` (at each episode's reset). The tolerances are
+    wide enough for a re-segmented fragment of the same object (3 cm, 30 degrees; with 1.5 cm
+    and 20 degrees the SVM agent cleared 8 instead of 9 of the tuning piles 100-109).
     """
 
-    def __init__(self, cog_tol_m: float = 0.015, normal_tol_deg: float = 20.0) -> None:
+    def __init__(self, cog_tol_m: float = 0.03, normal_tol_deg: float = 30.0) -> None:
         self.cog_tol_m = float(cog_tol_m)
         self.cos_tol = float(np.cos(np.radians(normal_tol_deg)))
         self._failed: list[tuple[np.ndarray, np.ndarray, str]] = []
