@@ -195,8 +195,8 @@ class BenchRunner:
         return k
 
     def run(self, group: str, g: int, obj: int, trial: int) -> dict:
-        from pile_task.interaction import execute, restore, snapshot
-        from pile_task.perception import detect_facets, scene_points_from_depth
+        from pile_task.interaction import execute, frame_facets, restore, snapshot
+        from pile_task.perception import scene_points_from_depth
 
         t0 = time.perf_counter()
         u = self.u
@@ -208,11 +208,7 @@ class BenchRunner:
                    env_seed=env_seed, drops=drops, start_xyz=[round(float(v), 4) for v in start],
                    start_r_m=round(float(np.linalg.norm(start[:2])), 4), on_table=u.object_status()[obj] == "table")
         frame = u.capture_frame()
-        depth = frame.depth_m.copy()
-        if frame.robot_mask is not None:
-            depth[frame.robot_mask] = 0.0
-        facets = detect_facets(depth, frame.K, frame.cam2world, rgb=frame.rgb,
-                               support_plane=frame.support_plane, frame_id=frame.frame_id)
+        facets, depth = frame_facets(frame)
         facet = choose_bench_facet(facets, frame, obj)
         rec["n_facets"] = len(facets)
         rec["grasps"] = {}

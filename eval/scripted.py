@@ -272,8 +272,8 @@ class SceneRunner:
                 self.ctx.primitive_config, push_max_descent_rad=math.radians(self.args.push_max_descent_deg))
 
     def run(self, action: str, trial: int, record_video: bool = False) -> dict:
-        from pile_task.interaction import execute
-        from pile_task.perception import detect_facets, scene_points_from_depth
+        from pile_task.interaction import execute, frame_facets
+        from pile_task.perception import scene_points_from_depth
 
         t0 = time.perf_counter()
         u = self.u
@@ -283,11 +283,7 @@ class SceneRunner:
         target = place_scene(u, self.scene, rng)
         start = u.object_positions()[target].copy()
         frame = u.capture_frame()
-        depth = frame.depth_m.copy()
-        if frame.robot_mask is not None:
-            depth[frame.robot_mask] = 0.0
-        facets = detect_facets(depth, frame.K, frame.cam2world, rgb=frame.rgb,
-                               support_plane=frame.support_plane, frame_id=frame.frame_id)
+        facets, depth = frame_facets(frame)
         facet = choose_facet(facets, frame, target, action)
         rec = dict(scene=self.scene, action=action, trial=trial, env_seed=env_seed,
                    start_xyz=[round(float(v), 4) for v in start],

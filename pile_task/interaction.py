@@ -96,6 +96,19 @@ def _unflatten(flat):
     return out
 
 
+def frame_facets(frame: Frame) -> tuple[list[Facet], np.ndarray]:
+    """The facets of a frame as the robot perceives it: its own pixels self-filtered from the
+    depth first. Returns (facets, the filtered depth, m)."""
+    from pile_task.perception import detect_facets
+
+    depth = frame.depth_m.copy()
+    if frame.robot_mask is not None:
+        depth[frame.robot_mask] = 0.0  # the robot self-filter
+    facets = detect_facets(depth, frame.K, frame.cam2world, rgb=frame.rgb,
+                           support_plane=frame.support_plane, frame_id=frame.frame_id)
+    return facets, depth
+
+
 def facet_target(facet: Facet, frame: Frame) -> int:
     """The object owning most of the facet's pixels (ground truth), or -1."""
     if frame.object_ids is None:
@@ -449,16 +462,12 @@ class SimSession:
         self._previous = None
 
     def observe(self) -> CandidateSet:
-        from pile_task.perception import detect_facets, facet_features, scene_points_from_depth
+        from pile_task.perception import facet_features, scene_points_from_depth
 
         t0 = time.perf_counter()
         frame = self.u.capture_frame()
         t1 = time.perf_counter()
-        depth = frame.depth_m.copy()
-        if frame.robot_mask is not None:
-            depth[frame.robot_mask] = 0.0  # the robot self-filter
-        facets = detect_facets(depth, frame.K, frame.cam2world, rgb=frame.rgb,
-                               support_plane=frame.support_plane, frame_id=frame.frame_id)
+        facets, depth = frame_facets(frame)
         x0, x1, y0, y1 = self.u.layout.table_xy_m
         m = self.config.workspace_margin_m
         keep = []
