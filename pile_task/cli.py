@@ -120,7 +120,7 @@ def info(args: InfoArgs) -> str:
               f"- Vulkan devices SAPIEN accepts: {', '.join(rd['vulkan_supported']) or 'none'}"
               + ("" if rd["vulkan_supported"] else
                  " (no rendering: run `make setup`, which installs Mesa lavapipe on Debian 12)")]
-    import pile_task  # registers the env and the robot
+    import pile_task.envs  # noqa: F401  (registers the env and the robot with ManiSkill)
     from mani_skill.agents.registration import REGISTERED_AGENTS
     from mani_skill.utils.registration import REGISTERED_ENVS
 

@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from pile_task.registration import register_lazily
 from pile_task.types import ACTIONS, N_FEATURES, PLANNING_FAILURE, CandidateSet
 
 #: Columns of one candidate row.
@@ -169,4 +170,4 @@ class PileDecisionEnv(gym.Env):
         self.session.close()
 
 
-gym.register(id="PileClearDecision-v0", entry_point="pile_task.decision_env:PileDecisionEnv")
+register_lazily()  # idempotent: PileClearDecision-v0 is registered by ``import pile_task``

@@ -16,13 +16,13 @@ from mani_skill.utils.building.ground import build_ground
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
+from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
 from pile_task.objects import build_actor, load_object_set
 from pile_task.robot.kinematics import graspable_radii_cached
 from pile_task.robot.wam_bhand import WamBHand  # noqa: F401  (registers the agent)
 from pile_task.types import Frame
 
-MAX_EPISODE_STEPS = 100_000
 #: Angular damping of the objects (1/s), standing in for rolling resistance.
 ANGULAR_DAMPING = 1.0
 
@@ -31,7 +31,10 @@ class PileExplodedError(RuntimeError):
     """The simulation produced non-finite or absurd object states."""
 
 
-@register_env("PileClear-v1", max_episode_steps=MAX_EPISODE_STEPS)
+drop_lazy_spec(ENV_ID)  # the light spec of pile_task.registration gives way to the real one
+
+
+@register_env(ENV_ID, max_episode_steps=MAX_EPISODE_STEPS)
 class PileClearEnv(BaseEnv):
     """**Task:** clear a pile of unknown objects from the table into the bin beside it, with a
     Barrett WAM arm and a BarrettHand, seeing the scene through a Kinect-like RGB-D camera.

@@ -1,0 +1,57 @@
+"""Registration of the package's gymnasium ids without importing ManiSkill.
+
+``import pile_task`` must stay cheap (``pile --help`` is a user's first command, and importing
+ManiSkill, SAPIEN and torch takes seconds), yet ``gym.make("PileClear-v1")`` must work right
+after it. So the package registers light gymnasium specs here; the first ``gym.make`` of
+``PileClear-v1`` imports :mod:`pile_task.envs` (ManiSkill's ``@register_env`` then registers
+the real spec, with the same wrappers) and builds the env through ManiSkill's own ``make``.
+``import pile_task.envs`` registers everything at once, as ``import mani_skill.envs`` does.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["ENV_ID", "DECISION_ENV_ID", "MAX_EPISODE_STEPS", "register_lazily", "make_pile_clear",
+           "drop_lazy_spec"]
+
+ENV_ID = "PileClear-v1"
+DECISION_ENV_ID = "PileClearDecision-v0"
+#: ManiSkill's time limit of PileClear-v1 (control steps); an episode is ended by the harness
+MAX_EPISODE_STEPS = 100_000
+
+
+def make_pile_clear(**kwargs: Any):
+    """Entry point of the light ``PileClear-v1`` spec: import the task (registering it with
+    ManiSkill, which replaces this spec) and build it as ManiSkill's ``make`` does."""
+    import pile_task.envs  # noqa: F401  (registers PileClear-v1 and wam_bhand)
+    from mani_skill.utils.registration import make
+
+    return make(ENV_ID, **kwargs)
+
+
+def register_lazily() -> None:
+    """Register light specs of ``PileClear-v1`` and ``PileClearDecision-v0`` unless present."""
+    import gymnasium as gym
+    from gymnasium.envs.registration import WrapperSpec
+
+    if ENV_ID not in gym.registry:
+        # The same wrappers and flags as ManiSkill's register_env gives the real spec.
+        gym.register(
+            ENV_ID, entry_point="pile_task.registration:make_pile_clear",
+            max_episode_steps=MAX_EPISODE_STEPS, disable_env_checker=True,
+            additional_wrappers=(WrapperSpec(
+                "MSTimeLimit", entry_point="mani_skill.utils.registration:TimeLimitWrapper",
+                kwargs=dict(max_episode_steps=MAX_EPISODE_STEPS)),))
+    if DECISION_ENV_ID not in gym.registry:
+        gym.register(DECISION_ENV_ID, entry_point="pile_task.decision_env:PileDecisionEnv")
+
+
+def drop_lazy_spec(env_id: str) -> None:
+    """Remove the light spec of ``env_id`` (if it is still there) before the real one is
+    registered, so that gymnasium does not warn about overriding it."""
+    import gymnasium as gym
+
+    spec = gym.registry.get(env_id)
+    if spec is not None and str(spec.entry_point).startswith("pile_task.registration:"):
+        del gym.registry[env_id]
