@@ -25,7 +25,7 @@ import time
 MAKE_SNIPPET = r"""
 import json, time
 t0 = time.perf_counter()
-import gymnasium as gym, pile_task
+import gymnasium as gym, pile_task.envs
 t1 = time.perf_counter()
 env = gym.make("PileClear-v1", obs_mode="state", depth_noise=False, render_backend="none")
 t2 = time.perf_counter()

@@ -1,15 +1,18 @@
 """Compare action-selection agents on paired piles (the paper's section VII-A experiment).
 
 Trial ``i`` of every agent uses the pile seed ``args.seed + i``, so all agents face the same
-piles. A work unit is one (agent, trial); units run in-process (``workers=1``) or spread over
-``workers`` spawned processes, and each depends only on its agent and seed, so results do
-not depend on the number of workers.
+piles. A work unit is one (agent, trial); units run in-process (``workers=1``), spread over
+``workers`` spawned processes, or over a Ray cluster (``backend="ray"``, see
+:mod:`eval.backends`), and each depends only on its agent and seed, so results depend
+neither on the number of workers nor on the backend. A worker keeps its simulator session
+from unit to unit (the scene is rebuilt on every reset).
 
 Output folder (``args.out``)::
 
     config.json              the settings that determine results (checked on resume)
     attempts/{agent}-{trial:03d}.jsonl   one attempt log per unit (its own file)
     trials.jsonl             one TrialResult per finished unit, written by the parent only
+                             (as units finish; sorted by (agent, trial) once all are done)
     summary.json, summary.md, table3.md, fig6.png, fig7.png, grasps.md, grasps.json
 
 Resume: units already in ``trials.jsonl`` are skipped (a truncated last line from a killed
@@ -18,18 +21,17 @@ run is repaired first); a unit with an attempt log but no trial line is rerun fr
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import json
 import logging
-import multiprocessing
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .backends import cached_session, check_backend, close_cached_session, run_units
 from .episode import EpisodeConfig, TrialResult, run_episode
-from .logs import AttemptLog, JsonlWriter, read_jsonl, repair_jsonl
+from .logs import AttemptLog, JsonlWriter, dumps_record, read_jsonl, repair_jsonl
 from .report import plot_fig6, plot_fig7, summary_markdown, write_summary, write_table3
 from .stats import summarize
 
@@ -74,7 +76,14 @@ class EvalArgs:
         every object inside the graspable zone; "straddle" a fifth beyond the line; "far"
         the placement of runs made before layouts existed).
     workers : int
-        Worker processes (>= 1); 1 runs every unit in this process.
+        Worker processes (>= 1); 1 runs every unit in this process. With ``backend="ray"``
+        and no ``address``: the CPUs of the local Ray cluster started for the run.
+    backend : str
+        ``"process"`` (a pool of spawned processes) or ``"ray"`` (Ray tasks; ``pip install
+        -e .[ray]``). Results are the same either way.
+    address : str or None
+        Address of a running Ray cluster (``"auto"``, ``"ray://host:10001"``, ``"host:6379"``);
+        None: a local cluster is started and stopped by the run. Only with ``backend="ray"``.
     out : Path
         Results folder (created; reused for resume).
     action_cap : int
@@ -97,6 +106,8 @@ class EvalArgs:
     num_objects: int | None = None
     layout: str = "paper"
     workers: int = 1
+    backend: str = "process"
+    address: str | None = None
     out: Path = Path("results/eval")
     action_cap: int = 50
     stall_limit: int | None = 10
@@ -159,6 +170,7 @@ def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
         raise ValueError(f"expected --trials >= 1, got {args.trials}")
     if int(args.workers) < 1:
         raise ValueError(f"expected --workers >= 1, got {args.workers}")
+    check_backend(args.backend, args.address)
     if args.num_objects is not None and int(args.num_objects) < 1:
         raise ValueError(f"expected --num-objects >= 1 (or None), got {args.num_objects}")
     from pile_task.envs.layout import pile_layout
@@ -175,15 +187,18 @@ def run_unit(args: EvalArgs, agent_name: str, trial: int,
              agent_factory: Callable[[str, EvalArgs], Any]) -> dict:
     """Run one (agent, trial) unit; write its attempt log; return its TrialResult dict.
 
-    Top-level so that worker processes can run it. Builds its own session and agent, so
-    the result depends only on (agent, seed).
+    Top-level so that worker processes can run it. Builds its own agent and reuses the
+    process's session (:func:`eval.backends.cached_session`; a fresh one when recording
+    videos), which rebuilds its scene on reset, so the result depends only on (agent, seed).
     """
     seed = int(args.seed) + int(trial)
     path = attempt_log_path(args.out, agent_name, trial)
     if path.exists():
         path.unlink()  # a partial log from a killed run: start the unit from scratch
     config = EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)
-    session = session_factory(args)
+    reuse = not args.video
+    session = (cached_session(session_factory, args, _session_key(args, session_factory)) if reuse
+               else session_factory(args))
     try:
         _check_session_layout(session, args.layout)
         agent = agent_factory(agent_name, args)
@@ -192,9 +207,20 @@ def run_unit(args: EvalArgs, agent_name: str, trial: int,
                 session, agent, seed, config, alog,
                 {"agent": agent_name, "trial": int(trial), "objects": args.objects,
                  "num_objects": args.num_objects, "layout": args.layout})
+    except BaseException:
+        if reuse:
+            close_cached_session()  # a session that failed mid-unit is not trusted again
+        raise
     finally:
-        session.close()
+        if not reuse:
+            session.close()
     return result.to_dict()
+
+
+def _session_key(args: EvalArgs, factory: Callable[[EvalArgs], Any]) -> tuple:
+    # What a session factory may read from the args (see interaction.make_session).
+    return (getattr(factory, "__module__", ""), getattr(factory, "__qualname__", repr(factory)),
+            str(args.objects), args.num_objects, str(args.layout), bool(args.video), str(args.out))
 
 
 def _check_session_layout(session: Any, layout: str) -> None:
@@ -236,6 +262,20 @@ def _read_done(trials_path: Path) -> dict[tuple[str, int], dict]:
             continue
         done[key] = rec
     return done
+
+
+def _write_sorted(trials_path: Path, done: dict[tuple[str, int], dict],
+                  order: dict[str, int]) -> None:
+    """Rewrite trials.jsonl in (agent, trial) order, atomically: the same file whatever the
+    backend, the number of workers or the order units finished in."""
+    rank = lambda u: (order.get(u[0], len(order)), u[0], u[1])  # noqa: E731
+    tmp = trials_path.with_name(trials_path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        for unit in sorted(done, key=rank):
+            f.write(dumps_record(done[unit]) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, trials_path)
 
 
 def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = None,
@@ -302,29 +342,18 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
                 bars[unit[0]].set_postfix(cleared=sum(
                     bool(r["cleared"]) for (a, _), r in done.items() if a == unit[0]))
 
-            if int(args.workers) == 1 or len(todo) <= 1:
-                for unit in todo:
-                    try:
-                        finish(unit, run_unit(args, *unit, session_factory, agent_factory))
-                    except Exception as err:  # keep the other units; report at the end
-                        log.exception("unit %s failed", unit)
-                        errors.append((unit, err))
-            else:
-                ctx = multiprocessing.get_context("spawn")
-                n = min(int(args.workers), len(todo))
-                with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
-                    futures = {pool.submit(run_unit, args, a, t, session_factory,
-                                           agent_factory): (a, t) for a, t in todo}
-                    for fut in cf.as_completed(futures):
-                        unit = futures[fut]
-                        try:
-                            finish(unit, fut.result())
-                        except Exception as err:
-                            log.error("unit %s failed: %r", unit, err)
-                            errors.append((unit, err))
+            for k, result, err in run_units(
+                    run_unit, [(args, a, t, session_factory, agent_factory) for a, t in todo],
+                    workers=int(args.workers), backend=args.backend, address=args.address):
+                if err is None:
+                    finish(todo[k], result)
+                else:  # keep the other units; report at the end
+                    log.error("unit %s failed: %r", todo[k], err)
+                    errors.append((todo[k], err))
     finally:
         for bar in bars.values():
             bar.close()
+        close_cached_session()  # the in-process session (workers' die with them)
 
     if errors:
         units_txt = ", ".join(f"{a}-{t:03d}" for (a, t), _ in errors)
@@ -334,6 +363,7 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
 
     order = {a: i for i, a in enumerate(names)}
     trials = sorted((done[u] for u in units), key=lambda r: (order[r["agent"]], r["trial"]))
+    _write_sorted(trials_path, done, order)
     summary = summarize(trials)
     write_summary(summary, out / "summary.json")
     write_table3(trials, out / "table3.md")

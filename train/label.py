@@ -19,8 +19,6 @@ interrupted run resumes without losing or duplicating scenes.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import multiprocessing as mp
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -41,7 +39,11 @@ class LabelArgs:
     seed: int = 0
     """first scene seed"""
     workers: int = 1
-    """worker processes"""
+    """worker processes (with --backend ray and no --address: CPUs of the local Ray cluster)"""
+    backend: str = "process"
+    """where scenes run: process (a pool of spawned processes) or ray (pip install -e .[ray])"""
+    address: str | None = None
+    """address of a running Ray cluster (only with --backend ray); None starts a local one"""
     objects: str = "paper10"
     num_objects: int | None = None
     layout: str = "paper"
@@ -56,17 +58,19 @@ class LabelArgs:
     progress: bool = True
 
 
-_SESSION = None
+def _make_session(args: dict):
+    from pile_task.interaction import SessionConfig, SimSession
+
+    return SimSession(SessionConfig(objects=args["objects"], num_objects=args["num_objects"],
+                                    depth_noise=args["depth_noise"], layout=args["layout"]))
 
 
 def _session(args: dict):
-    global _SESSION
-    if _SESSION is None:
-        from pile_task.interaction import SessionConfig, SimSession
+    """This worker's session (kept between scenes: every scene and lookahead rebuilds it)."""
+    from eval.backends import cached_session
 
-        _SESSION = SimSession(SessionConfig(objects=args["objects"], num_objects=args["num_objects"],
-                                            depth_noise=args["depth_noise"], layout=args["layout"]))
-    return _SESSION
+    key = ("train.label", args["objects"], args["num_objects"], args["depth_noise"], args["layout"])
+    return cached_session(_make_session, args, key)
 
 
 def _disturb(session, rng: np.random.Generator) -> None:
@@ -139,12 +143,14 @@ def main(args: LabelArgs) -> dict:
     """Label ``args.scenes`` scenes into ``args.out``; returns throughput figures."""
     from tqdm import tqdm
 
+    from eval.backends import check_backend, close_cached_session, run_units
     from train.dataset import DatasetWriter
 
     if args.scenes < 1:
         raise ValueError(f"expected scenes >= 1, got {args.scenes}")
     if args.workers < 1:
         raise ValueError(f"expected workers >= 1, got {args.workers}")
+    check_backend(args.backend, args.address)
     if not 0.0 <= args.purity_min <= 1.0:
         raise ValueError(f"expected purity_min in [0, 1], got {args.purity_min}")
     from pile_task.objects import load_object_set
@@ -172,22 +178,22 @@ def main(args: LabelArgs) -> dict:
             n_facets += len(res["records"])
             bar.update(1)
 
-        if args.workers == 1:
-            for seed in todo:
-                write(label_scene(kw, seed))
-        else:
-            ctx = mp.get_context("spawn")
-            with cf.ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
-                futures = {pool.submit(label_scene, kw, seed): seed for seed in todo}
-                # Written in seed order so the file is the same whatever finishes first.
-                results = {}
-                next_i = 0
-                for fut in cf.as_completed(futures):
-                    res = fut.result()
-                    results[res["seed"]] = res
-                    while next_i < len(todo) and todo[next_i] in results:
-                        write(results.pop(todo[next_i]))
-                        next_i += 1
+        # Written in seed order so the file is the same whatever finishes first.
+        results: dict[int, dict] = {}
+        next_i = 0
+        try:
+            for k, res, err in run_units(label_scene, [(kw, seed) for seed in todo],
+                                         workers=args.workers, backend=args.backend,
+                                         address=args.address):
+                if err is not None:
+                    raise RuntimeError(f"scene {todo[k]} failed: {err!r}; the scenes before it "
+                                       f"are saved in {out}, rerun to resume") from err
+                results[res["seed"]] = res
+                while next_i < len(todo) and todo[next_i] in results:
+                    write(results.pop(todo[next_i]))
+                    next_i += 1
+        finally:
+            close_cached_session()
         bar.close()
     wall = time.perf_counter() - t0
     return {

@@ -1,0 +1,172 @@
+"""Where units of work run: in this process, in a pool of worker processes, or on a Ray cluster.
+
+A unit is a call ``fn(*args)`` of a picklable top-level function whose result depends only on
+its arguments (one (agent, trial) of ``pile eval``, one scene of ``pile label``). The driver
+(the calling process) receives each result once, as units finish, and is the only writer of
+the run's files; so a backend never changes what a run writes, only how fast.
+
+- ``"process"``: ``workers`` spawned processes (``concurrent.futures``), or this process when
+  ``workers == 1``.
+- ``"ray"``: Ray tasks (``pip install -e .[ray]``) on the cluster at ``address``, or on a
+  local cluster of ``workers`` CPUs started and stopped here. A task whose worker process
+  dies (killed, out of memory, a lost node) is run again by Ray (``max_retries``), so a unit
+  is never lost, and since the driver takes one result per unit, never doubled.
+
+Worker processes of both pools limit themselves to one thread per library (BLAS/OpenMP,
+OpenCV, torch, lavapipe's rasteriser): with as many workers as cores, threads of their own
+only fight over the cores. Each worker keeps its simulator session between units
+(:func:`cached_session`): an episode rebuilds its scene on reset anyway, so reusing the
+session (renderer, compiled shaders, motion planner) changes nothing but the start-up time.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+__all__ = ["BACKENDS", "THREAD_ENV_VARS", "limit_threads", "cached_session", "close_cached_session",
+           "run_units", "check_backend"]
+
+BACKENDS: tuple[str, ...] = ("process", "ray")
+
+#: Environment variables that cap the threads of the numeric and rendering libraries.
+THREAD_ENV_VARS: tuple[str, ...] = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                                    "NUMEXPR_NUM_THREADS", "LP_NUM_THREADS")
+
+#: Ray retries of a unit whose worker process died.
+RAY_MAX_RETRIES = 3
+
+
+def limit_threads(threads: int = 1) -> None:
+    """Cap this process at ``threads`` threads per library: the environment variables for the
+    libraries not yet loaded (run it before importing them), and OpenCV / torch if loaded."""
+    n = str(int(threads))
+    for var in THREAD_ENV_VARS:
+        os.environ[var] = n
+    if "cv2" in sys.modules:
+        sys.modules["cv2"].setNumThreads(int(threads))
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(int(threads))
+
+
+_SESSION: tuple[Any, Any] | None = None  # (key, session) of this process
+
+
+def cached_session(factory: Callable[[Any], Any], args: Any, key: tuple) -> Any:
+    """This process's session for ``key``: built by ``factory(args)`` on first use and kept
+    for the next unit with the same key; a unit with another key closes it and builds anew."""
+    global _SESSION
+    if _SESSION is not None and _SESSION[0] == key:
+        return _SESSION[1]
+    close_cached_session()
+    session = factory(args)
+    _SESSION = (key, session)
+    if os.environ.get("OMP_NUM_THREADS") == "1":
+        limit_threads(1)  # OpenCV and torch were imported while building: cap them too
+    return session
+
+
+def close_cached_session() -> None:
+    """Close this process's cached session, if any."""
+    global _SESSION
+    if _SESSION is not None:
+        _, session = _SESSION
+        _SESSION = None
+        session.close()
+
+
+def check_backend(backend: str, address: str | None = None) -> None:
+    """Raise ValueError for an unknown backend or an address without Ray, and ImportError
+    (with the install line) when Ray is asked for but not installed."""
+    if backend not in BACKENDS:
+        raise ValueError(f"expected a backend in {BACKENDS}, got {backend!r}")
+    if address is not None and backend != "ray":
+        raise ValueError(f"--address is for --backend ray, got backend {backend!r}")
+    if backend == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError as err:
+            raise ImportError("--backend ray needs Ray: pip install -e '.[ray]'") from err
+
+
+def _worker_init() -> None:
+    limit_threads(1)
+
+
+def run_units(fn: Callable[..., Any], units: Sequence[tuple], *, workers: int = 1,
+              backend: str = "process", address: str | None = None,
+              ) -> Iterator[tuple[int, Any, BaseException | None]]:
+    """Run ``fn(*units[i])`` for every i; yield ``(i, result, None)`` or ``(i, None, error)``
+    as units finish (in any order). Errors raised by ``fn`` are yielded, not raised, so one
+    failed unit does not stop the others.
+    """
+    check_backend(backend, address)
+    if int(workers) < 1:
+        raise ValueError(f"expected workers >= 1, got {workers}")
+    if not units:
+        return
+    if backend == "ray":
+        yield from _run_ray(fn, units, int(workers), address)
+    elif int(workers) == 1 or len(units) == 1:
+        for i, unit in enumerate(units):
+            try:
+                yield i, fn(*unit), None
+            except Exception as err:  # keep the other units; the caller reports
+                yield i, None, err
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        n = min(int(workers), len(units))
+        with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init) as pool:
+            futures = {pool.submit(fn, *unit): i for i, unit in enumerate(units)}
+            for fut in cf.as_completed(futures):
+                try:
+                    yield futures[fut], fut.result(), None
+                except Exception as err:
+                    yield futures[fut], None, err
+
+
+def _ray_unit(fn: Callable[..., Any], unit: tuple) -> Any:
+    # Runs in a Ray worker process: Ray sets OMP_NUM_THREADS=1 for one-CPU tasks; cap the rest.
+    if os.environ.get("LP_NUM_THREADS") != "1":
+        limit_threads(1)
+    return fn(*unit)
+
+
+def _run_ray(fn: Callable[..., Any], units: Sequence[tuple], workers: int,
+             address: str | None) -> Iterator[tuple[int, Any, BaseException | None]]:
+    import ray
+
+    started_here = not ray.is_initialized()
+    if started_here:
+        env = {var: "1" for var in THREAD_ENV_VARS}
+        # Workers must import this checkout's packages; on a multi-host cluster every node
+        # needs the package installed (see the README).
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)
+        init_kw: dict[str, Any] = dict(runtime_env={"env_vars": env}, log_to_driver=False,
+                                       include_dashboard=False, configure_logging=False)
+        if address is None:
+            init_kw["num_cpus"] = workers
+        else:
+            init_kw["address"] = address
+        ray.init(**init_kw)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=RAY_MAX_RETRIES)(_ray_unit)
+        pending = {remote.remote(fn, unit): i for i, unit in enumerate(units)}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                i = pending.pop(ref)
+                try:
+                    yield i, ray.get(ref), None
+                except ray.exceptions.RayTaskError as err:  # fn raised: the cause is inside
+                    yield i, None, err.as_instanceof_cause()
+                except ray.exceptions.RayError as err:  # retries spent: a lost unit, said so
+                    yield i, None, err
+    finally:
+        if started_here:
+            ray.shutdown()

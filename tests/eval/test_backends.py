@@ -1,0 +1,177 @@
+"""Backends of pile eval: the process pool and a real local Ray cluster give the same files;
+a killed Ray worker loses and doubles nothing; sessions are kept per worker."""
+
+import json
+import os
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+from eval.backends import (
+    THREAD_ENV_VARS,
+    cached_session,
+    check_backend,
+    close_cached_session,
+    limit_threads,
+    run_units,
+)
+from eval.evaluate import EvalArgs, main
+from eval.logs import read_jsonl
+from eval.session import FakeSession, make_fake_session
+
+AGENTS = "all_random,random_grasp,heuristic"
+
+
+def _args(out: Path, **kw) -> EvalArgs:
+    base = dict(agents=AGENTS, trials=3, seed=11, objects="toy", num_objects=6, out=out,
+                progress=False, stall_limit=None, action_cap=30)
+    base.update(kw)
+    return EvalArgs(**base)
+
+
+def _strip_walls(value):
+    """A record without its wall-clock times (they differ from run to run)."""
+    if isinstance(value, dict):
+        return {k: _strip_walls(v) for k, v in value.items() if "wall" not in k}
+    if isinstance(value, list):
+        return [_strip_walls(v) for v in value]
+    return value
+
+
+def _run_files(out: Path) -> dict:
+    files = {"trials.jsonl": [_strip_walls(r) for r in read_jsonl(out / "trials.jsonl")]}
+    for p in sorted((out / "attempts").glob("*.jsonl")):
+        files[p.name] = [_strip_walls(r) for r in read_jsonl(p)]
+    return files
+
+
+def _square(x):
+    return x * x
+
+
+def _fail_on_two(x):
+    if x == 2:
+        raise ValueError("two")
+    return x
+
+
+# ---- without Ray ---------------------------------------------------------------------------
+def test_process_pool_matches_in_process(tmp_path):
+    main(_args(tmp_path / "one"), session_factory=make_fake_session)
+    main(_args(tmp_path / "two", workers=2), session_factory=make_fake_session)
+    one, two = _run_files(tmp_path / "one"), _run_files(tmp_path / "two")
+    assert one == two
+    # trials.jsonl ends sorted by (agent in --agents order, trial), whatever finished first
+    keys = [(r["agent"], r["trial"]) for r in one["trials.jsonl"]]
+    assert keys == [(a, t) for a in AGENTS.split(",") for t in range(3)]
+
+
+def test_run_units_yields_errors_without_stopping():
+    got = sorted(run_units(_fail_on_two, [(i,) for i in range(4)], workers=1))
+    assert [(i, r) for i, r, e in got if e is None] == [(0, 0), (1, 1), (3, 3)]
+    (i, _, err), = [g for g in got if g[2] is not None]
+    assert i == 2 and isinstance(err, ValueError)
+
+
+def test_check_backend_errors():
+    with pytest.raises(ValueError, match="expected a backend in"):
+        check_backend("dask")
+    with pytest.raises(ValueError, match="--address is for --backend ray"):
+        check_backend("process", address="auto")
+    with pytest.raises(ValueError, match="expected a backend"):
+        main(_args(Path("unused"), backend="threads"), session_factory=make_fake_session)
+
+
+def test_limit_threads_sets_every_library(monkeypatch):
+    for var in THREAD_ENV_VARS:
+        monkeypatch.setenv(var, "8")
+    limit_threads(1)
+    assert all(os.environ[var] == "1" for var in THREAD_ENV_VARS)
+    if "cv2" in sys.modules:
+        assert sys.modules["cv2"].getNumThreads() == 1
+
+
+class _CountingFactory:
+    def __init__(self):
+        self.built = []
+
+    def __call__(self, args):
+        s = FakeSession(num_objects=3)
+        self.built.append(s)
+        return s
+
+
+def test_cached_session_is_kept_per_key_and_closed_on_change():
+    factory = _CountingFactory()
+    try:
+        a = cached_session(factory, None, ("k", 1))
+        assert cached_session(factory, None, ("k", 1)) is a
+        b = cached_session(factory, None, ("k", 2))
+        assert b is not a and a._closed and len(factory.built) == 2
+    finally:
+        close_cached_session()
+    assert factory.built[1]._closed
+
+
+# ---- a real local Ray cluster --------------------------------------------------------------
+ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+
+
+@pytest.fixture(scope="module")
+def ray_cluster():
+    """A local Ray cluster with 2 worker CPUs; this module's functions travel by value (the
+    workers cannot import test modules)."""
+    from ray import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    root = str(Path(__file__).resolve().parents[2])
+    env = {var: "1" for var in THREAD_ENV_VARS}
+    env["PYTHONPATH"] = root
+    ray.init(num_cpus=2, runtime_env={"env_vars": env}, log_to_driver=False,
+             include_dashboard=False, configure_logging=False)
+    yield
+    ray.shutdown()
+    cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+
+
+class _KillOnceSession(FakeSession):
+    """A FakeSession whose worker process SIGKILLs itself at the third action on the pile
+    ``victim_seed`` (the marker file in the run folder makes it happen once per run)."""
+
+    def __init__(self, marker: Path, victim_seed: int, **kw):
+        super().__init__(**kw)
+        self.marker, self.victim_seed, self.seed, self.n = marker, int(victim_seed), None, 0
+
+    def reset(self, seed):
+        super().reset(seed)
+        self.seed, self.n = int(seed), 0
+
+    def execute(self, facet_index, action):
+        self.n += 1
+        if self.seed == self.victim_seed and self.n == 3 and not self.marker.exists():
+            self.marker.write_text(str(os.getpid()))
+            os.kill(os.getpid(), signal.SIGKILL)  # like kill -9 of a Ray worker
+        return super().execute(facet_index, action)
+
+
+def _kill_once_factory(args):
+    return _KillOnceSession(Path(args.out) / "killed.pid", victim_seed=args.seed + 1,
+                            num_objects=args.num_objects)
+
+
+def test_ray_matches_process_pool(ray_cluster, tmp_path):
+    main(_args(tmp_path / "pool", workers=2), session_factory=make_fake_session)
+    main(_args(tmp_path / "ray", workers=2, backend="ray"), session_factory=make_fake_session)
+    assert _run_files(tmp_path / "pool") == _run_files(tmp_path / "ray")
+
+
+def test_killed_ray_worker_loses_and_doubles_nothing(ray_cluster, tmp_path):
+    out = tmp_path / "ray"
+    main(_args(out, workers=2, backend="ray"), session_factory=_kill_once_factory)
+    assert (out / "killed.pid").exists(), "no worker was killed: the test tested nothing"
+    main(_args(tmp_path / "ref"), session_factory=make_fake_session)
+    assert _run_files(out) == _run_files(tmp_path / "ref")  # each unit once and whole
+    lines = (out / "trials.jsonl").read_text().splitlines()
+    assert len(lines) == len({(json.loads(x)["agent"], json.loads(x)["trial"]) for x in lines}) == 9
