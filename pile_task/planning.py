@@ -4,20 +4,30 @@ mplib 0.1.1 pitfalls handled here (maniskill-notes): an explicit SRDF is always 
 it samples a million configurations and overwrites the file beside the URDF);
 ``plan_qpos_to_pose`` runs IK twice and lets IK move the hand joints, so we run IK once, the
 hand masked; and its random restarts and RRT are unseeded, so IK starts from a fixed seeded
-set and a collision-checked straight joint path is tried before RRT-Connect.
+set, a collision-checked straight joint path is tried before RRT-Connect, and OMPL's global
+seed is set before every RRT-Connect query (:func:`seed_ompl`; mplib does not bind it, the
+OMPL library it ships exports it): a query then gives the same path whatever ran before it in
+the process, so results do not depend on how units are spread over workers.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import functools
+import glob
 import io
+import logging
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from pile_task.robot import description as desc
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -42,6 +52,39 @@ class PlannerConfig:
     straight_step_rad: float = 0.04
     #: time step of the returned trajectory, s (one control step at 20 Hz)
     time_step_s: float = 0.05
+    #: OMPL seed set before every RRT-Connect query (0: leave OMPL seeded from the clock)
+    rrt_seed: int = 1
+
+
+@functools.lru_cache(maxsize=1)
+def _ompl_set_seed():
+    """``ompl::RNG::setSeed`` of the OMPL library mplib ships, or None when not found."""
+    import mplib
+
+    libs = sorted(glob.glob(os.path.join(os.path.dirname(mplib.__file__), os.pardir, "mplib.libs",
+                                         "libompl*.so*")))
+    for path in libs:
+        try:
+            fn = getattr(ctypes.CDLL(path), "_ZN4ompl3RNG7setSeedEm")
+        except (OSError, AttributeError):
+            continue
+        fn.argtypes, fn.restype = [ctypes.c_ulong], None
+        return fn
+    log.warning("OMPL's setSeed was not found beside mplib (%s): RRT-Connect stays unseeded and "
+                "runs that need it are not reproducible", libs or "no libompl")
+    return None
+
+
+def seed_ompl(seed: int) -> bool:
+    """Set OMPL's global seed: the samplers of the next query draw from it. Returns whether it
+    could be set (``seed`` 0 leaves OMPL alone: OMPL refuses 0)."""
+    if int(seed) <= 0:
+        return False
+    fn = _ompl_set_seed()
+    if fn is None:
+        return False
+    fn(int(seed))
+    return True
 
 
 @dataclass
@@ -263,8 +306,8 @@ class MotionPlanner:
 
     def plan_to_qpos(self, goal_qpos_full: np.ndarray, qpos_full: np.ndarray,
                      use_obstacles: bool = True) -> PlanResult:
-        """A straight joint-space path when it is free (deterministic), else RRT-Connect
-        (mplib 0.1.1 does not expose OMPL's seed: the fallback is not reproducible)."""
+        """A straight joint-space path when it is free, else RRT-Connect, seeded with
+        ``config.rrt_seed`` (both deterministic, unless RRT-Connect runs out of time)."""
         t0 = time.perf_counter()
         pl = self._planner
         use_pc = bool(use_obstacles and self._has_cloud)
@@ -275,6 +318,7 @@ class MotionPlanner:
             with contextlib.redirect_stdout(io.StringIO()):
                 _t, pos, _v, _a, _dur = pl.TOPP(straight, step=self.config.time_step_s)
             return PlanResult(True, positions=np.asarray(pos, float), plan_s=time.perf_counter() - t0)
+        seed_ompl(self.config.rrt_seed)
         with contextlib.redirect_stdout(io.StringIO()):
             out = pl.plan_qpos_to_qpos([np.asarray(goal_qpos_full, float)], np.array(qpos_full, float),
                                        time_step=self.config.time_step_s,

@@ -50,3 +50,37 @@ def test_a_shaped_start_points_the_palm_at_the_goal(lean_deg, p):
         zq = desc.wam_forward_kinematics(q)[-1][:3, 2]
         best = min(best, math.acos(float(np.clip(np.dot(zq, R[:, 2]), -1, 1))))
     assert math.degrees(best) < 2.0
+
+
+def test_ompl_seed_is_reachable():
+    # without it RRT-Connect samples from the clock and runs are not reproducible
+    from pile_task.planning import seed_ompl
+
+    assert seed_ompl(1) is True
+    assert seed_ompl(0) is False  # OMPL refuses 0: left alone
+
+
+@pytest.mark.slow
+def test_the_same_attempt_gives_the_same_outcome_whatever_ran_before():
+    """An attempt's outcome depends on its pile and choice only, not on what the process ran
+    before (in a worker of a pool it follows other units): seeded RRT-Connect. On this
+    machine the first SVM grasp of pile 502 needs RRT-Connect and, unseeded, its object moved
+    8.3-9.5 cm in three identical runs."""
+    import agents
+    from pile_task.interaction import SessionConfig, SimSession
+
+    s = SimSession(SessionConfig())
+    try:
+        def first_attempt(seed):
+            agent = agents.make("svm")
+            agent.reset(seed)
+            s.reset(seed)
+            i, a = agent.rank(s.observe())[0]
+            o = s.execute(i, a).to_dict()
+            return {k: v for k, v in o.items() if "wall" not in k}
+
+        a = first_attempt(502)
+        first_attempt(503)  # something else in between
+        assert first_attempt(502) == a
+    finally:
+        s.close()
