@@ -103,6 +103,9 @@ def main(args: BenchArgs) -> dict:
     for name in ("plan_to_pose", "plan_to_qpos", "ik", "set_obstacles"):
         tm.wrap(s.ctx.planner, name, "plan")
     tm.wrap(u, "step", "env_step")
+    # The arm driver steps the bare env's physics itself (BaseEnv._step_action) unless a
+    # wrapper must see every env.step; nested calls under one key count once.
+    tm.wrap(u, "_step_action", "env_step")
 
     prof = None
     if args.profile:

@@ -1,8 +1,10 @@
 """Execute one (facet, action) on PileClear-v1 and judge its outcome; snapshots; sessions.
 
 ``execute(env, facet, action)`` plans to the launch pose, runs the compliant primitive,
-carries grasped objects to the bin, returns to the ``perceive`` pose and judges the outcome
-from the simulator (privileged state is read only here, for judging):
+carries grasped objects to the bin, returns to the ``perceive`` pose (after a grasp the arm
+waits over the bin instead, out of the camera's view of the table, until the pile is at
+rest; ``PrimitiveConfig.park_over_bin``) and judges the outcome from the simulator
+(privileged state is read only here, for judging):
 
 - grasp-P / grasp-S: success when the target object lies in the bin;
 - push: the target moved at least 2 cm and is still on the table;
@@ -213,6 +215,17 @@ def _shake_free(drv: ArmDriver, cfg: PrimitiveConfig) -> bool:
     return spread
 
 
+def _wait_at_rest(drv: ArmDriver, u, cfg: PrimitiveConfig) -> None:
+    """Hold the arm still until every object is slower than ``cfg.rest_speed_m_s`` on two
+    control steps running, at most ``cfg.park_settle_max_s``."""
+    calm = 0
+    for _ in range(max(1, int(round(cfg.park_settle_max_s / drv.dt)))):
+        drv.step()
+        calm = calm + 1 if float(u.object_speeds().max(initial=0.0)) < cfg.rest_speed_m_s else 0
+        if calm >= 2:
+            break
+
+
 def _go(drv: ArmDriver, ctx: ExecutionContext, goal_q: np.ndarray | None = None,
         goal_T: np.ndarray | list[np.ndarray] | None = None, obstacles: np.ndarray | None = None) -> str:
     """Planned move to a joint goal or to the first reachable of one or more pose goals; falls
@@ -289,9 +302,14 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
     ctx.last_motion_log = drv.log
     ctx.planner.set_obstacles(scene_points_world)
     reasons = []
+    # IK solutions nearest the perceive configuration, wherever the arm waits (over the bin
+    # after a grasp): launch configurations do not depend on where the last action ended
+    perceive_q = drv.planning_qpos()
+    perceive_q[:7] = u.agent.keyframes["perceive"].qpos[:7]
     for lp in poses:
         q_start = _preshape_qpos(drv.planning_qpos(), lp.flex_rad, lp.spread_rad)
-        q_launch, why = ctx.planner.ik(lp.tcp_world, q_start)
+        q_launch, why = ctx.planner.ik(lp.tcp_world, q_start,
+                                       reference_qpos=_preshape_qpos(perceive_q, lp.flex_rad, lp.spread_rad))
         # A push or pull launched at the edge of the workspace has no room for its stroke:
         # check that before planning a path there.
         if (q_launch is not None and action in ("push", "pull")
@@ -323,13 +341,19 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
             for _ in range(10):
                 drv.step()
             _shake_free(drv, cfg)
+            parked = cfg.park_over_bin and to_bin != "unreachable"
         else:
             retreat(drv, lp, cfg.retreat_m)
-        drv.mark("return")
-        _go(drv, ctx, goal_q=u.agent.keyframes["perceive"].qpos[:7], obstacles=None)
-        drv.set_hand(0.0, duration_s=0.2)
-        for _ in range(6):
-            drv.step()
+            parked = False
+        if parked:
+            drv.mark("park")
+            _wait_at_rest(drv, u, cfg)
+        else:
+            drv.mark("return")
+            _go(drv, ctx, goal_q=u.agent.keyframes["perceive"].qpos[:7], obstacles=None)
+            drv.set_hand(0.0, duration_s=0.2)
+            for _ in range(6):
+                drv.step()
     except PhysicsBlowUp as e:
         restore(env, saved)
         return outcome(EXECUTION_FAILURE, f"physics blow-up ({e}); pile restored", failure="blow_up",

@@ -241,11 +241,12 @@ class MotionPlanner:
             out.append(q)
         return out
 
-    def ik(self, tcp_pose_world: np.ndarray, qpos_full: np.ndarray, use_obstacles: bool = True
-           ) -> tuple[np.ndarray | None, str]:
+    def ik(self, tcp_pose_world: np.ndarray, qpos_full: np.ndarray, use_obstacles: bool = True,
+           reference_qpos: np.ndarray | None = None) -> tuple[np.ndarray | None, str]:
         """A collision-free joint configuration (full qpos, hand joints kept) reaching
         ``tcp_pose_world``: closed-loop IK from deterministic starts, the valid solution
-        nearest the current arm configuration."""
+        nearest ``reference_qpos`` (default: the current configuration ``qpos_full``; the
+        reference is also tried as a start)."""
         T = np.asarray(tcp_pose_world, float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ValueError(f"expected a finite (4, 4) TCP pose, got {T.shape}")
@@ -256,8 +257,14 @@ class MotionPlanner:
         n = len(pl.user_joint_names)
         mask = [False] * self.n_arm + [True] * (n - self.n_arm)  # the hand keeps its shape
         q0 = np.asarray(qpos_full, float)
+        ref = q0 if reference_qpos is None else np.asarray(reference_qpos, float)
+        starts = self._seeds(q0, goal)
+        if not np.array_equal(ref[: self.n_arm], q0[: self.n_arm]):
+            r = q0.copy()
+            r[: self.n_arm] = ref[: self.n_arm]
+            starts.insert(1, r)
         best, best_d, why = None, math.inf, "no IK solution within the joint limits"
-        for start in self._seeds(q0, goal):
+        for start in starts:
             q, ok, _err = pl.pinocchio_model.compute_IK_CLIK(index, goal, start, mask)
             q = np.asarray(q, float)
             if not ok or not pl.wrap_joint_limit(q):
@@ -270,7 +277,7 @@ class MotionPlanner:
             if self.in_collision(q, use_obstacles):
                 why = "every IK solution collides"
                 continue
-            d = float(np.linalg.norm(q[: self.n_arm] - q0[: self.n_arm]))
+            d = float(np.linalg.norm(q[: self.n_arm] - ref[: self.n_arm]))
             if d < best_d:
                 best, best_d = q, d
         if best is None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import math
 from pathlib import Path
 from typing import Any
@@ -112,6 +113,13 @@ class PileClearEnv(BaseEnv):
         # pile depending on what ran before.
         kwargs.setdefault("reconfiguration_freq", 1)
         super().__init__(*args, robot_uids=robot_uids, **kwargs)
+        # ManiSkill runs a full gc.collect() at every scene rebuild (every reset here, and
+        # every exact restore): over the ~300 000 objects that torch, SAPIEN and ManiSkill
+        # keep alive it took 0.15-0.24 s, growing. Collected once and frozen now, those
+        # long-lived objects are left out of later collections, which then scan only what
+        # was made since (a restore 0.19 -> 0.03 s); scenes dropped later are still freed.
+        gc.collect()
+        gc.freeze()
 
     # ---- configuration hooks ------------------------------------------------------------
     @property

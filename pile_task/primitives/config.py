@@ -93,6 +93,14 @@ class PrimitiveConfig:
     release_spread_rad: float = math.radians(90.0)
     #: retreat along the normal after a push or pull, m
     retreat_m: float = 0.10
+    #: after a grasp the arm waits over the bin for the next frame instead of going back to
+    #: the perceive pose: there it hides no object from the camera (checked: the same object
+    #: pixels in both poses), and the next launch is planned from there. The pile is first
+    #: left to come to rest: objects slower than ``rest_speed_m_s``, waiting at most
+    #: ``park_settle_max_s``.
+    park_over_bin: bool = True
+    rest_speed_m_s: float = 0.02
+    park_settle_max_s: float = 2.0
     #: never command the TCP lower than this above the table top, m
     min_tcp_height_m: float = 0.005
     #: an object faster than this means the simulation blew up, m/s

@@ -46,6 +46,20 @@ def rotation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
     return axis / s * ang
 
 
+#: Wrappers that do nothing at a step that a primitive needs (a time limit of 100 000 steps,
+#: call-order checks): with only these around the env, the driver steps the physics itself.
+_PASSIVE_WRAPPERS = ("TimeLimitWrapper", "TimeLimit", "OrderEnforcing", "PassiveEnvChecker")
+
+
+def _only_passive_wrappers(env) -> bool:
+    e = env
+    while e is not getattr(env, "unwrapped", env):
+        if type(e).__name__ not in _PASSIVE_WRAPPERS:
+            return False  # e.g. RecordEpisode: it must see every env.step
+        e = e.env
+    return hasattr(e, "_step_action")
+
+
 @dataclass
 class MotionLog:
     """What one primitive did: forces over time and phase marks, for plots and judging."""
@@ -64,6 +78,11 @@ class ArmDriver:
     Keeps the commanded joint configuration (the controller's reference), the hand command,
     the F/T history and a blow-up watch. ``env`` is the (possibly wrapped) gymnasium env: a
     ``RecordEpisode`` wrapper around it records every step.
+
+    Without such a wrapper a control step runs the env's own action and physics stepping
+    (``BaseEnv._step_action``: the controller, then the physics substeps) and skips what
+    ``env.step`` adds around it, the task's evaluation, observation and reward, which no
+    primitive reads: the same simulation, about 0.7 ms a control step cheaper.
     """
 
     def __init__(self, env, config: PrimitiveConfig = PrimitiveConfig()):
@@ -79,6 +98,7 @@ class ArmDriver:
         self.base_world = self.agent.robot.pose.sp.to_transformation_matrix()
         self.log = MotionLog()
         self._t = 0.0
+        self._physics_only = _only_passive_wrappers(env)
 
     # ---- low level ----------------------------------------------------------------------
     def qpos_full(self) -> np.ndarray:
@@ -106,7 +126,11 @@ class ArmDriver:
 
     def step(self) -> np.ndarray:
         """One control step; returns the wrist wrench (6,) after it."""
-        self.env.step(self.action())
+        if self._physics_only:
+            self.u._step_action(self.action())
+            self.u._elapsed_steps += 1
+        else:
+            self.env.step(self.action())
         self.log.steps += 1
         self._t += self.dt
         w = self.agent.wrist_wrench()

@@ -147,6 +147,8 @@ class WamBHand(BaseAgent):
         self._finger_entities = {
             n: self.robot.links_map[n]._bodies[0].entity for n in desc.FINGER_LINKS
         }
+        self._sensed_bodies = {self.robot.links_map[n]._bodies[0] for n in SENSED_LINKS}
+        self._finger_of_body = {self.robot.links_map[n]._bodies[0]: n for n in desc.FINGER_LINKS}
 
     # ---- hand command layout ------------------------------------------------------------
     @property
@@ -162,28 +164,42 @@ class WamBHand(BaseAgent):
         return np.array([q[name] for name in self.hand_command_order], dtype=np.float32)
 
     # ---- wrist F/T sensor ---------------------------------------------------------------
+    def before_simulation_step(self) -> None:
+        super().before_simulation_step()
+        self._contacts_cache = None  # the contacts change with every physics substep
+
     def _contact_wrench_world(self) -> tuple[np.ndarray, np.ndarray, dict]:
+        # One pass over the scene's contacts per physics substep: the F/T reading and the
+        # finger contact forces of a control step both come from it.
+        cache = getattr(self, "_contacts_cache", None)
+        if cache is None:
+            cache = self._contacts_cache = self._compute_contact_wrench_world()
+        force, torque, finger = cache
+        return force.copy(), torque.copy(), dict(finger)
+
+    def _compute_contact_wrench_world(self) -> tuple[np.ndarray, np.ndarray, dict]:
         px = self.scene.px
         dt = float(px.timestep)
-        origin = self.ft_link.pose.sp.p
-        finger_of = {e: n for n, e in self._finger_entities.items()}
+        # bodies (components) rather than entities: one attribute fetch less per contact body
+        sensed = self._sensed_bodies
+        finger_of = self._finger_of_body
         pos, imp, owner = [], [], []
         for contact in px.get_contacts():
-            e0, e1 = contact.bodies[0].entity, contact.bodies[1].entity
-            in0, in1 = e0 in self._sensed_entities, e1 in self._sensed_entities
-            if in0 == in1:  # not touching the hand, or hand touching itself
+            b0, b1 = contact.bodies
+            in0 = b0 in sensed
+            if in0 == (b1 in sensed):  # not touching the hand, or hand touching itself
                 continue
-            sign = 1.0 if in0 else -1.0  # impulses act on the first body
-            ent = e0 if in0 else e1
+            # impulses act on the first body
+            name = finger_of.get(b0 if in0 else b1)
             for point in contact.points:
                 pos.append(point.position)
-                imp.append(sign * point.impulse)
-                owner.append(finger_of.get(ent))
-        finger = {n: 0.0 for n in self._finger_entities}
+                imp.append(point.impulse if in0 else -point.impulse)
+                owner.append(name)
+        finger = dict.fromkeys(self._finger_entities, 0.0)
         if not pos:
             return np.zeros(3), np.zeros(3), finger
         f = np.asarray(imp, dtype=float) / dt
-        r = np.asarray(pos, dtype=float) - origin
+        r = np.asarray(pos, dtype=float) - self.ft_link.pose.sp.p
         fn = np.linalg.norm(f, axis=1)
         for name, mag in zip(owner, fn):
             if name is not None:
