@@ -1,0 +1,141 @@
+"""Regions of the facet pipeline (steps 4-5b): connected regions of continuous colour in
+the mean-shift image, labels brought back to full resolution and regrown along their
+planes, and leftover regions of thin curved objects."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["any_in_cells", "colour_regions", "residual_regions", "upsample_labels",
+           "label_planes", "regrow"]
+
+
+def any_in_cells(mask: np.ndarray, scale: int) -> np.ndarray:
+    """(h, w) bool: True where any full-resolution pixel of the cell is True."""
+    if scale == 1:
+        return mask.copy()
+    H, W = mask.shape
+    h, w = H // scale, W // scale
+    m = mask[: h * scale, : w * scale].astype(np.uint8) * np.uint8(255)
+    # INTER_AREA over an exact factor is the cell mean; any 255 in it makes it > 0
+    return cv2.resize(m, (w, h), interpolation=cv2.INTER_AREA) > 0
+
+
+def colour_regions(
+    filtered: np.ndarray, blocked: np.ndarray, edge_levels: int, min_area: int
+) -> np.ndarray:
+    """4-connected regions of continuous colour that avoid ``blocked`` pixels.
+
+    A pixel is a border when its colour differs from its right or lower neighbour by more
+    than ``edge_levels`` in some channel; borders are one pixel thick and are regrown later.
+    Regions under ``min_area`` pixels (slivers along creases) are unlabelled so that their
+    neighbours can grow into them.
+    """
+    f = filtered.astype(np.int16)
+    border = blocked.copy()
+    dh = np.abs(f[:, 1:] - f[:, :-1]).max(axis=-1) > edge_levels
+    dv = np.abs(f[1:] - f[:-1]).max(axis=-1) > edge_levels
+    border[:, :-1] |= dh
+    border[:-1] |= dv
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(
+        (~border).astype(np.uint8), connectivity=4, ltype=cv2.CV_32S
+    )
+    small = stats[:, cv2.CC_STAT_AREA] < min_area
+    small[0] = True  # background label
+    labels[small[labels]] = 0
+    return labels
+
+
+def residual_regions(labels: np.ndarray, free: np.ndarray, min_pixels: int, max_contact: float) -> np.ndarray:
+    """Add the 8-connected unlabelled ``free`` regions of at least ``min_pixels`` whose
+    one-pixel ring touches existing labels on at most ``max_contact`` of its length (a
+    crease between two facets touches them all along: not a new facet)."""
+    rest = (labels == 0) & free
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(rest.astype(np.uint8), connectivity=8,
+                                                         ltype=cv2.CV_32S)
+    out = labels.copy()
+    nxt = int(labels.max()) + 1
+    kernel = np.ones((3, 3), np.uint8)
+    H, W = labels.shape
+    for k in range(1, n):
+        if stats[k, cv2.CC_STAT_AREA] < min_pixels:
+            continue
+        x, y, w, h = (int(stats[k, i]) for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
+                                                 cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+        y0, y1, x0, x1 = max(0, y - 1), min(H, y + h + 1), max(0, x - 1), min(W, x + w + 1)
+        mine = comp[y0:y1, x0:x1] == k
+        ring = (cv2.dilate(mine.astype(np.uint8), kernel) > 0) & ~mine
+        if not ring.any() or float(np.mean(labels[y0:y1, x0:x1][ring] > 0)) > max_contact:
+            continue
+        out[y0:y1, x0:x1][mine] = nxt
+        nxt += 1
+    return out
+
+
+def upsample_labels(labels: np.ndarray, shape: tuple[int, int], scale: int) -> np.ndarray:
+    if scale == 1:
+        return labels.copy()
+    H, W = shape
+    rows = np.minimum(np.arange(H) // scale, labels.shape[0] - 1)
+    cols = np.minimum(np.arange(W) // scale, labels.shape[1] - 1)
+    return labels[rows[:, None], cols[None, :]]
+
+
+def label_planes(labels_lo, points_lo, normals_lo, normals_valid, n_labels):
+    """Plane ``[n, d]`` of every label from its working-resolution points and normals.
+
+    Returns
+    -------
+    (n_labels + 1, 4) float64; row 0 (no label) is zero.
+    """
+    ok = (labels_lo > 0) & normals_valid
+    lab = labels_lo[ok]
+    cnt = np.maximum(np.bincount(lab, minlength=n_labels + 1), 1)
+    c = np.stack([np.bincount(lab, points_lo[ok][:, k], n_labels + 1) for k in range(3)], 1)
+    c = c.astype(np.float64)
+    n = np.stack([np.bincount(lab, normals_lo[ok][:, k], n_labels + 1) for k in range(3)], 1)
+    n = n.astype(np.float64)
+    c /= cnt[:, None]
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    planes = np.hstack([n, -np.einsum("ij,ij->i", n, c)[:, None]])
+    planes[0] = 0.0
+    return planes
+
+
+def regrow(labels, fillable, steps, planes, depth, ray_x, ray_y, tol_m):
+    """Grow labels by up to ``steps`` pixels into unlabelled ``fillable`` pixels.
+
+    A pixel joins a neighbouring label only if its 3-D point is within ``tol_m`` of that
+    label's plane (``planes``, camera frame), and of two candidates (a crease between two
+    faces) the closer one, so a face does not spill over its crease onto the next face.
+    Works on the list of candidate pixels (those within ``steps`` of a label), not the image.
+    """
+    H, W = labels.shape
+    size = 2 * steps + 1
+    near = cv2.dilate((labels > 0).astype(np.uint8), np.ones((size, size), np.uint8)) > 0
+    rr, cc = np.nonzero(fillable & (labels == 0) & near)
+    if len(rr) == 0:
+        return labels
+    z = depth[rr, cc].astype(np.float64)
+    P = np.stack([z * ray_x[cc], z * ray_y[rr], z], axis=1)
+    lab = np.pad(labels, 1)  # zero border: no bounds checks below
+    r1, c1 = rr + 1, cc + 1
+    offsets = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+    big = np.iinfo(np.int32).max
+    for _ in range(steps):
+        nb = np.stack([lab[r1 + dr, c1 + dc] for dr, dc in offsets])
+        a = nb.max(axis=0)
+        b = np.where(nb > 0, nb, big).min(axis=0)
+        todo = (a > 0) & (lab[r1, c1] == 0)
+        if not todo.any():
+            break
+        b = np.where(b == big, a, b)
+        da = np.abs(np.einsum("ij,ij->i", P, planes[a, :3]) + planes[a, 3])
+        db = np.abs(np.einsum("ij,ij->i", P, planes[b, :3]) + planes[b, 3])
+        best = np.where(db < da, b, a)
+        take = todo & (np.minimum(da, db) < tol_m)
+        if not take.any():
+            break
+        lab[r1[take], c1[take]] = best[take]
+    return lab[1:-1, 1:-1]

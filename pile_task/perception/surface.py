@@ -1,0 +1,236 @@
+"""Surface geometry of one depth image: back-projection, depth discontinuities (step 1 of
+the facet pipeline) and per-pixel normals (steps 2-3)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["backproject", "compute_discontinuities", "discontinuity_sides", "estimate_normals",
+           "normals_to_image"]
+
+
+def backproject(depth_m: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Camera-frame points of every pixel.
+
+    Parameters
+    ----------
+    depth_m : (H, W) float, metres (0 = missing; those points come out at the origin)
+    K : (3, 3)
+
+    Returns
+    -------
+    points_cam : (H, W, 3) float64
+    """
+    H, W = depth_m.shape
+    z = depth_m.astype(np.float64)
+    x = (np.arange(W) - K[0, 2]) / K[0, 0]
+    y = (np.arange(H) - K[1, 2]) / K[1, 1]
+    return np.stack([z * x[None, :], z * y[:, None], z], axis=-1)
+
+
+def compute_discontinuities(depth_m: np.ndarray, threshold_m: float = 0.02) -> np.ndarray:
+    """Pixels whose depth differs from one of their 8 neighbours by more than ``threshold_m``.
+
+    Max and min filters over the 3x3 neighbourhood (``cv2.dilate`` / ``cv2.erode``); missing
+    neighbours (depth 0) are ignored, missing pixels are never discontinuities.
+
+    Parameters
+    ----------
+    depth_m : (H, W) float32, metres, 0 = missing
+    threshold_m : float
+
+    Returns
+    -------
+    (H, W) bool
+    """
+    near, far = discontinuity_sides(depth_m, threshold_m)
+    return near | far
+
+
+def discontinuity_sides(depth_m: np.ndarray, threshold_m: float = 0.02):
+    """Both sides of the depth discontinuities, told apart.
+
+    Returns
+    -------
+    near : (H, W) bool
+        Discontinuity pixels with no much-closer neighbour: the rim of a foreground surface.
+    far : (H, W) bool
+        Pixels with a neighbour closer by more than ``threshold_m``: the background side.
+    """
+    d = depth_m.astype(np.float32, copy=False)
+    valid = d > 0
+    kernel = np.ones((3, 3), np.uint8)
+    d_max = cv2.dilate(d, kernel)  # missing = 0 never wins a max
+    d_min = cv2.erode(np.where(valid, d, np.float32(1e6)), kernel)
+    far = valid & (d - d_min > threshold_m)
+    near = valid & ~far & (d_max - d > threshold_m)
+    return near, far
+
+
+def _smallest_eigenvectors(a, b, c, d, e, f):
+    """Unit eigenvector of the smallest eigenvalue of many symmetric 3x3 matrices.
+
+    The matrices are ``[[a, d, f], [d, b, e], [f, e, c]]`` given entry by entry (arrays of
+    one shape). Closed form: the eigenvalue by the trigonometric solution of the
+    characteristic cubic, the eigenvector as the longest cross product of two rows of
+    ``C - lambda I``. Elementwise arithmetic only, so it costs a few passes over the image.
+
+    Returns
+    -------
+    (..., 3) float64, zero where degenerate
+    """
+    q = (a + b + c) / 3.0
+    p1 = d * d + e * e + f * f
+    aq, bq, cq = a - q, b - q, c - q
+    p = np.sqrt((aq * aq + bq * bq + cq * cq + 2.0 * p1) / 6.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ip = np.where(p > 0, 1.0 / p, 0.0)
+    aq, bq, cq, dd, ee, ff = aq * ip, bq * ip, cq * ip, d * ip, e * ip, f * ip
+    det_b = aq * (bq * cq - ee * ee) - dd * (dd * cq - ee * ff) + ff * (dd * ee - bq * ff)
+    phi = np.arccos(np.clip(det_b / 2.0, -1.0, 1.0)) / 3.0
+    lam = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    al, bl, cl = a - lam, b - lam, c - lam
+    # cross products of the row pairs (0, 1), (0, 2), (1, 2)
+    v01 = (d * e - f * bl, f * d - al * e, al * bl - d * d)
+    v02 = (d * cl - f * e, f * f - al * cl, al * e - d * f)
+    v12 = (bl * cl - e * e, e * f - d * cl, d * e - bl * f)
+    n01 = v01[0] ** 2 + v01[1] ** 2 + v01[2] ** 2
+    n02 = v02[0] ** 2 + v02[1] ** 2 + v02[2] ** 2
+    n12 = v12[0] ** 2 + v12[1] ** 2 + v12[2] ** 2
+    use02 = n02 > n01
+    best = np.where(use02, n02, n01)
+    use12 = n12 > best
+    best = np.where(use12, n12, best)
+    v = np.stack(
+        [np.where(use12, v12[k], np.where(use02, v02[k], v01[k])) for k in range(3)], axis=-1
+    )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.where(best > 0, 1.0 / np.sqrt(best), 0.0)
+    return v * inv[..., None]
+
+
+def _cell_points(depth_m: np.ndarray, K: np.ndarray, valid: np.ndarray, scale: int):
+    """Camera-frame points of the ``scale`` x ``scale`` cells: mean valid depth on the
+    ray through the cell centre (cheaper than averaging full-resolution points, and the
+    same to well under a millimetre for a cell of 2 px).
+
+    Returns
+    -------
+    points : (h, w, 3) float64, zero where the cell has no valid pixel
+    ok : (h, w) bool
+    """
+    H, W = depth_m.shape
+    h, w = H // scale, W // scale
+    v = valid[: h * scale, : w * scale].astype(np.float32)
+    z = depth_m[: h * scale, : w * scale] * v
+    if scale > 1:  # INTER_AREA over an exact integer factor is the cell mean
+        v = cv2.resize(v, (w, h), interpolation=cv2.INTER_AREA)
+        z = cv2.resize(z, (w, h), interpolation=cv2.INTER_AREA)
+    ok = v > 0
+    zc = np.where(ok, z / np.where(ok, v, 1.0), 0.0).astype(np.float64)
+    off = 0.5 * (scale - 1)  # centre of the cell in full-resolution pixels
+    xr = (np.arange(w) * scale + off - K[0, 2]) / K[0, 0]
+    yr = (np.arange(h) * scale + off - K[1, 2]) / K[1, 1]
+    return np.stack([zc * xr[None, :], zc * yr[:, None], zc], axis=-1), ok
+
+
+def estimate_normals(
+    depth_m: np.ndarray,
+    K: np.ndarray,
+    window_px: int = 5,
+    scale: int = 2,
+    min_fraction: float = 0.5,
+    exclude: np.ndarray | None = None,
+    where: np.ndarray | None = None,
+):
+    """Per-pixel least-squares plane normals, camera frame, oriented toward the camera.
+
+    The plane through each neighbourhood minimises the squared point-to-plane distances;
+    its normal is the smallest eigenvector of the neighbourhood covariance, whose terms are
+    box filters of the point moments (one pass over the image, no per-pixel loop).
+
+    Parameters
+    ----------
+    depth_m : (H, W) float32, metres, 0 = missing
+    K : (3, 3)
+    window_px : int
+        Side of the neighbourhood in working pixels (odd).
+    scale : int
+        Working resolution is ``(H // scale, W // scale)``; depth is averaged per cell.
+    min_fraction : float
+        Minimum fraction of valid cells in the neighbourhood.
+    exclude : (H, W) bool or None
+        Full-resolution pixels left out of every fit (e.g. depth discontinuities, so a fit
+        does not straddle an edge).
+    where : (h, w) bool or None
+        Only these working-resolution pixels get a normal (the rest are invalid); None: all.
+
+    Returns
+    -------
+    normals_cam : (h, w, 3) float64
+        Unit normals, zero where invalid.
+    valid : (h, w) bool
+    """
+    valid = depth_m > 0
+    if exclude is not None:
+        valid = valid & ~exclude
+    P, ok = _cell_points(depth_m, K, valid, scale)
+    w8 = ok.astype(np.float64)
+    x, y, z = P[..., 0], P[..., 1], P[..., 2]
+    box = (window_px, window_px)
+
+    def S(a):  # neighbourhood sum (the points are already 0 outside ``ok``)
+        return cv2.boxFilter(a, -1, box, normalize=False, borderType=cv2.BORDER_CONSTANT)
+
+    n = S(w8)
+    good = ok & (n >= max(3.0, min_fraction * window_px * window_px))
+    if where is not None:
+        good &= where
+    sx, sy, sz = S(x)[good], S(y)[good], S(z)[good]
+    sxx, sxy, sxz = S(x * x)[good], S(x * y)[good], S(x * z)[good]
+    syy, syz, szz = S(y * y)[good], S(y * z)[good], S(z * z)[good]
+    inv = 1.0 / n[good]
+    mx, my, mz = sx * inv, sy * inv, sz * inv
+    # covariance = E[p p^T] - E[p] E[p]^T
+    nrm = _smallest_eigenvectors(
+        sxx * inv - mx * mx,
+        syy * inv - my * my,
+        szz * inv - mz * mz,
+        sxy * inv - mx * my,
+        syz * inv - my * mz,
+        sxz * inv - mx * mz,
+    )
+    # toward the camera (at the origin): n . p < 0
+    flip = np.einsum("ij,ij->i", nrm, P[good]) > 0
+    nrm[flip] *= -1.0
+    normals = np.zeros(P.shape)
+    normals[good] = nrm
+    good[good] = np.einsum("ij,ij->i", nrm, nrm) > 0.25
+    return normals, good
+
+
+def normals_to_image(
+    normals_cam: np.ndarray, valid: np.ndarray, blocked: np.ndarray | None = None
+) -> np.ndarray:
+    """Colour image of the normals' direction angles (the paper's "three Euler angles").
+
+    Channel k is the angle between the normal and camera axis k, 0..pi mapped to 0..255.
+    Invalid and ``blocked`` pixels are black (no valid normal maps to black: a normal that
+    faces the camera has an angle of at least pi/2 to the z axis).
+
+    Parameters
+    ----------
+    normals_cam : (h, w, 3) unit normals
+    valid : (h, w) bool
+    blocked : (h, w) bool or None
+
+    Returns
+    -------
+    (h, w, 3) uint8
+    """
+    ang = np.arccos(np.clip(normals_cam, -1.0, 1.0))
+    img = np.round(ang * (255.0 / np.pi)).astype(np.uint8)
+    off = ~valid if blocked is None else (~valid | blocked)
+    img[off] = 0
+    return img
