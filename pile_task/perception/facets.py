@@ -34,6 +34,7 @@ from pile_task.perception.surface import (  # noqa: F401  (re-exported: the pipe
     estimate_normals,
     normals_to_image,
 )
+from pile_task.perception.colour import colour_edges
 from pile_task.perception.facet_shape import axis_lengths, make_facet  # noqa: F401  (re-exported)
 from pile_task.perception.regions import (
     any_in_cells,
@@ -43,7 +44,11 @@ from pile_task.perception.regions import (
     residual_regions,
     upsample_labels,
 )
-from pile_task.perception.support import fit_plane_ransac  # noqa: F401  (re-exported)
+from pile_task.perception.support import (  # noqa: F401  (fit_plane_ransac re-exported)
+    choose_support_plane,
+    fit_plane_ransac,
+    support_plane_candidates,
+)
 from pile_task.types import Facet
 
 
@@ -86,6 +91,16 @@ class FacetConfig:
         The RANSAC fit sees every ``ransac_stride_px``-th pixel per row and column.
     ransac_seed : int
         Seed of the RANSAC generator (the result is deterministic).
+    support_candidates : int
+        Without a given support plane, up to this many large planes are fitted one after
+        another (RANSAC on what the earlier ones left), ...
+    support_min_share : float
+        ... each holding at least this share of the sampled points, and the support is the
+        one with the most points standing on it: between ``support_distance_m`` and
+        ``support_stand_height_m`` above it (a floor seen beside a table holds more points
+        than the table, but nothing stands on it within a table's height).
+    support_stand_height_m : float
+        See ``support_min_share``.
     min_pixels : int
         Facets with fewer full-resolution pixels are dropped.
     sliver_pixels : int
@@ -110,10 +125,17 @@ class FacetConfig:
     planarity_ratio : float
         A facet whose smallest point variance is below this fraction of the middle one is
         planar and takes its PCA normal; otherwise the mean of its pixel normals.
-    use_rgb_edges : bool
-        Also separate facets along Canny edges of the colour image (off in the paper).
-    rgb_canny_low, rgb_canny_high : float
-        Canny hysteresis thresholds on the grey image (8-bit levels).
+    use_colour_edges : bool
+        When an RGB image is given, also separate facets along long colour edges
+        (:func:`pile_task.perception.colour.colour_edges`): touching objects of different
+        colours split where depth and normals run on smoothly. Not in the paper (depth only).
+    colour_edge_delta_e : float
+        Colour difference (Lab, lightness weighted by ``colour_edge_lightness_weight``) of
+        an edge.
+    colour_edge_min_px : int
+        Shorter edges (connected pixels) are texture and are dropped.
+    colour_edge_lightness_weight : float
+        See ``colour_edge_delta_e``.
     """
 
     discontinuity_m: float = 0.02
@@ -133,6 +155,9 @@ class FacetConfig:
     ransac_max_range_m: float = 2.5
     ransac_stride_px: int = 4
     ransac_seed: int = 0
+    support_candidates: int = 3
+    support_min_share: float = 0.05
+    support_stand_height_m: float = 0.3
     min_pixels: int = 80
     sliver_pixels: int = 8
     regrow_px: int = 7
@@ -141,9 +166,10 @@ class FacetConfig:
     residual_max_contact: float = 0.25
     axis_tolerance_m: float = 0.005
     planarity_ratio: float = 0.05
-    use_rgb_edges: bool = False
-    rgb_canny_low: float = 50.0
-    rgb_canny_high: float = 150.0
+    use_colour_edges: bool = True
+    colour_edge_delta_e: float = 20.0
+    colour_edge_min_px: int = 60
+    colour_edge_lightness_weight: float = 0.5
 
 
 @dataclass
@@ -189,7 +215,8 @@ def _stride_K(K: np.ndarray, stride: int) -> np.ndarray:
 
 
 def _ransac_support(depth, K, use, T, config: FacetConfig) -> np.ndarray:
-    """RANSAC support plane (world frame) from a regular subsample of the ``use`` pixels."""
+    """The support plane (world frame, normal toward the camera) from a regular subsample of
+    the ``use`` pixels: the large RANSAC plane the most points stand on."""
     stride = config.ransac_stride_px
     sub = use[::stride, ::stride]
     if sub.sum() < 3:  # too few near points: fall back to every valid pixel
@@ -198,14 +225,17 @@ def _ransac_support(depth, K, use, T, config: FacetConfig) -> np.ndarray:
     cand = pts[sub] @ T[:3, :3].T + T[:3, 3]
     if len(cand) < 3:
         raise ValueError(f"expected at least 3 valid depth pixels for a plane, got {len(cand)}")
-    plane, _ = fit_plane_ransac(
-        cand,
-        np.random.default_rng(config.ransac_seed),
-        config.ransac_iterations,
-        config.ransac_threshold_m,
-        config.ransac_sample_points,
-    )
-    return plane
+    planes = support_plane_candidates(
+        cand, np.random.default_rng(config.ransac_seed), config.support_candidates,
+        config.support_min_share, config.ransac_iterations, config.ransac_threshold_m,
+        config.ransac_sample_points)
+    if not planes:  # no plane holds min_share of the points: the largest one there is
+        plane, frac = fit_plane_ransac(cand, np.random.default_rng(config.ransac_seed),
+                                       config.ransac_iterations, config.ransac_threshold_m,
+                                       config.ransac_sample_points)
+        planes = [(plane, frac)]
+    return choose_support_plane(cand, T[:3, 3], planes, config.support_distance_m,
+                                config.support_stand_height_m)
 
 
 def segment_scene(
@@ -260,9 +290,9 @@ def segment_scene(
     support = valid & (height < config.support_distance_m)
 
     blocked = ~valid | disc | support
-    if rgb is not None and config.use_rgb_edges:
-        grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
-        blocked |= cv2.Canny(grey, config.rgb_canny_low, config.rgb_canny_high) > 0
+    if rgb is not None and config.use_colour_edges:
+        blocked |= colour_edges(rgb, config.colour_edge_delta_e, config.colour_edge_min_px,
+                                config.colour_edge_lightness_weight)
 
     # 2. normals (discontinuity pixels left out of the fits)
     blocked_lo = any_in_cells(blocked, s)
@@ -358,7 +388,7 @@ def detect_facets(
     cam2world : (4, 4) float
         Rigid camera-to-world transform, OpenCV camera axes.
     rgb : (H, W, 3) uint8 or None
-        Colour image; only used when ``config.use_rgb_edges``.
+        Colour image; its long colour edges separate facets (``config.use_colour_edges``).
     support_plane : (4,) float or None
         ``[nx, ny, nz, d]`` of the support surface (world frame, ``n . x + d = 0``). None:
         found by RANSAC (seeded by ``config.ransac_seed``).

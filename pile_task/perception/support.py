@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["fit_plane_ransac"]
+__all__ = ["fit_plane_ransac", "support_plane_candidates", "choose_support_plane"]
 
 
 def fit_plane_ransac(
@@ -56,3 +56,57 @@ def fit_plane_ransac(
         plane = np.append(v[:, 0], -v[:, 0] @ c)
     frac = float(np.mean(np.abs(points @ plane[:3] + plane[3]) < threshold_m))
     return plane, frac
+
+
+def support_plane_candidates(points: np.ndarray, rng: np.random.Generator, max_planes: int,
+                             min_share: float, iterations: int, threshold_m: float,
+                             sample_points: int) -> list[tuple[np.ndarray, float]]:
+    """Up to ``max_planes`` large planes, one RANSAC fit after another on what the earlier
+    planes left, each holding at least ``min_share`` of all the points.
+
+    Returns
+    -------
+    list of (plane (4,), share of all points within ``threshold_m``), largest first
+    """
+    out: list[tuple[np.ndarray, float]] = []
+    rest = points
+    M = len(points)
+    for _ in range(int(max_planes)):
+        if len(rest) < max(3, min_share * M):
+            break
+        plane, _ = fit_plane_ransac(rest, rng, iterations, threshold_m, sample_points)
+        on = np.abs(rest @ plane[:3] + plane[3]) < threshold_m
+        share = float(on.sum()) / M
+        if share < min_share:
+            break
+        out.append((plane, share))
+        rest = rest[~on]
+    return out
+
+
+def choose_support_plane(points: np.ndarray, camera_world: np.ndarray,
+                         candidates: list[tuple[np.ndarray, float]], clearance_m: float,
+                         stand_height_m: float) -> np.ndarray:
+    """The candidate plane the objects stand on: the one with the most points just above it
+    (between ``clearance_m`` and ``stand_height_m`` on the camera's side, and on none of the
+    candidate planes), not merely the largest. Seen obliquely over a floor, the floor can
+    hold more points than the table, but nothing stands on it within a table's height; on
+    the table stand the objects. (Points on another candidate do not count: the table in
+    front of a big box side is not standing on that side.)
+
+    Returns the chosen plane with its normal toward the camera.
+    """
+    if not candidates:
+        raise ValueError("expected at least one support plane candidate, got none")
+    on_any = np.zeros(len(points), bool)
+    for plane, _ in candidates:
+        on_any |= np.abs(points @ plane[:3] + plane[3]) < clearance_m
+    best, best_score = None, -1
+    for plane, share in candidates:
+        if plane[:3] @ camera_world + plane[3] < 0:  # normal toward the camera side
+            plane = -plane
+        h = points @ plane[:3] + plane[3]
+        standing = int(np.count_nonzero((h > clearance_m) & (h < stand_height_m) & ~on_any))
+        if standing > best_score:
+            best, best_score = plane, standing
+    return best

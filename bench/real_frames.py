@@ -1,0 +1,138 @@
+"""The facet pipeline on real RGB-D frames, with a chosen configuration: what it finds and how
+long it takes. No ground truth comes with such frames; what it prints is for reading beside
+the overlays it writes.
+
+    .venv/bin/python bench/real_frames.py --frames ../shared/reference/real-rgbd --out results/real_frames
+
+A frames folder holds ``NNNNNN-depth.png`` (uint16, millimetres, 0 = no reading),
+``NNNNNN-color.png`` (8-bit, as OpenCV reads it) and ``camera_params.json`` (``fx``, ``fy``,
+``x_offset``, ``y_offset``). No camera pose is given: identity cam2world, the support plane
+found by RANSAC. ``--before`` runs the pipeline as it was before the support-plane choice
+and the colour cue (the largest RANSAC plane, depth only), to compare.
+
+Per frame: the facets, the share of the near pixels taken as support, the support plane's
+distance from the camera, the facets holding more than one colour (a large spread of hue
+inside one facet: touching objects of different colours merged), and the time.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pile_task.perception.facets import FacetConfig, segment_scene
+
+#: the pipeline before the support-plane choice and the colour cue
+BEFORE = dict(support_candidates=1, use_colour_edges=False)
+
+
+@dataclass
+class RealFramesArgs:
+    """Facets on a folder of real RGB-D frames."""
+
+    frames: Path = Path("../shared/reference/real-rgbd")
+    #: folder for the overlays (one PNG per frame); none when unset
+    out: Path | None = None
+    #: run the pipeline as before the support-plane choice and the colour cue
+    before: bool = False
+
+
+def load_frames(folder: Path) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+    """(name, depth_m, rgb, K) of every ``*-depth.png`` in ``folder``."""
+    folder = Path(folder)
+    params_path = folder / "camera_params.json"
+    if not params_path.is_file():
+        raise FileNotFoundError(f"expected camera intrinsics at {params_path}")
+    p = json.loads(params_path.read_text())
+    try:
+        K = np.array([[p["fx"], 0.0, p["x_offset"]], [0.0, p["fy"], p["y_offset"]], [0.0, 0.0, 1.0]])
+    except KeyError as err:
+        raise ValueError(f"{params_path}: expected fx, fy, x_offset, y_offset, missing {err}") from None
+    out = []
+    for dp in sorted(folder.glob("*-depth.png")):
+        name = dp.name[: -len("-depth.png")]
+        depth = cv2.imread(str(dp), cv2.IMREAD_UNCHANGED)
+        bgr = cv2.imread(str(folder / f"{name}-color.png"), cv2.IMREAD_COLOR)
+        if depth is None or depth.dtype != np.uint16 or depth.ndim != 2:
+            raise ValueError(f"{dp}: expected a uint16 depth PNG in millimetres")
+        if bgr is None or bgr.shape[:2] != depth.shape:
+            raise ValueError(f"{folder / (name + '-color.png')}: expected a colour image of the depth's size")
+        out.append((name, depth.astype(np.float32) / 1000.0, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), K))
+    if not out:
+        raise FileNotFoundError(f"no *-depth.png frames in {folder}")
+    return out
+
+
+def _mixed_colour(rgb: np.ndarray, mask: np.ndarray) -> bool:
+    """Whether a facet holds two clearly different colours: its two strongest hue bins (20
+    degrees wide, over its saturated pixels) each hold at least 15 % of them and lie more
+    than 40 degrees apart."""
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    sat = mask & (hsv[..., 1] > 90) & (hsv[..., 2] > 50)
+    if sat.sum() < 200:
+        return False
+    hue_deg = hsv[..., 0][sat].astype(int) * 2
+    hist = np.bincount(hue_deg // 20, minlength=18)[:18] / len(hue_deg)
+    first, second = np.argsort(hist)[::-1][:2]
+    if hist[second] < 0.15:
+        return False
+    gap = abs(int(first) - int(second)) * 20
+    return min(gap, 360 - gap) > 40
+
+
+def overlay(rgb: np.ndarray, seg) -> np.ndarray:
+    """The facets in colours over the image (support tinted blue), numbered at their first
+    pixel."""
+    img = rgb.astype(np.float32)
+    img[seg.support_mask] = 0.6 * img[seg.support_mask] + 0.4 * np.array([40, 80, 255])
+    rng = np.random.default_rng(0)
+    for f in seg.facets:
+        c = rng.uniform(60, 255, 3)
+        img[f.mask] = 0.45 * img[f.mask] + 0.55 * c
+    img = img.clip(0, 255).astype(np.uint8)
+    for i, f in enumerate(seg.facets):
+        rr, cc = np.nonzero(f.mask)
+        k = len(rr) // 2
+        cv2.putText(img, str(i), (int(cc[k]), int(rr[k])), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                    (0, 0, 0), 1, cv2.LINE_AA)
+    return img
+
+
+def main(args: RealFramesArgs) -> dict:
+    cfg = replace(FacetConfig(), **BEFORE) if args.before else FacetConfig()
+    rows = []
+    out = Path(args.out) if args.out else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+    for name, depth, rgb, K in load_frames(args.frames):
+        t0 = time.perf_counter()
+        seg = segment_scene(depth, K, np.eye(4), rgb=rgb, config=cfg)
+        dt = time.perf_counter() - t0
+        near = (depth > 0) & (depth < cfg.ransac_max_range_m)
+        mixed = sum(_mixed_colour(rgb, f.mask) for f in seg.facets)
+        rows.append(dict(frame=name, facets=len(seg.facets),
+                         support_share=float(seg.support_mask[near].mean()),
+                         support_distance_m=float(abs(seg.support_plane[3])),
+                         mixed_colour_facets=int(mixed), ms=1000 * dt))
+        if out:
+            cv2.imwrite(str(out / f"{name}-{'before' if args.before else 'after'}.png"),
+                        cv2.cvtColor(overlay(rgb, seg), cv2.COLOR_RGB2BGR))
+    lines = [f"real frames in {args.frames} ({'before' if args.before else 'after'}: "
+             f"{'largest RANSAC plane, depth only' if args.before else 'support the objects stand on, colour edges'})",
+             "", "| frame | facets | support share of near pixels | support distance (m) | "
+             "facets holding two colours | ms |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['frame']} | {r['facets']} | {r['support_share']:.2f} | "
+                     f"{r['support_distance_m']:.2f} | {r['mixed_colour_facets']} | {r['ms']:.0f} |")
+    return {"rows": rows, "markdown": "\n".join(lines)}
+
+
+if __name__ == "__main__":
+    import tyro
+
+    print(main(tyro.cli(RealFramesArgs))["markdown"])
