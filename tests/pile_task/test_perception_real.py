@@ -58,7 +58,7 @@ def test_real_frame(frame):
                        np.array([0.0, 0.5, 0.5]), plane)
     assert F.shape == (len(facets), N_FEATURES) and np.isfinite(F).all()
     # the same answer from the public entry point (seeded RANSAC)
-    assert len(detect_facets(depth, K, T)) == len(facets)
+    assert len(detect_facets(depth, K, T, rgb=rgb)) == len(facets)
     out = os.environ.get("PILE_SAVE_FIGURES")
     if out:
         draw_figure3(rgb, depth, K, T, facets, Path(out) / f"{frame}-figure3.png")
