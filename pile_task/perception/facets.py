@@ -45,9 +45,8 @@ from pile_task.perception.regions import (
     upsample_labels,
 )
 from pile_task.perception.support import (  # noqa: F401  (fit_plane_ransac re-exported)
-    choose_support_plane,
+    find_support_plane,
     fit_plane_ransac,
-    support_plane_candidates,
 )
 from pile_task.types import Facet
 
@@ -216,7 +215,7 @@ def _stride_K(K: np.ndarray, stride: int) -> np.ndarray:
 
 def _ransac_support(depth, K, use, T, config: FacetConfig) -> np.ndarray:
     """The support plane (world frame, normal toward the camera) from a regular subsample of
-    the ``use`` pixels: the large RANSAC plane the most points stand on."""
+    the ``use`` pixels: the large RANSAC plane the objects stand on."""
     stride = config.ransac_stride_px
     sub = use[::stride, ::stride]
     if sub.sum() < 3:  # too few near points: fall back to every valid pixel
@@ -225,17 +224,12 @@ def _ransac_support(depth, K, use, T, config: FacetConfig) -> np.ndarray:
     cand = pts[sub] @ T[:3, :3].T + T[:3, 3]
     if len(cand) < 3:
         raise ValueError(f"expected at least 3 valid depth pixels for a plane, got {len(cand)}")
-    planes = support_plane_candidates(
-        cand, np.random.default_rng(config.ransac_seed), config.support_candidates,
-        config.support_min_share, config.ransac_iterations, config.ransac_threshold_m,
-        config.ransac_sample_points)
-    if not planes:  # no plane holds min_share of the points: the largest one there is
-        plane, frac = fit_plane_ransac(cand, np.random.default_rng(config.ransac_seed),
-                                       config.ransac_iterations, config.ransac_threshold_m,
-                                       config.ransac_sample_points)
-        planes = [(plane, frac)]
-    return choose_support_plane(cand, T[:3, 3], planes, config.support_distance_m,
-                                config.support_stand_height_m)
+    return find_support_plane(
+        cand, T[:3, 3], np.random.default_rng(config.ransac_seed),
+        max_planes=config.support_candidates, min_share=config.support_min_share,
+        iterations=config.ransac_iterations, threshold_m=config.ransac_threshold_m,
+        sample_points=config.ransac_sample_points, clearance_m=config.support_distance_m,
+        stand_height_m=config.support_stand_height_m)
 
 
 def segment_scene(

@@ -104,10 +104,21 @@ def scene_points_from_depth(
     xr = (np.arange(W) * stride - K[0, 2]) / K[0, 0]
     yr = (np.arange(H) * stride - K[1, 2]) / K[1, 1]
     R = T[:3, :3]
-    # world direction of each pixel's ray (camera z = 1), scaled by the depth
-    rays = R[:, 0] * xr[None, :, None] + R[:, 1] * yr[:, None, None] + R[:, 2]
     valid = d > 0
-    return rays[valid] * d[valid].astype(np.float64)[:, None] + T[:3, 3]
+    z = d[valid].astype(np.float64)
+    # world direction of each valid pixel's ray (camera z = 1), scaled by the depth; one
+    # coordinate at a time on contiguous arrays (a third of the memory traffic of (M, 3))
+    xs = np.broadcast_to(xr[None, :], d.shape)[valid]
+    ys = np.broadcast_to(yr[:, None], d.shape)[valid]
+    out = np.empty((len(z), 3))
+    for k in range(3):
+        ray = R[k, 0] * xs
+        ray += R[k, 1] * ys
+        ray += R[k, 2]
+        ray *= z
+        ray += T[k, 3]
+        out[:, k] = ray
+    return out
 
 
 def _plane_basis(n: np.ndarray) -> np.ndarray:
@@ -199,16 +210,27 @@ def free_space_counts(
     cyl_cells = np.stack(cyl_cells, axis=1)  # (n_cyl, 4)
     touched = np.zeros(nrow * ncol + 1, bool)  # last entry: outside the grid
     touched[cyl_cells.ravel()] = True
-    # points: in-plane grid cell, keep those in touched cells and in the height band
-    uv = scene_points_world @ _plane_basis(support_plane[:3]).T
-    pc = np.floor((uv - origin) * (1.0 / g)).astype(np.int64)
-    inside = (pc[:, 0] >= 0) & (pc[:, 0] < nrow) & (pc[:, 1] >= 0) & (pc[:, 1] < ncol)
-    pcell = np.where(inside, pc[:, 0] * ncol + pc[:, 1], nrow * ncol)
-    sel = np.flatnonzero(touched[pcell])
-    h = scene_points_world[sel] @ support_plane[:3] + support_plane[3]
-    band = (h >= lo.min()) & (h <= hi.max())
-    sel, h = sel[band], h[band]
-    uv, pcell = uv[sel], pcell[sel]
+    # points in the height band of some cylinder (the table itself is mostly below every
+    # band: test it first, on all points), then those in touched grid cells
+    h_all = scene_points_world @ support_plane[:3] + support_plane[3]
+    in_band = (h_all >= lo.min()) & (h_all <= hi.max())
+    if in_band.all():  # (a low facet's band reaches the table: skip the copy)
+        sel, pts = None, scene_points_world
+    else:
+        sel = np.flatnonzero(in_band)
+        pts = scene_points_world[sel]
+    uv = pts @ _plane_basis(support_plane[:3]).T
+    t = uv - origin
+    t *= 1.0 / g
+    t0, t1 = t[:, 0], t[:, 1]
+    # floor(t) lies in [0, n) exactly when t does; there truncation is the floor
+    inside = (t0 >= 0) & (t0 < nrow) & (t1 >= 0) & (t1 < ncol)
+    pcell = t0.astype(np.int64) * ncol + t1.astype(np.int64)
+    pcell[~inside] = nrow * ncol
+    keep = np.flatnonzero(touched[pcell])
+    sel = keep if sel is None else sel[keep]
+    uv, pcell = uv[keep], pcell[keep]
+    h = h_all[sel]
     # bucket them by cell (sorted cell ids, one range per cell)
     order = np.argsort(pcell, kind="stable")
     pcell = pcell[order]

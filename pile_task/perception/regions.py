@@ -126,16 +126,24 @@ def regrow(labels, fillable, steps, planes, depth, ray_x, ray_y, tol_m):
     for _ in range(steps):
         nb = np.stack([lab[r1 + dr, c1 + dc] for dr, dc in offsets])
         a = nb.max(axis=0)
-        b = np.where(nb > 0, nb, big).min(axis=0)
-        todo = (a > 0) & (lab[r1, c1] == 0)
-        if not todo.any():
+        todo = np.flatnonzero(a > 0)  # every pixel here is still unlabelled
+        if len(todo) == 0:
             break
+        nb, a = nb[:, todo], a[todo]
+        b = np.where(nb > 0, nb, big).min(axis=0)
         b = np.where(b == big, a, b)
-        da = np.abs(np.einsum("ij,ij->i", P, planes[a, :3]) + planes[a, 3])
-        db = np.abs(np.einsum("ij,ij->i", P, planes[b, :3]) + planes[b, 3])
+        Pt = P[todo]
+        da = np.abs(np.einsum("ij,ij->i", Pt, planes[a, :3]) + planes[a, 3])
+        db = np.abs(np.einsum("ij,ij->i", Pt, planes[b, :3]) + planes[b, 3])
         best = np.where(db < da, b, a)
-        take = todo & (np.minimum(da, db) < tol_m)
+        take = np.minimum(da, db) < tol_m
         if not take.any():
             break
-        lab[r1[take], c1[take]] = best[take]
+        lab[r1[todo[take]], c1[todo[take]]] = best[take]
+        # only the pixels still unlabelled take part in the next step
+        rest = np.ones(len(r1), bool)
+        rest[todo[take]] = False
+        r1, c1, P = r1[rest], c1[rest], P[rest]
+        if len(r1) == 0:
+            break
     return lab[1:-1, 1:-1]

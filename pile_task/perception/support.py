@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["fit_plane_ransac", "support_plane_candidates", "choose_support_plane"]
+__all__ = ["fit_plane_ransac", "support_plane_candidates", "choose_support_plane", "find_support_plane"]
 
 
 def fit_plane_ransac(
@@ -110,3 +110,29 @@ def choose_support_plane(points: np.ndarray, camera_world: np.ndarray,
         if standing > best_score:
             best, best_score = plane, standing
     return best
+
+
+def find_support_plane(points: np.ndarray, camera_world: np.ndarray, rng: np.random.Generator, *,
+                       max_planes: int, min_share: float, iterations: int, threshold_m: float,
+                       sample_points: int, clearance_m: float, stand_height_m: float,
+                       settled_share: float = 0.8) -> np.ndarray:
+    """The plane the objects stand on (normal toward the camera).
+
+    The largest RANSAC plane is kept at once when at least ``settled_share`` of the points
+    above it stand on it (within ``stand_height_m``): nothing then suggests another support,
+    and no further planes are fitted. Otherwise up to ``max_planes`` candidates
+    (:func:`support_plane_candidates`) are compared by :func:`choose_support_plane`.
+    """
+    first, frac = fit_plane_ransac(points, rng, iterations, threshold_m, sample_points)
+    if first[:3] @ camera_world + first[3] < 0:
+        first = -first
+    h = points @ first[:3] + first[3]
+    above = h > clearance_m
+    if not above.any() or np.count_nonzero(above & (h < stand_height_m)) >= settled_share * np.count_nonzero(above):
+        return first
+    rest = points[np.abs(h) >= threshold_m]
+    more = support_plane_candidates(rest, rng, max_planes - 1, min_share * len(points) / max(len(rest), 1),
+                                    iterations, threshold_m, sample_points) if max_planes > 1 else []
+    candidates = [(first, frac)] + [(p, share * len(rest) / len(points)) for p, share in more]
+    candidates = [c for c in candidates if c[1] >= min_share] or [(first, frac)]
+    return choose_support_plane(points, camera_world, candidates, clearance_m, stand_height_m)
