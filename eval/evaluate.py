@@ -264,6 +264,23 @@ def _read_done(trials_path: Path) -> dict[tuple[str, int], dict]:
     return done
 
 
+def _longest_first(todo: list[tuple[str, int]], args: EvalArgs,
+                   agent_factory: Callable[[str, EvalArgs], Any]) -> list[tuple[str, int]]:
+    """The order units are handed to the workers: agents that look ahead in the simulator
+    (``bind``: the oracle tries candidates before it acts, its units run several times
+    longer) first, then trial by trial across agents. With the long units at the end, one
+    worker would finish them alone while the others idle. Results do not depend on it."""
+    slow = set()
+    for name in {a for a, _ in todo}:
+        try:
+            agent = agent_factory(name, args)
+        except Exception:  # the unit itself reports a broken agent
+            continue
+        if callable(getattr(agent, "bind", None)):
+            slow.add(name)
+    return sorted(todo, key=lambda u: (u[0] not in slow, u[1]))
+
+
 def _write_sorted(trials_path: Path, done: dict[tuple[str, int], dict],
                   order: dict[str, int]) -> None:
     """Rewrite trials.jsonl in (agent, trial) order, atomically: the same file whatever the
@@ -323,7 +340,7 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
 
     done = _read_done(trials_path)
     units = [(a, t) for a in names for t in range(int(args.trials))]
-    todo = [u for u in units if u not in done]
+    todo = _longest_first([u for u in units if u not in done], args, agent_factory)
     errors: list[tuple[tuple[str, int], BaseException]] = []
 
     from tqdm.auto import tqdm
