@@ -215,6 +215,30 @@ def _shake_free(drv: ArmDriver, cfg: PrimitiveConfig) -> bool:
     return spread
 
 
+def _surely_empty(u, target: int, drv: ArmDriver, before: np.ndarray, cfg: PrimitiveConfig) -> bool:
+    """After the lift: the hand surely holds nothing (target below 1 cm above where it lay,
+    no finger contact, no wrist load)."""
+    # read off the last control step: no step of its own, so the run is the same either way
+    rose = float(u.object_positions()[target][2] - before[target][2]) if target >= 0 else 0.0
+    fingers = drv.agent.finger_contact_forces()
+    load = drv.log.force_n[-1] if drv.log.force_n else 0.0
+    return rose < 0.01 and max(fingers.values()) < cfg.finger_contact_n and load < cfg.release_load_n
+
+
+def _judge_grasp_failure(u, target, before, base, prim, drv, outcome) -> Outcome:
+    after = u.object_positions()
+    kw = dict(peak_force_n=drv.log.peak_force_n, sim_steps=drv.log.steps)
+    if target >= 0:
+        d0 = float(np.linalg.norm(before[target][:2] - base[:2]))
+        d1 = float(np.linalg.norm(after[target][:2] - base[:2]))
+        kw.update(displacement_m=float(np.linalg.norm(after[target] - before[target])),
+                  toward_robot_m=d0 - d1)
+    why = ("hard_force_limit" if prim.aborted_by_force else "no_target" if target < 0
+           else "slipped_on_lift" if prim.contact else "no_contact")
+    return outcome(EXECUTION_FAILURE, f"not in the bin: {why.replace('_', ' ')} ({prim.reason}; "
+                   "decided after the lift)", failure=why, **kw)
+
+
 def _wait_at_rest(drv: ArmDriver, u, cfg: PrimitiveConfig) -> None:
     """Hold the arm still until every object is slower than ``cfg.rest_speed_m_s`` on two
     control steps running, at most ``cfg.park_settle_max_s``."""
@@ -260,8 +284,13 @@ def _go(drv: ArmDriver, ctx: ExecutionContext, goal_q: np.ndarray | None = None,
 
 
 def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext | None = None,
-            scene_points_world: np.ndarray | None = None) -> Outcome:
+            scene_points_world: np.ndarray | None = None, stop_when_decided: bool = False) -> Outcome:
     """Plan, run and judge one (facet, action) on a ``PileClear-v1`` env.
+
+    ``stop_when_decided`` (for lookaheads, whose scene is restored afterwards): a grasp whose
+    target has not risen 1 cm after the 22 cm lift, with nothing touching the fingers and no
+    load on the wrist, has failed whatever follows; the carry to the bin, the release and the
+    return are then skipped and the failure is judged there.
 
     Parameters
     ----------
@@ -334,6 +363,8 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
         prim = PRIMITIVES[action](drv, lp)
         if action in GRASPS:
             lifted = _held(u, target, drv, before)
+            if stop_when_decided and not lifted and _surely_empty(u, target, drv, before, cfg):
+                return _judge_grasp_failure(u, target, before, base, prim, drv, outcome)
             to_bin = _go(drv, ctx, goal_T=_bin_poses(env, drv.tcp_cmd(), cfg), obstacles=scene_points_world)
             carried = _held(u, target, drv, before)
             drv.mark("release")
@@ -554,7 +585,8 @@ class SimSession:
         out = None
         try:
             # Step the bare env so a video recorder does not film the lookahead.
-            out = execute(self.u, facet, action, self._frame, self.ctx, scene_points_world=self._points)
+            out = execute(self.u, facet, action, self._frame, self.ctx, scene_points_world=self._points,
+                          stop_when_decided=True)
             return out
         finally:
             # A planning failure never touched the scene: no rebuild needed.
