@@ -106,6 +106,9 @@ def main(args: BenchArgs) -> dict:
     # The arm driver steps the bare env's physics itself (BaseEnv._step_action) unless a
     # wrapper must see every env.step; nested calls under one key count once.
     tm.wrap(u, "_step_action", "env_step")
+    from pile_task.primitives.driver import ArmDriver
+
+    tm.wrap(ArmDriver, "_physics_step", "env_step")  # the driver's own stepping (bare env)
 
     prof = None
     if args.profile:

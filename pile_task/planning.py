@@ -136,8 +136,8 @@ def voxel_downsample(points: np.ndarray, voxel_m: float) -> np.ndarray:
     dims = keys.max(axis=0) + 1
     flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]  # 1-D unique is fast
     _, inv, counts = np.unique(flat, return_inverse=True, return_counts=True)
-    out = np.zeros((len(counts), 3))
-    np.add.at(out, inv, points)
+    # per-voxel sums in point order, as np.add.at would add them (bincount is 10x faster)
+    out = np.stack([np.bincount(inv, weights=points[:, k], minlength=len(counts)) for k in range(3)], axis=1)
     return out / counts[:, None]
 
 

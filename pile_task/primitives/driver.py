@@ -79,10 +79,11 @@ class ArmDriver:
     the F/T history and a blow-up watch. ``env`` is the (possibly wrapped) gymnasium env: a
     ``RecordEpisode`` wrapper around it records every step.
 
-    Without such a wrapper a control step runs the env's own action and physics stepping
-    (``BaseEnv._step_action``: the controller, then the physics substeps) and skips what
-    ``env.step`` adds around it, the task's evaluation, observation and reward, which no
-    primitive reads: the same simulation, about 0.7 ms a control step cheaper.
+    Without such a wrapper a control step sets the controllers' drive targets directly
+    (:meth:`WamBHand.set_joint_targets`) and runs the env's physics substeps and hooks as
+    ``BaseEnv._step_action`` does, skipping what ``env.step`` adds around it (the task's
+    evaluation, observation and reward, which no primitive reads): the same simulation,
+    about 1 ms a control step cheaper.
     """
 
     def __init__(self, env, config: PrimitiveConfig = PrimitiveConfig()):
@@ -127,8 +128,7 @@ class ArmDriver:
     def step(self) -> np.ndarray:
         """One control step; returns the wrist wrench (6,) after it."""
         if self._physics_only:
-            self.u._step_action(self.action())
-            self.u._elapsed_steps += 1
+            self._physics_step(self.action())
         else:
             self.env.step(self.action())
         self.log.steps += 1
@@ -142,6 +142,19 @@ class ArmDriver:
         if not np.all(np.isfinite(speeds)) or speeds.max() > self.config.blowup_speed_m_s:
             raise PhysicsBlowUp(f"object speed {float(np.nanmax(speeds)):.1f} m/s")
         return w
+
+    def _physics_step(self, action: np.ndarray) -> None:
+        # BaseEnv._step_action for one CPU env, with the drive targets set directly
+        u = self.u
+        self.agent.set_joint_targets(action)
+        u._before_control_step()
+        for _ in range(u._sim_steps_per_control):
+            self.agent.before_simulation_step()
+            u._before_simulation_step()
+            u.scene.step()
+            u._after_simulation_step()
+        u._after_control_step()
+        u._elapsed_steps += 1
 
     def mark(self, phase: str) -> None:
         self.log.phases.append((self._t, phase))

@@ -150,6 +150,38 @@ class WamBHand(BaseAgent):
         self._sensed_bodies = {self.robot.links_map[n]._bodies[0] for n in SENSED_LINKS}
         self._finger_of_body = {self.robot.links_map[n]._bodies[0]: n for n in desc.FINGER_LINKS}
 
+    # ---- direct drive targets ------------------------------------------------------------
+    def set_joint_targets(self, action: np.ndarray) -> None:
+        """Set the PD drive targets of ``pd_joint_pos`` for one action (7 arm joints, 4 hand
+        commands) straight on the PhysX joints: the targets ManiSkill's controllers compute
+        (the arm's as given, the hand's mimic joints as multiplier x command + offset, in
+        float32), without their per-joint tensor wrappers (0.3 ms a control step on the CPU).
+        Only for ``pd_joint_pos`` with unnormalised actions, the one mode the primitives use."""
+        plan = getattr(self, "_drive_plan", None)
+        if plan is None or plan[0] is not self.controller:
+            plan = self._drive_plan = self._make_drive_plan()
+        _, joints, n_arm, control_idx, mimic_idx, mimic_src, mult, off = plan
+        a = np.asarray(action, dtype=np.float32)
+        hand = np.zeros(len(joints) - n_arm, np.float32)
+        hand[control_idx] = a[n_arm:]
+        hand[mimic_idx] = hand[mimic_src] * mult + off
+        for j, v in zip(joints, np.concatenate([a[:n_arm], hand]).tolist()):
+            j.set_drive_target(v)
+
+    def _make_drive_plan(self):
+        if self.control_mode != "pd_joint_pos":
+            raise ValueError(f"expected control mode pd_joint_pos for direct targets, got {self.control_mode!r}")
+        arm, hand = self.controller.controllers["arm"], self.controller.controllers["gripper"]
+        if arm.config.normalize_action or hand.config.normalize_action or arm.config.use_delta or hand.config.use_delta:
+            raise ValueError("expected absolute, unnormalised joint targets for direct targets")
+        joints = [j._objs[0] for j in list(arm.joints) + list(hand.joints)]
+        return (self.controller, joints, len(arm.joints),
+                hand.control_joint_indices.cpu().numpy().astype(int),
+                hand.mimic_joint_indices.cpu().numpy().astype(int).ravel(),
+                hand.mimic_control_joint_indices.cpu().numpy().astype(int).ravel(),
+                hand._multiplier.cpu().numpy().astype(np.float32),
+                hand._offset.cpu().numpy().astype(np.float32))
+
     # ---- hand command layout ------------------------------------------------------------
     @property
     def hand_command_order(self) -> list[str]:

@@ -140,3 +140,25 @@ def test_session_observe_gives_41_features():
         assert all(f.frame_id == c.frame_id for f in c.facets)
     finally:
         s.close()
+
+
+@pytest.mark.slow
+def test_lookahead_stopping_early_gives_the_full_runs_verdict():
+    """A lookahead stops a grasp once it has surely failed; its verdict must be the one the
+    full execution (carry, release, return) gives from the same state."""
+    from pile_task.interaction import SessionConfig, SimSession, execute, restore, snapshot
+
+    s = SimSession(SessionConfig())
+    try:
+        s.reset(900)
+        c = s.observe()
+        s.lookahead(0, "grasp_p")  # from here on every run starts from a restored scene
+        for i in range(min(4, len(c))):
+            quick = s.lookahead(i, "grasp_p")
+            snap = snapshot(s.env)
+            full = execute(s.u, c.facets[i], "grasp_p", s._frame, s.ctx, scene_points_world=s._points)
+            if full.status != "planning_failure":
+                restore(s.env, snap)
+            assert quick.success == full.success, (i, quick.reason, full.reason)
+    finally:
+        s.close()
