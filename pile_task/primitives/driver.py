@@ -24,11 +24,14 @@ def tcp_pose_and_jacobian(q: np.ndarray, base_world: np.ndarray) -> tuple[np.nda
     T_tcp = Ts[-1].copy()
     T_tcp[:3, 3] += T_tcp[:3, 2] * FLANGE_TO_TCP_M
     p = T_tcp[:3, 3]
+    Z = np.array([T[:3, 2] for T in Ts[:7]])  # joint axes (7, 3)
+    D = p - np.array([T[:3, 3] for T in Ts[:7]])  # joint origin to TCP (7, 3)
     J = np.zeros((6, 7))
-    for i in range(7):
-        zi, pi = Ts[i][:3, 2], Ts[i][:3, 3]
-        J[:3, i] = np.cross(zi, p - pi)
-        J[3:, i] = zi
+    # z_i x (p - p_i) for all joints at once (the same arithmetic as np.cross, 7x cheaper)
+    J[0] = Z[:, 1] * D[:, 2] - Z[:, 2] * D[:, 1]
+    J[1] = Z[:, 2] * D[:, 0] - Z[:, 0] * D[:, 2]
+    J[2] = Z[:, 0] * D[:, 1] - Z[:, 1] * D[:, 0]
+    J[3:] = Z.T
     return T_tcp, J
 
 

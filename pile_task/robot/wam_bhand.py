@@ -236,7 +236,10 @@ class WamBHand(BaseAgent):
         for name, mag in zip(owner, fn):
             if name is not None:
                 finger[name] += float(mag)
-        return f.sum(axis=0), np.cross(r, f).sum(axis=0), finger
+        # r x f per point (np.cross's arithmetic, without its per-call overhead)
+        tq = np.stack([r[:, 1] * f[:, 2] - r[:, 2] * f[:, 1], r[:, 2] * f[:, 0] - r[:, 0] * f[:, 2],
+                       r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]], axis=1)
+        return f.sum(axis=0), tq.sum(axis=0), finger
 
     def wrist_wrench(self) -> np.ndarray:
         """The F/T reading (Fx, Fy, Fz, Tx, Ty, Tz) in the sensor (``bh_ft``) frame, N and N m.
@@ -250,11 +253,16 @@ class WamBHand(BaseAgent):
         R = self.ft_link.pose.sp.to_transformation_matrix()[:3, :3]
         f = R.T @ force_w
         t = R.T @ torque_w
-        s = self.ft_spec
-        f = np.clip(f, -np.array(s.force_range_n), np.array(s.force_range_n))
-        t = np.clip(t, -np.array(s.torque_range_nm), np.array(s.torque_range_nm))
-        f = np.round(f / np.array(s.force_resolution_n)) * np.array(s.force_resolution_n)
-        t = np.round(t / np.array(s.torque_resolution_nm)) * np.array(s.torque_resolution_nm)
+        spec = getattr(self, "_ft_arrays", None)
+        if spec is None:
+            s = self.ft_spec
+            spec = self._ft_arrays = tuple(np.array(v, dtype=float) for v in (
+                s.force_range_n, s.torque_range_nm, s.force_resolution_n, s.torque_resolution_nm))
+        f_range, t_range, f_res, t_res = spec
+        f = np.clip(f, -f_range, f_range)
+        t = np.clip(t, -t_range, t_range)
+        f = np.round(f / f_res) * f_res
+        t = np.round(t / t_res) * t_res
         return np.concatenate([f, t])
 
     def finger_contact_forces(self) -> dict[str, float]:
