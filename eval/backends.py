@@ -22,6 +22,7 @@ session (renderer, compiled shaders, motion planner) changes nothing but the sta
 from __future__ import annotations
 
 import concurrent.futures as cf
+import logging
 import multiprocessing
 import os
 import sys
@@ -36,6 +37,8 @@ BACKENDS: tuple[str, ...] = ("process", "ray")
 #: Environment variables that cap the threads of the numeric and rendering libraries.
 THREAD_ENV_VARS: tuple[str, ...] = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS",
                                     "NUMEXPR_NUM_THREADS", "LP_NUM_THREADS")
+
+log = logging.getLogger(__name__)
 
 #: Ray retries of a unit whose worker process died.
 RAY_MAX_RETRIES = 3
@@ -93,6 +96,20 @@ def check_backend(backend: str, address: str | None = None) -> None:
             raise ImportError("--backend ray needs Ray: pip install -e '.[ray]'") from err
 
 
+def _warn_if_blas_threads_differ() -> None:
+    # Units in this process see the BLAS set-up numpy started with; workers start with one
+    # thread (see pile_task/__init__.py): say so when they would compute differently.
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return
+    n = [d.get("num_threads") for d in threadpool_info() if d.get("internal_api") == "openblas"]
+    if n and max(n) != 1:
+        log.warning("numpy's OpenBLAS runs %s threads in this process (numpy was imported before "
+                    "pile_task, or OPENBLAS_NUM_THREADS is set): in-process units can differ "
+                    "in the last bits from worker processes, which start with one", max(n))
+
+
 def _worker_init() -> None:
     limit_threads(1)
 
@@ -112,6 +129,7 @@ def run_units(fn: Callable[..., Any], units: Sequence[tuple], *, workers: int = 
     if backend == "ray":
         yield from _run_ray(fn, units, int(workers), address)
     elif int(workers) == 1 or len(units) == 1:
+        _warn_if_blas_threads_differ()
         for i, unit in enumerate(units):
             try:
                 yield i, fn(*unit), None

@@ -181,8 +181,7 @@ def demo(args: DemoArgs) -> dict:
     before = {p: p.stat().st_mtime for p in out.glob("*.mp4")}
     env = gym.make("PileClear-v1", obs_mode="state", render_mode="rgb_array",
                    control_mode="pd_joint_delta_pos", objects=args.objects,
-                   num_objects=args.num_objects, depth_noise=False,
-                   render_backend="cpu" if _no_cuda() else "gpu")
+                   num_objects=args.num_objects, depth_noise=False)
     env = RecordEpisode(env, str(out), save_trajectory=False, save_video=True,
                         info_on_video=False, video_fps=20, max_steps_per_video=args.steps + 1)
     try:
@@ -205,16 +204,6 @@ def demo(args: DemoArgs) -> dict:
           f"Objects at the end: {counts}\n"
           f"Video: {video or 'none written (no render device?)'}\n")
     return {"video": video, "steps": args.steps, "counts": counts, "markdown": md}
-
-
-def _no_cuda() -> bool:
-    import sapien
-
-    try:
-        sapien.Device("cuda")
-        return False
-    except RuntimeError:
-        return True
 
 
 # ---- the registry --------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import gc
 import math
 from pathlib import Path
@@ -26,6 +27,16 @@ from pile_task.types import Frame
 
 #: Angular damping of the objects (1/s), standing in for rolling resistance.
 ANGULAR_DAMPING = 1.0
+
+
+@functools.lru_cache(maxsize=1)
+def default_render_backend() -> str:
+    """"gpu" when SAPIEN finds a CUDA device, else "cpu" (lavapipe or another Vulkan driver)."""
+    try:
+        sapien.Device("cuda")
+    except RuntimeError:
+        return "cpu"
+    return "gpu"
 
 
 class PileExplodedError(RuntimeError):
@@ -108,6 +119,9 @@ class PileClearEnv(BaseEnv):
         self.pile_fallbacks = 0
         self._frame_counter = 0
         kwargs.setdefault("sim_backend", "physx_cpu")
+        # Render on the CPU where there is no CUDA device, instead of asking for sapien_cuda
+        # and getting ManiSkill's fallback warning on every env build.
+        kwargs.setdefault("render_backend", default_render_backend())
         # Rebuild the scene at every reset: a plain reset keeps PhysX caches (contacts, solver
         # warm starts) from the previous episode, and the same seed would give a different
         # pile depending on what ran before.

@@ -175,3 +175,12 @@ def test_killed_ray_worker_loses_and_doubles_nothing(ray_cluster, tmp_path):
     assert _run_files(out) == _run_files(tmp_path / "ref")  # each unit once and whole
     lines = (out / "trials.jsonl").read_text().splitlines()
     assert len(lines) == len({(json.loads(x)["agent"], json.loads(x)["trial"]) for x in lines}) == 9
+
+
+def test_units_that_look_ahead_go_first():
+    from eval.evaluate import _longest_first, default_agent_factory
+
+    todo = [(a, t) for a in ("heuristic", "oracle", "svm") for t in range(2)]
+    order = _longest_first(todo, _args(Path("unused")), default_agent_factory)
+    assert order[:2] == [("oracle", 0), ("oracle", 1)]
+    assert order[2:] == [("heuristic", 0), ("svm", 0), ("heuristic", 1), ("svm", 1)]

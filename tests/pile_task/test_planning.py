@@ -65,7 +65,7 @@ def test_the_same_attempt_gives_the_same_outcome_whatever_ran_before():
     """An attempt's outcome depends on its pile and choice only, not on what the process ran
     before (in a worker of a pool it follows other units): seeded RRT-Connect. On this
     machine the first SVM grasp of pile 502 needs RRT-Connect and, unseeded, its object moved
-    8.3-9.5 cm in three identical runs."""
+    8.7-9.5 cm in three identical runs."""
     import agents
     from pile_task.interaction import SessionConfig, SimSession
 
