@@ -5,6 +5,8 @@ See :mod:`agents.base` for the interface and how the runner uses a ranking, and
 ``svm``, ``svm_online``, ``oracle``, ``rl``). New agents are added with :func:`register`.
 """
 
+import pile_task as _pile_task  # noqa: F401  (one BLAS thread before numpy loads: see pile_task/__init__.py)
+
 from .base import Agent, Pair
 from .baselines import AllRandomAgent, HeuristicAgent, RandomGraspAgent
 from .oracle import OracleAgent

@@ -108,7 +108,8 @@ def main(args: BenchArgs) -> dict:
     tm.wrap(u, "_step_action", "env_step")
     from pile_task.primitives.driver import ArmDriver
 
-    tm.wrap(ArmDriver, "_physics_step", "env_step")  # the driver's own stepping (bare env)
+    if hasattr(ArmDriver, "_physics_step"):  # (older code stepped through env.step)
+        tm.wrap(ArmDriver, "_physics_step", "env_step")  # the driver's own stepping (bare env)
 
     prof = None
     if args.profile:

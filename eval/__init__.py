@@ -12,3 +12,5 @@
 
 Submodules are imported on demand: ``import eval.evaluate``.
 """
+
+import pile_task as _pile_task  # noqa: E402,F401  (one BLAS thread before numpy loads: see pile_task/__init__.py)
