@@ -106,6 +106,8 @@ class PileDecisionEnv(gym.Env):
 
             session = SimSession(session_config or SessionConfig())
         self.session = session
+        #: wall time (s) of the last step's attempt; kept out of ``info`` (not seed-determined)
+        self.last_wall_s: float | None = None
         self.proposer = Proposer(model_path)
         self.k = int(k)
         self.action_cap = int(action_cap)
@@ -162,7 +164,11 @@ class PileDecisionEnv(gym.Env):
             obs = self._observe(not terminated)
         if not self._pairs and not terminated:
             truncated = True
-        info = {"counts": dict(counts), "outcome": outcome.to_dict(), "facet_index": facet_index,
+        out = outcome.to_dict()
+        # The wall time is no part of what a seed and an action determine (gymnasium's env
+        # checker compares the infos of two identical runs): kept apart in ``last_wall_s``.
+        self.last_wall_s = out.pop("wall_s", None)
+        info = {"counts": dict(counts), "outcome": out, "facet_index": facet_index,
                 "action": act}
         return obs, float(reward), bool(terminated), bool(truncated), info
 

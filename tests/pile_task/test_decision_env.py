@@ -65,3 +65,22 @@ def test_planning_failure_masks_the_row():
     first = env._pairs[0]
     env.step(0)
     assert first not in env._pairs
+
+
+@pytest.mark.slow
+def test_real_decision_env_passes_gymnasium_and_sb3_checkers():
+    """The env on the simulator itself (not the fake session): identical seeds and actions
+    give identical observations, rewards and infos (the wall time is kept out of the info)."""
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    import pile_task  # noqa: F401
+
+    env = gym.make("PileClearDecision-v0")
+    try:
+        check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped, warn=True)
+        assert env.unwrapped.last_wall_s is None or env.unwrapped.last_wall_s >= 0
+    finally:
+        env.close()
