@@ -69,7 +69,9 @@ def cached_session(factory: Callable[[Any], Any], args: Any, key: tuple) -> Any:
     session = factory(args)
     _SESSION = (key, session)
     if os.environ.get("OMP_NUM_THREADS") == "1":
-        limit_threads(1)  # OpenCV and torch were imported while building: cap them too
+        # one thread was asked for (workers always, ``import pile_task`` by default): OpenCV
+        # and torch, imported while building, keep their own counts otherwise
+        limit_threads(1)
     return session
 
 
