@@ -14,6 +14,8 @@ Output folder (``args.out``)::
     trials.jsonl             one TrialResult per finished unit, written by the parent only
                              (as units finish; sorted by (agent, trial) once all are done)
     summary.json, summary.md, table3.md, fig6.png, fig7.png, grasps.md, grasps.json
+                             (summary.md/json: per-agent 95 % intervals and paired
+                             differences with Wilcoxon tests, :mod:`eval.paired`)
 
 Resume: units already in ``trials.jsonl`` are skipped (a truncated last line from a killed
 run is repaired first); a unit with an attempt log but no trial line is rerun from scratch.
@@ -29,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .compare import paired_report, with_repeats
 from .backends import cached_session, check_backend, close_cached_session, run_units
 from .episode import EpisodeConfig, TrialResult, run_episode
 from .logs import AttemptLog, JsonlWriter, dumps_record, read_jsonl, repair_jsonl
@@ -382,6 +385,11 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
     trials = sorted((done[u] for u in units), key=lambda r: (order[r["agent"]], r["trial"]))
     _write_sorted(trials_path, done, order)
     summary = summarize(trials)
+    paired = paired_report(with_repeats(trials, out / "attempts"), int(args.action_cap))
+    for agent, stats in summary.items():
+        stats["action_cap"] = int(args.action_cap)
+        stats["intervals"] = paired["intervals"][agent]
+        stats["paired"] = [r for r in paired["paired"] if r["a"] == agent]
     write_summary(summary, out / "summary.json")
     write_table3(trials, out / "table3.md")
     plot_fig6(summary, out / "fig6.png")

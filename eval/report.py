@@ -143,7 +143,9 @@ def summary_markdown(summary: Mapping[str, Mapping[str, Any]]) -> str:
 
     Columns: agent, trials, cleared %, actions to clear (mean ± std over cleared trials),
     grasp success %, declutter %, action efficiency %, then the paper's actions, grasp
-    success and action efficiency for the same method.
+    success and action efficiency for the same method. When the agents' stats carry
+    ``intervals`` / ``paired`` (:func:`eval.compare.paired_report`, added by ``pile eval``),
+    the per-agent 95 % intervals and the paired differences follow.
     """
     cols = ("agent", "trials", "cleared %", "actions (mean ± std)", "grasp success %",
             "declutter %", "action eff. %", "paper actions", "paper grasp success %",
@@ -175,6 +177,14 @@ def summary_markdown(summary: Mapping[str, Mapping[str, Any]]) -> str:
               "Figs. 6-7, a real robot."]
     if notes:
         lines += [""] + notes
+    if any("intervals" in s for s in summary.values()):
+        from .paired import paired_markdown
+
+        intervals = {a: s["intervals"] for a, s in summary.items() if "intervals" in s}
+        rows = [r for s in summary.values() for r in s.get("paired", [])]
+        cap = next((s.get("action_cap") for s in summary.values() if "action_cap" in s), None)
+        lines += ["", "## Per agent (95 % CI) and paired differences", "",
+                  paired_markdown(rows, intervals, cap).rstrip("\n")]
     return "\n".join(lines) + "\n"
 
 

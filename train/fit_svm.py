@@ -58,6 +58,10 @@ class TrainSVMArgs:
         the held-out folds), instead of using ``C``. 0 (default) uses ``C``.
     C_grid : tuple of float
         The candidate values of C for ``cv_folds``.
+    scenes : int or None
+        Use only the facets of the first ``scenes`` scenes of the dataset (lowest scene
+        seeds): a deliberately weak start for the online learner (``pile learn``).
+        None (default): every complete scene.
     """
 
     data: Path
@@ -69,6 +73,7 @@ class TrainSVMArgs:
     balanced: bool = False
     cv_folds: int = 0
     C_grid: tuple[float, ...] = (0.001, 0.01, 0.1, 1.0, 10.0)
+    scenes: int | None = None
 
 
 def cross_validate_C(X: np.ndarray, Y: np.ndarray, C_grid, folds: int, seed: int = 0,
@@ -107,6 +112,20 @@ def cross_validate_C(X: np.ndarray, Y: np.ndarray, C_grid, folds: int, seed: int
         scores[C] = float(100.0 * np.mean(correct[counted > 0] / counted[counted > 0]))
     best = max(grid, key=lambda c: (scores[c], -c))
     return best, scores
+
+
+def first_scenes(X: np.ndarray, Y: np.ndarray, meta: list[dict], scenes: int
+                 ) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+    """The rows of the ``scenes`` lowest scene seeds (a small labelled set)."""
+    if isinstance(scenes, bool) or int(scenes) < 1:
+        raise ValueError(f"expected scenes >= 1, got {scenes!r}")
+    seeds = sorted({int(m["scene_seed"]) for m in meta})
+    if int(scenes) > len(seeds):
+        raise ValueError(f"expected scenes <= {len(seeds)} (the dataset's complete scenes), "
+                         f"got {scenes}")
+    keep_seeds = set(seeds[: int(scenes)])
+    keep = np.array([int(m["scene_seed"]) in keep_seeds for m in meta], dtype=bool)
+    return X[keep], Y[keep], [m for m, k in zip(meta, keep) if k]
 
 
 def split_indices(
@@ -288,6 +307,8 @@ def main(args: TrainSVMArgs) -> dict:
     X, Y, meta = load_dataset(data)
     if len(X) == 0:
         raise ValueError(f"expected labelled facets in {data}, got none (no complete scene)")
+    if args.scenes is not None:
+        X, Y, meta = first_scenes(X, Y, meta, args.scenes)
     train, test, desc = split_indices(Y, args.test_size, args.train_size, args.seed)
     class_weight = "balanced" if args.balanced else None
     C, cv_scores = args.C, None

@@ -1,0 +1,158 @@
+"""``pile compare``: paired statistics across finished evaluation runs on the same piles.
+
+Each run folder is one ``pile eval`` (or ``pile learn``) output: its ``config.json`` and
+``trials.jsonl``. Agents are named ``agent`` when the name is unique over the runs, else
+``run/agent`` (two runs of ``svm`` with other models). Piles are paired by seed; runs must
+have been made with the same action cap (uncleared piles count as the cap) and cover the
+same seeds (``--common-only`` pairs the seeds they share instead).
+
+Writes (``--out``, default: beside nothing, printed only) ``compare.md`` and ``compare.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .logs import read_jsonl
+from .paired import agent_intervals, paired_markdown, paired_table, repeated_failures
+
+__all__ = ["CompareArgs", "main", "load_run", "with_repeats", "paired_report"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class CompareArgs:
+    """Arguments of ``pile compare``."""
+
+    runs: list[Path] = field(default_factory=list)
+    """finished run folders (each with config.json and trials.jsonl)"""
+    out: Path | None = None
+    """folder for compare.md / compare.json (None: print only)"""
+    pairs: str | None = None
+    """comma-separated A:B pairs to compare (default: every pair)"""
+    common_only: bool = False
+    """pair the seeds all runs share instead of requiring the same seeds"""
+
+
+def with_repeats(trials: Sequence[Mapping[str, Any]], attempts_dir: Path) -> list[dict]:
+    """Copies of ``trials`` with ``repeat_failures`` counted from their attempt logs
+    (``attempts/{agent}-{trial:03d}.jsonl``); None where the log is missing."""
+    out = []
+    for t in trials:
+        path = Path(attempts_dir) / f"{t['agent']}-{int(t['trial']):03d}.jsonl"
+        rep = repeated_failures(read_jsonl(path)) if path.is_file() else None
+        out.append({**t, "repeat_failures": rep})
+    return out
+
+
+def load_run(run: Path) -> tuple[dict, list[dict]]:
+    """``(config, trials)`` of a finished run folder, repeats counted from its logs."""
+    run = Path(run)
+    cfg_path, trials_path = run / "config.json", run / "trials.jsonl"
+    if not cfg_path.is_file() or not trials_path.is_file():
+        raise FileNotFoundError(
+            f"expected a finished run folder with config.json and trials.jsonl, got {run}")
+    try:
+        config = json.loads(cfg_path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{cfg_path}: corrupt config ({e})") from None
+    trials = list(read_jsonl(trials_path))
+    if not trials:
+        raise ValueError(f"{trials_path}: no finished trial")
+    for n, t in enumerate(trials, 1):
+        for k in ("agent", "seed", "trial", "actions", "cleared", "objects_in_bin"):
+            if k not in t:
+                raise ValueError(f"{trials_path}: record {n} has no {k!r}")
+    return config, with_repeats(trials, run / "attempts")
+
+
+def paired_report(trials: Sequence[Mapping[str, Any]], action_cap: int,
+                  pairs: Sequence[tuple[str, str]] | None = None) -> dict:
+    """``{"intervals", "paired", "markdown"}`` of trials that carry ``repeat_failures``."""
+    intervals = agent_intervals(trials, action_cap)
+    rows = paired_table(trials, action_cap, pairs) if len(intervals) > 1 else []
+    return {"action_cap": int(action_cap), "intervals": intervals, "paired": rows,
+            "markdown": paired_markdown(rows, intervals, action_cap)}
+
+
+def _parse_pairs(text: str | None) -> list[tuple[str, str]] | None:
+    if not text:
+        return None
+    pairs = []
+    for item in text.split(","):
+        parts = [p.strip() for p in item.split(":")]
+        if len(parts) != 2 or not all(parts):
+            raise ValueError(f"expected pairs as A:B[,C:D], got {item!r} in {text!r}")
+        pairs.append((parts[0], parts[1]))
+    return pairs
+
+
+def main(args: CompareArgs) -> dict:
+    """Pair the runs' trials by seed and report the differences (see the module docstring).
+
+    Returns
+    -------
+    dict
+        ``runs``, ``seeds``, ``action_cap``, ``intervals``, ``paired`` and ``markdown``.
+
+    Raises
+    ------
+    ValueError
+        With no run, runs of other action caps, runs over other seeds (unless
+        ``common_only``), or fewer than two agents.
+    """
+    if not args.runs:
+        raise ValueError("expected at least one run folder, got none")
+    loaded = [(Path(r), *load_run(Path(r))) for r in args.runs]
+    caps = {int(c.get("action_cap", 50)) for _, c, _ in loaded}
+    if len(caps) != 1:
+        raise ValueError(f"expected runs with one action cap, got caps {sorted(caps)}: "
+                         "uncleared piles would count differently")
+    cap = caps.pop()
+    seed_sets = {str(r): sorted({int(t["seed"]) for t in ts}) for r, _, ts in loaded}
+    common = set.intersection(*(set(s) for s in seed_sets.values()))
+    if not args.common_only and len({tuple(s) for s in seed_sets.values()}) > 1:
+        raise ValueError(f"expected runs over the same pile seeds, got {seed_sets}; pass "
+                         "--common-only to pair the seeds they share")
+    if not common:
+        raise ValueError(f"the runs share no pile seed: {seed_sets}")
+    names: dict[str, int] = {}
+    for _, _, ts in loaded:
+        for a in {t["agent"] for t in ts}:
+            names[a] = names.get(a, 0) + 1
+    trials = []
+    for run, _, ts in loaded:
+        for t in ts:
+            if int(t["seed"]) in common:
+                label = t["agent"] if names[t["agent"]] == 1 else f"{run.name}/{t['agent']}"
+                trials.append({**t, "agent": label})
+    if len({t["agent"] for t in trials}) < 2:
+        raise ValueError("expected at least two agents over the runs to compare, got "
+                         f"{sorted({t['agent'] for t in trials})}")
+    rep = paired_report(trials, cap, _parse_pairs(args.pairs))
+    header = (f"# Paired comparison of {len(loaded)} run(s) on {len(common)} piles\n\n"
+              + "".join(f"- `{r}`: {sorted({t['agent'] for t in ts})}, seeds "
+                        f"{min(seed_sets[str(r)])}-{max(seed_sets[str(r)])}\n"
+                        for r, _, ts in loaded) + "\n")
+    result = {"runs": [str(r) for r, _, _ in loaded], "seeds": sorted(common), **rep,
+              "markdown": header + rep["markdown"]}
+    if args.out is not None:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "compare.md").write_text(result["markdown"], encoding="utf-8")
+        (out / "compare.json").write_text(
+            json.dumps({k: v for k, v in result.items() if k != "markdown"}, indent=2) + "\n",
+            encoding="utf-8")
+    return result
+
+
+if __name__ == "__main__":
+    import tyro
+
+    print(main(tyro.cli(CompareArgs))["markdown"])

@@ -1,0 +1,373 @@
+"""``pile learn``: a learning curve of online self-supervision from a weak start.
+
+One online agent (default ``svm_online``) meets the piles ``seed, seed + 1, ...`` in order
+and keeps what it learnt from pile to pile (``carry_over``): every attempt's outcome is a
+partial label (:func:`agents.svm.labels_from_outcome`) and a hinge-SGD step. It starts from
+``start_model``, an SVM fitted on a small labelled set (``pile train-svm --scenes 4``).
+Beside it, on the same piles, the same SVM agent without updates from the start model and
+from the shipped ``reference_model`` (ordinary ``pile eval`` runs): the fixed weak model is
+what the learner must beat, the shipped model the gap it should close.
+
+Output folder (``args.out``)::
+
+    online/            a run folder like pile eval's (config.json, trials.jsonl, attempts/)
+      state.json       the checkpoint: next pile, the finished piles' TrialResults and the
+                       model file the learner holds after the last of them
+      models/after-{trial:03d}.json   the learner's model after each pile (plain JSON)
+    fixed-start/       pile eval of agent svm with start_model
+    fixed-reference/   pile eval of agent svm with reference_model
+    learning_curve.png objects in the bin and grasp success per pile: running means, bands
+    learn.md, learn.json  paired differences (eval.paired) and the share of the gap closed
+
+Resume: the checkpoint is written atomically after every pile (model file first, then
+state.json), so an interrupted run continues at the first unfinished pile from the model it
+held after the last finished one, and gives the result of an uninterrupted run (the
+simulator and the SVM updates are deterministic on the CPU). The fixed runs resume as pile
+eval runs do.
+
+With ``workers >= 2`` the online chain runs in a worker process while the fixed runs use
+the other workers.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import logging
+import multiprocessing
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .logs import AttemptLog, dumps_record
+
+__all__ = ["LearnArgs", "main", "run_chain", "plot_learning_curve", "running_band"]
+
+log = logging.getLogger(__name__)
+
+#: Relative to the checkout root, where pile commands run (as pile eval's and pile retrain's
+#: defaults): the path is part of the run's settings, checked on resume.
+_ASSETS = Path("assets/models")
+
+
+@dataclass
+class LearnArgs:
+    """Arguments of ``pile learn``."""
+
+    start_model: Path = _ASSETS / "svm_weak4.json"
+    """the learner's starting model (a weak SVM: pile train-svm --scenes 4)"""
+    reference_model: Path | None = _ASSETS / "svm_default.json"
+    """the shipped model the learner is measured against (None: no reference run)"""
+    agent: str = "svm_online"
+    """the online agent (must hold an AffordanceSVM in .model and accept carry_over)"""
+    trials: int = 30
+    """piles in the sequence"""
+    seed: int = 2000
+    """seed of the first pile (keep it apart from the labelled scenes, 1000-1039)"""
+    objects: str = "paper10"
+    num_objects: int | None = None
+    layout: str = "paper"
+    action_cap: int = 50
+    stall_limit: int | None = 10
+    workers: int = 1
+    """worker processes; >= 2 runs the online chain beside the fixed runs"""
+    fixed: bool = True
+    """also run the fixed start and reference models on the same piles"""
+    out: Path = Path("results/learning")
+    window: int = 10
+    """piles in the running mean of the figure"""
+    progress: bool = True
+
+
+def _chain_config(args: LearnArgs) -> dict:
+    return {"learner": args.agent, "start_model": str(args.start_model), "seed": int(args.seed),
+            "objects": args.objects, "num_objects": args.num_objects, "layout": args.layout,
+            "action_cap": int(args.action_cap), "stall_limit": args.stall_limit}
+
+
+def _write_json_atomic(path: Path, doc: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(json.dumps(doc, indent=1) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _eval_args(args: LearnArgs, model: Path | None, out: Path, workers: int = 1):
+    from .evaluate import EvalArgs
+
+    return EvalArgs(agents="svm", trials=int(args.trials), seed=int(args.seed),
+                    objects=args.objects, num_objects=args.num_objects, layout=args.layout,
+                    workers=int(workers), out=out, action_cap=int(args.action_cap),
+                    stall_limit=args.stall_limit, model=model, progress=args.progress)
+
+
+def _load_state(online: Path, config: dict) -> dict:
+    state_path = online / "state.json"
+    if not state_path.exists():
+        return {"config": config, "next_trial": 0, "trials": [], "model_file": None}
+    try:
+        state = json.loads(state_path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{state_path}: corrupt checkpoint ({e}); delete the online/ folder "
+                         "to start the sequence again") from None
+    if state.get("config") != config:
+        raise ValueError(f"{online} holds a learning run with other settings "
+                         f"{state.get('config')} (requested {config}); choose another --out")
+    if len(state.get("trials", [])) != int(state.get("next_trial", -1)):
+        raise ValueError(f"{state_path}: expected one trial per finished pile, got "
+                         f"{len(state.get('trials', []))} trials for next_trial "
+                         f"{state.get('next_trial')}")
+    return state
+
+
+def run_chain(args: LearnArgs, session_factory: Callable[[Any], Any] | None = None,
+              agent_factory: Callable[..., Any] | None = None,
+              stop_after: int | None = None) -> list[dict]:
+    """Run (or resume) the online learner over the pile sequence; return its TrialResults.
+
+    Parameters
+    ----------
+    args : LearnArgs
+    session_factory : callable, optional
+        ``factory(eval_args) -> PileSession``; default the simulator
+        (:func:`eval.evaluate.default_session_factory`).
+    agent_factory : callable, optional
+        ``factory(name, model_path) -> agent`` with a ``model`` (AffordanceSVM) and a
+        ``carry_over`` attribute; default ``agents.make(name, model_path=...,
+        carry_over=True)``.
+    stop_after : int, optional
+        Stop once this many piles are finished in total (to test resuming).
+    """
+    from agents.svm import save_model
+
+    from .episode import EpisodeConfig, run_episode
+
+    if session_factory is None:
+        from .evaluate import default_session_factory as session_factory
+    if agent_factory is None:
+        import agents
+
+        def agent_factory(name, model_path):
+            return agents.make(name, model_path=model_path, carry_over=True)
+
+    online = Path(args.out) / "online"
+    (online / "attempts").mkdir(parents=True, exist_ok=True)
+    (online / "models").mkdir(exist_ok=True)
+    config = _chain_config(args)
+    state = _load_state(online, config)
+    eval_cfg = {"seed": int(args.seed), "objects": args.objects, "num_objects": args.num_objects,
+                "layout": args.layout, "action_cap": int(args.action_cap),
+                "stall_limit": args.stall_limit, "model": str(args.start_model),
+                "learner": args.agent}
+    _write_json_atomic(online / "config.json", eval_cfg)
+    total = int(args.trials) if stop_after is None else min(int(args.trials), int(stop_after))
+    if state["next_trial"] >= total:
+        return list(state["trials"])
+
+    model_path = Path(state["model_file"]) if state["model_file"] else Path(args.start_model)
+    agent = agent_factory(args.agent, model_path)
+    if not hasattr(agent, "model") or not hasattr(agent, "carry_over"):
+        raise ValueError(f"expected an online agent with .model and .carry_over, got "
+                         f"{type(agent).__name__} for {args.agent!r}")
+    agent.carry_over = True
+    session = session_factory(_eval_args(args, Path(args.start_model), online))
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=int(args.trials), initial=state["next_trial"], desc=f"{args.agent} (online)",
+               disable=not args.progress)
+    try:
+        ep_cfg = EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)
+        for trial in range(int(state["next_trial"]), total):
+            path = online / "attempts" / f"{args.agent}-{trial:03d}.jsonl"
+            if path.exists():
+                path.unlink()  # a pile cut short by an interruption: start it again
+            with AttemptLog(path) as alog:
+                res = run_episode(session, agent, int(args.seed) + trial, ep_cfg, alog,
+                                  {"agent": args.agent, "trial": trial, "objects": args.objects,
+                                   "num_objects": args.num_objects, "layout": args.layout})
+            model_file = online / "models" / f"after-{trial:03d}.json"
+            save_model(agent.model, model_file,
+                       training={"start_model": str(args.start_model), "piles_seen": trial + 1,
+                                 "n_updates": int(getattr(agent.model, "n_updates_", 0))})
+            state = {"config": config, "next_trial": trial + 1,
+                     "trials": state["trials"] + [res.to_dict()],
+                     "model_file": str(model_file)}
+            _write_json_atomic(online / "state.json", state)
+            _write_trials(online / "trials.jsonl", state["trials"])
+            bar.update(1)
+            bar.set_postfix(in_bin=res.objects_in_bin)
+    finally:
+        bar.close()
+        session.close()
+    return list(state["trials"])
+
+
+def _write_trials(path: Path, trials: list[dict]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        for t in trials:
+            f.write(dumps_record(t) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def running_band(values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Trailing running mean over ``window`` piles and a normal 95 % band (± 1.96 SE).
+
+    ``values`` may hold NaN (a pile without the quantity); the band of a window with fewer
+    than two values is its mean.
+    """
+    v = np.asarray(values, float)
+    if v.ndim != 1:
+        raise ValueError(f"expected a 1-D series, got shape {v.shape}")
+    if int(window) < 1:
+        raise ValueError(f"expected window >= 1, got {window}")
+    mean, lo, hi = (np.full(v.size, np.nan) for _ in range(3))
+    for i in range(v.size):
+        w = v[max(0, i - int(window) + 1): i + 1]
+        w = w[np.isfinite(w)]
+        if w.size == 0:
+            continue
+        m = w.mean()
+        se = w.std(ddof=1) / np.sqrt(w.size) if w.size > 1 else 0.0
+        mean[i], lo[i], hi[i] = m, m - 1.96 * se, m + 1.96 * se
+    return mean, lo, hi
+
+
+def plot_learning_curve(series: dict[str, list[dict]], path: Path, window: int = 10,
+                        action_cap: int = 50) -> Path:
+    """Objects in the bin and grasp success per pile, one line (running mean) and band per
+    series (``{label: TrialResults in pile order}``)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 4), dpi=110)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    quantities = [("objects in the bin", lambda t: t["objects_in_bin"]),
+                  ("grasp success % (attempted)",
+                   lambda t: 100.0 * t["grasp_successes"] / t["grasp_attempts"]
+                   if t["grasp_attempts"] else np.nan)]
+    for ax, (label, get) in zip(axes, quantities):
+        for name, trials in series.items():
+            x = np.arange(len(trials))
+            y = np.array([get(t) for t in trials], float)
+            m, lo, hi = running_band(y, window)
+            line, = ax.plot(x, m, label=name)
+            ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
+            ax.plot(x, y, ".", alpha=0.35, color=line.get_color())
+        ax.set_xlabel("pile (in the order the learner met them)")
+        ax.set_ylabel(label)
+        ax.set_title(f"{label}: running mean of {window} piles, 95 % band")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    return path
+
+
+def _chain_in_worker(args: LearnArgs, session_factory) -> list[dict]:
+    return run_chain(args, session_factory)
+
+
+def main(args: LearnArgs, session_factory: Callable[[Any], Any] | None = None) -> dict:
+    """Run (or resume) the learning curve: the online chain, the fixed runs, the report.
+
+    ``session_factory`` (picklable; default the simulator) builds the sessions of the chain
+    and of the fixed runs.
+
+    Returns
+    -------
+    dict
+        ``paired`` (rows of :func:`eval.paired.paired_table`), ``intervals``, ``gap_closed``
+        (objects in the bin and actions to clear), ``figure`` and ``markdown``.
+    """
+    from .compare import paired_report, with_repeats
+    from .evaluate import main as evaluate
+    from .paired import gap_closed, pile_metrics
+
+    if isinstance(args.trials, bool) or int(args.trials) < 1:
+        raise ValueError(f"expected --trials >= 1, got {args.trials}")
+    if int(args.workers) < 1:
+        raise ValueError(f"expected --workers >= 1, got {args.workers}")
+    for p in (args.start_model, args.reference_model):
+        if p is not None and not Path(p).is_file():
+            raise FileNotFoundError(f"model file not found: {p}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fixed = []
+    if args.fixed:
+        fixed.append(("fixed-start", Path(args.start_model)))
+        if args.reference_model is not None:
+            fixed.append(("fixed-reference", Path(args.reference_model)))
+
+    if int(args.workers) >= 2 and fixed:
+        from .backends import _worker_init
+
+        ctx = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init) as pool:
+            fut = pool.submit(_chain_in_worker, args, session_factory)
+            for name, model in fixed:
+                evaluate(_eval_args(args, model, out / name, int(args.workers) - 1),
+                         session_factory=session_factory)
+            online_trials = fut.result()
+    else:
+        online_trials = run_chain(args, session_factory)
+        for name, model in fixed:
+            evaluate(_eval_args(args, model, out / name, 1), session_factory=session_factory)
+
+    series = {f"{args.agent} (online, from start)": with_repeats(online_trials, out / "online" / "attempts")}
+    labelled = [{**t, "agent": "online"} for t in series[next(iter(series))]]
+    names = {"fixed-start": "fixed start", "fixed-reference": "fixed reference"}
+    for name, _ in fixed:
+        rows = [json.loads(line) for line in (out / name / "trials.jsonl").read_text().splitlines()
+                if line.strip()]
+        rows = with_repeats(sorted(rows, key=lambda t: t["trial"]), out / name / "attempts")
+        series[f"svm fixed ({name.split('-')[1]})"] = rows
+        labelled += [{**t, "agent": names[name]} for t in rows]
+    cap = int(args.action_cap)
+    pairs = [("online", "fixed start")] + ([("online", "fixed reference"),
+                                           ("fixed reference", "fixed start")]
+                                          if any(n == "fixed-reference" for n, _ in fixed) else [])
+    rep = paired_report(labelled, cap, pairs if fixed else None) if fixed else {
+        "intervals": {}, "paired": [], "markdown": ""}
+    gaps = {}
+    if any(n == "fixed-reference" for n, _ in fixed):
+        by = {n: {t["seed"]: pile_metrics(t, cap) for t in labelled if t["agent"] == n}
+              for n in ("online", "fixed start", "fixed reference")}
+        seeds = sorted(set.intersection(*(set(v) for v in by.values())))
+        for m in ("objects_in_bin", "actions_to_clear"):
+            gaps[m] = gap_closed([by["online"][s][m] for s in seeds],
+                                 [by["fixed start"][s][m] for s in seeds],
+                                 [by["fixed reference"][s][m] for s in seeds])
+    fig = plot_learning_curve(series, out / "learning_curve.png", int(args.window), cap)
+    md = [f"# Learning curve: {args.agent} from `{args.start_model}` over {args.trials} piles "
+          f"(seeds {args.seed}-{int(args.seed) + int(args.trials) - 1})", "",
+          rep["markdown"].rstrip("\n"), ""]
+    for m, g in gaps.items():
+        if g["share"] is not None:
+            md.append(f"- share of the start-to-reference gap closed ({m}): {g['share']:.2f} "
+                      f"[{g['ci_low']:.2f}, {g['ci_high']:.2f}] (gap {g['gap']:+.2f})")
+    md += ["", f"Figure: `{fig}`", ""]
+    result = {"paired": rep["paired"], "intervals": rep["intervals"], "gap_closed": gaps,
+              "figure": str(fig), "markdown": "\n".join(md)}
+    (out / "learn.md").write_text(result["markdown"], encoding="utf-8")
+    (out / "learn.json").write_text(json.dumps({k: v for k, v in result.items()
+                                                if k != "markdown"}, indent=2) + "\n",
+                                    encoding="utf-8")
+    return result
+
+
+if __name__ == "__main__":
+    import tyro
+
+    main(tyro.cli(LearnArgs))

@@ -1,0 +1,75 @@
+"""pile learn on the FakeSession: resume equals an uninterrupted run, outputs, the figure."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eval.learn import LearnArgs, main, run_chain, running_band
+from eval.session import make_fake_session
+
+ROOT = Path(__file__).resolve().parents[2]
+WEAK = ROOT / "assets" / "models" / "svm_weak4.json"
+SHIPPED = ROOT / "assets" / "models" / "svm_default.json"
+
+
+def _args(out, **kw):
+    base = dict(start_model=WEAK, reference_model=SHIPPED, trials=4, seed=0, num_objects=4,
+                action_cap=12, out=out, progress=False)
+    base.update(kw)
+    return LearnArgs(**base)
+
+
+def _strip(trials):
+    return [{k: v for k, v in t.items() if k != "wall_s"} for t in trials]
+
+
+def test_resumed_chain_equals_an_uninterrupted_one(tmp_path):
+    full = run_chain(_args(tmp_path / "full"), make_fake_session)
+    part = run_chain(_args(tmp_path / "cut"), make_fake_session, stop_after=2)
+    assert len(part) == 2
+    resumed = run_chain(_args(tmp_path / "cut"), make_fake_session)
+    assert _strip(resumed) == _strip(full)
+    a = json.loads((tmp_path / "full/online/models/after-003.json").read_text())
+    b = json.loads((tmp_path / "cut/online/models/after-003.json").read_text())
+    assert a["classifiers"] == b["classifiers"] and a["n_updates"] == b["n_updates"] > 0
+    # the learner changed its model: it is not the start model any more
+    start = json.loads(WEAK.read_text())
+    assert a["classifiers"] != start["classifiers"]
+
+
+def test_a_half_written_pile_is_rerun_and_settings_are_checked(tmp_path):
+    run_chain(_args(tmp_path), make_fake_session, stop_after=1)
+    partial = tmp_path / "online/attempts/svm_online-001.jsonl"
+    partial.write_text('{"kind": "attempt", "trunc')  # killed mid-pile
+    trials = run_chain(_args(tmp_path), make_fake_session, stop_after=2)
+    assert [t["trial"] for t in trials] == [0, 1]
+    assert all(json.loads(line) for line in partial.read_text().splitlines())
+    with pytest.raises(ValueError, match="other settings"):
+        run_chain(_args(tmp_path, seed=5), make_fake_session)
+    (tmp_path / "online/state.json").write_text("{not json")
+    with pytest.raises(ValueError, match="corrupt checkpoint"):
+        run_chain(_args(tmp_path), make_fake_session)
+
+
+def test_main_writes_the_paired_report_and_figure(tmp_path):
+    res = main(_args(tmp_path, trials=3), make_fake_session)
+    metrics = {(r["a"], r["b"], r["metric"]) for r in res["paired"]}
+    assert ("online", "fixed start", "objects_in_bin") in metrics
+    assert ("online", "fixed reference", "actions_to_clear") in metrics
+    assert set(res["intervals"]) == {"online", "fixed start", "fixed reference"}
+    assert (tmp_path / "learning_curve.png").stat().st_size > 10_000
+    assert "Wilcoxon" in (tmp_path / "learn.md").read_text()
+    with pytest.raises(FileNotFoundError):
+        main(_args(tmp_path / "x", start_model=tmp_path / "none.json"), make_fake_session)
+
+
+def test_running_band():
+    m, lo, hi = running_band(np.array([1.0, 3.0, np.nan, 5.0]), 2)
+    assert m.tolist() == [1.0, 2.0, 3.0, 5.0]
+    assert lo[0] == hi[0] == 1.0 and lo[1] < 2.0 < hi[1]
+    with pytest.raises(ValueError):
+        running_band(np.ones((2, 2)), 2)

@@ -1,0 +1,142 @@
+"""Paired statistics on known inputs, pile compare over run folders."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eval.compare import CompareArgs, main as compare
+from eval.paired import (
+    bootstrap_mean_ci, gap_closed, paired_difference, paired_table, pile_metrics,
+    repeated_failures,
+)
+
+
+def _trial(agent, seed, actions=10, cleared=True, in_bin=10, g_att=4, g_ok=2, trial=None):
+    return {"agent": agent, "seed": seed, "trial": seed if trial is None else trial,
+            "actions": actions, "cleared": cleared, "objects_in_bin": in_bin,
+            "grasp_attempts": g_att, "grasp_successes": g_ok}
+
+
+def test_constant_shift_has_a_point_interval_and_an_exact_p():
+    a = np.arange(10.0)
+    d = paired_difference(a + 1.0, a)
+    assert d["diff_mean"] == 1.0 and d["ci_low"] == 1.0 and d["ci_high"] == 1.0
+    assert d["wins"] == 10 and d["losses"] == 0
+    # exact two-sided signed-rank p with all 10 differences positive: 2 / 2**10
+    assert d["p_value"] == pytest.approx(2 / 2**10)
+
+
+def test_all_equal_samples_give_p_one_and_zero_difference():
+    d = paired_difference([3, 3, 3], [3, 3, 3])
+    assert d["diff_mean"] == 0.0 and (d["ci_low"], d["ci_high"]) == (0.0, 0.0)
+    assert d["p_value"] == 1.0 and d["wilcoxon_stat"] is None and d["n_nonzero"] == 0
+
+
+def test_ties_are_dropped_from_the_test_but_kept_in_the_mean():
+    a = [1, 2, 3, 4, 5, 6, 7, 8]
+    b = [1, 2, 3, 4, 4, 5, 6, 7]  # four zero differences, four +1
+    d = paired_difference(a, b)
+    assert d["n"] == 8 and d["n_nonzero"] == 4 and d["diff_mean"] == pytest.approx(0.5)
+    assert d["p_value"] == pytest.approx(2 / 2**4)  # the four nonzero pairs, all positive
+
+
+def test_bootstrap_interval_matches_the_normal_one_on_a_large_sample():
+    rng = np.random.default_rng(3)
+    x = rng.normal(2.0, 1.0, 400)
+    mean, lo, hi = bootstrap_mean_ci(x)
+    se = x.std(ddof=1) / math.sqrt(x.size)
+    assert lo == pytest.approx(mean - 1.96 * se, abs=0.02)
+    assert hi == pytest.approx(mean + 1.96 * se, abs=0.02)
+    assert bootstrap_mean_ci(x) == (mean, lo, hi)  # seeded: the same interval every time
+
+
+def test_undefined_pairs_are_left_out_and_lengths_must_match():
+    d = paired_difference([1.0, None, 3.0], [0.0, 5.0, None])
+    assert d["n"] == 1 and d["diff_mean"] == 1.0
+    with pytest.raises(ValueError, match="equal length"):
+        paired_difference([1, 2], [1])
+    assert paired_difference([], [])["diff_mean"] is None
+    with pytest.raises(ValueError, match="confidence"):
+        bootstrap_mean_ci([1, 2], confidence=1.5)
+
+
+def test_uncleared_piles_count_at_the_cap():
+    m = pile_metrics(_trial("a", 0, actions=17, cleared=False, in_bin=7, g_att=0), 50)
+    assert m["actions_to_clear"] == 50.0 and m["objects_in_bin"] == 7.0
+    assert m["grasp_success_pct"] is None and m["repeat_failures"] is None
+
+
+def test_paired_table_pairs_by_seed():
+    trials = ([_trial("a", s, actions=12) for s in range(5)]
+              + [_trial("b", s, actions=10) for s in range(1, 6)])
+    rows = {r["metric"]: r for r in paired_table(trials, 50)}
+    assert rows["actions_to_clear"]["seeds"] == 4  # seeds 1-4 in common
+    assert rows["actions_to_clear"]["diff_mean"] == 2.0
+    with pytest.raises(ValueError, match="expected trials of agent"):
+        paired_table(trials, 50, pairs=[("a", "zzz")])
+
+
+def test_gap_closed():
+    g = gap_closed([6, 6, 6, 6], [4, 4, 4, 4], [8, 8, 8, 8])
+    assert g["share"] == pytest.approx(0.5) and g["gap"] == 4.0
+    assert gap_closed([1, 1], [2, 2], [2, 2])["share"] is None
+
+
+def _attempt(action, status, target, features):
+    return {"kind": "attempt", "action": action, "features": features,
+            "outcome": {"status": status, "target": target}}
+
+
+def test_repeated_failures_on_an_unmoved_facet():
+    f = [0.0] * 41
+    f[2], f[3], f[4], f[5], f[7] = 0.7, 0.05, 0.1, 0.04, 0.2
+    moved = list(f)
+    moved[2] += 0.05  # 5 cm further: the facet moved
+    recs = [_attempt("grasp_p", "execution_failure", 3, f),
+            _attempt("grasp_p", "execution_failure", 3, f),   # identical repeat
+            _attempt("grasp_s", "execution_failure", 3, f),   # another action: not a repeat
+            _attempt("grasp_p", "execution_failure", 3, moved),  # moved facet
+            _attempt("grasp_p", "planning_failure", 4, f),    # another object
+            _attempt("grasp_p", "success", 3, f),             # a success is never a repeat
+            {"kind": "episode_end"}]
+    assert repeated_failures(recs) == 1
+
+
+def _run(folder: Path, agent: str, seeds, actions, cap=50):
+    (folder / "attempts").mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"action_cap": cap, "seed": seeds[0]}))
+    with open(folder / "trials.jsonl", "w") as f:
+        for k, (s, a) in enumerate(zip(seeds, actions)):
+            f.write(json.dumps(_trial(agent, s, actions=a, trial=k)) + "\n")
+    return folder
+
+
+def test_compare_pairs_runs_and_names_colliding_agents(tmp_path):
+    r1 = _run(tmp_path / "weak", "svm", [5, 6, 7], [20, 22, 30])
+    r2 = _run(tmp_path / "shipped", "svm", [5, 6, 7], [10, 12, 20])
+    res = compare(CompareArgs(runs=[r1, r2], out=tmp_path / "cmp"))
+    row = next(r for r in res["paired"] if r["metric"] == "actions_to_clear")
+    assert (row["a"], row["b"]) == ("weak/svm", "shipped/svm") and row["diff_mean"] == 10.0
+    assert (tmp_path / "cmp" / "compare.md").read_text().startswith("# Paired comparison")
+    json.loads((tmp_path / "cmp" / "compare.json").read_text())
+
+
+def test_compare_refuses_other_seeds_or_caps(tmp_path):
+    r1 = _run(tmp_path / "a", "svm", [0, 1], [10, 10])
+    r2 = _run(tmp_path / "b", "rl", [0, 2], [10, 10])
+    with pytest.raises(ValueError, match="same pile seeds"):
+        compare(CompareArgs(runs=[r1, r2]))
+    res = compare(CompareArgs(runs=[r1, r2], common_only=True))
+    assert res["seeds"] == [0]
+    r3 = _run(tmp_path / "c", "rl", [0, 1], [10, 10], cap=30)
+    with pytest.raises(ValueError, match="one action cap"):
+        compare(CompareArgs(runs=[r1, r3]))
+    with pytest.raises(FileNotFoundError, match="finished run folder"):
+        compare(CompareArgs(runs=[tmp_path / "nothing"]))
+    with pytest.raises(ValueError, match="pairs as A:B"):
+        compare(CompareArgs(runs=[r1, _run(tmp_path / "d", "rl", [0, 1], [9, 9])], pairs="svm"))
