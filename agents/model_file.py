@@ -1,0 +1,210 @@
+"""The plain-JSON model file of an :class:`~agents.affordance_svm.AffordanceSVM` (never pickle)."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from sklearn.utils.validation import check_is_fitted
+
+from pile_task.types import AFFORDANCES, FEATURE_NAMES
+
+from .affordance_svm import AffordanceSVM
+from .scaler import PaperScaler
+
+__all__ = ["MODEL_FORMAT", "MODEL_VERSION", "save_model", "load_model", "package_version"]
+
+#: Name and version written into, and required from, every model file.
+MODEL_FORMAT = "pile-task-affordance-svm"
+MODEL_VERSION = 1
+
+
+def package_version() -> str:
+    """Installed version of ``pile-task``, or ``"unknown"`` when it is not installed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("pile-task")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def _finite_list(a) -> list[float]:
+    a = np.asarray(a, dtype=np.float64)
+    if not np.isfinite(a).all():
+        raise ValueError("expected finite model numbers, got NaN or infinity")
+    return [float(v) for v in a.reshape(-1)]
+
+
+def save_model(model: AffordanceSVM, path: str | os.PathLike, training: dict | None = None) -> Path:
+    """Write a fitted :class:`AffordanceSVM` as a plain JSON file (atomically).
+
+    Parameters
+    ----------
+    model : AffordanceSVM
+    path : path-like
+        Destination; parent folders are created.
+    training : dict, optional
+        Training-data summary to store (JSON-serialisable); default
+        ``model.training_summary_``.
+
+    Returns
+    -------
+    Path
+    """
+    check_is_fitted(model, ("coef_", "intercept_", "scaler_"))
+    path = Path(path)
+    params = {k: v for k, v in model.get_params().items() if k != "feature_names"}
+    doc = {
+        "format": MODEL_FORMAT,
+        "version": MODEL_VERSION,
+        "package_version": package_version(),
+        "feature_names": [str(n) for n in model.feature_names_in_],
+        "affordances": list(AFFORDANCES),
+        "params": params,
+        "scaler": {"mean": _finite_list(model.scaler_.mean_), "std": _finite_list(model.scaler_.std_)},
+        "classifiers": {
+            name: {
+                "coef": _finite_list(model.coef_[c]),
+                "intercept": _finite_list(model.intercept_[c : c + 1])[0],
+                "note": model.notes_.get(name, ""),
+            }
+            for c, name in enumerate(AFFORDANCES)
+        },
+        "n_updates": int(getattr(model, "n_updates_", 0)),
+        "training": training if training is not None else getattr(model, "training_summary_", {}),
+    }
+    text = json.dumps(doc, indent=1, allow_nan=False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Write to a temporary file then rename, so a crash never leaves a half-written model.
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+class _NonFinite(Exception):
+    pass
+
+
+def _reject_constant(token: str):
+    raise _NonFinite(token)
+
+
+def _numbers(value, shape: tuple[int, ...], what: str, path: Path) -> np.ndarray:
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"model file {path}: expected numbers for {what}, got {value!r:.80}") from None
+    if a.shape != shape:
+        raise ValueError(f"model file {path}: expected {what} of shape {shape}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"model file {path}: expected finite numbers in {what}, got NaN or infinity")
+    return a
+
+
+def load_model(
+    path: str | os.PathLike, feature_names: tuple[str, ...] = FEATURE_NAMES
+) -> AffordanceSVM:
+    """Read a model file written by :func:`save_model`.
+
+    Parameters
+    ----------
+    path : path-like
+    feature_names : tuple of str
+        The feature vector the caller will feed; the file must have been trained on the
+        same names in the same order.
+
+    Returns
+    -------
+    AffordanceSVM
+        Fitted, ready for ``decision_function``; ``training_summary_`` holds the stored
+        training summary and ``package_version_`` the version that wrote it.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        If the file is corrupt or truncated (not JSON), of another format or version, for
+        other features, has wrongly shaped arrays or non-finite numbers.
+    """
+    path = Path(path)
+    raw = path.read_bytes()
+    try:
+        doc = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
+    except _NonFinite as e:
+        raise ValueError(f"model file {path}: expected finite numbers, got {e.args[0]}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"model file {path} is corrupt or truncated (not valid JSON: {e})") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"model file {path} is corrupt: expected a JSON object, got {type(doc).__name__}")
+    if doc.get("format") != MODEL_FORMAT:
+        raise ValueError(f"model file {path}: expected format {MODEL_FORMAT!r}, got {doc.get('format')!r}")
+    if doc.get("version") != MODEL_VERSION:
+        raise ValueError(f"model file {path}: expected version {MODEL_VERSION}, got {doc.get('version')!r}")
+    try:
+        names = doc["feature_names"]
+        affordances = doc["affordances"]
+        params = doc["params"]
+        scaler = doc["scaler"]
+        classifiers = doc["classifiers"]
+    except KeyError as e:
+        raise ValueError(f"model file {path} is corrupt: missing key {e.args[0]!r}") from None
+    expected = list(feature_names)
+    if not isinstance(names, list) or len(names) != len(expected):
+        got = len(names) if isinstance(names, list) else names
+        raise ValueError(f"model file {path}: expected {len(expected)} feature names, got {got}")
+    if names != expected:
+        diff = next(i for i, (a, b) in enumerate(zip(names, expected)) if a != b)
+        raise ValueError(
+            f"model file {path}: expected feature {diff} to be {expected[diff]!r}, got {names[diff]!r}"
+            " (the model was trained on other features)"
+        )
+    if affordances != list(AFFORDANCES) or not isinstance(classifiers, dict) or sorted(classifiers) != sorted(AFFORDANCES):
+        raise ValueError(f"model file {path}: expected classifiers for {list(AFFORDANCES)}, got {affordances!r}")
+    if not isinstance(params, dict):
+        raise ValueError(f"model file {path} is corrupt: expected params to be an object")
+    d = len(expected)
+    mean = _numbers(scaler.get("mean") if isinstance(scaler, dict) else None, (d,), "scaler mean", path)
+    std = _numbers(scaler.get("std") if isinstance(scaler, dict) else None, (d,), "scaler std", path)
+    if (std <= 0).any():
+        raise ValueError(f"model file {path}: expected positive scaler std, got {std.min()}")
+    coef = np.zeros((len(AFFORDANCES), d))
+    intercept = np.zeros(len(AFFORDANCES))
+    notes = {}
+    for c, name in enumerate(AFFORDANCES):
+        entry = classifiers[name]
+        if not isinstance(entry, dict):
+            raise ValueError(f"model file {path} is corrupt: classifier {name!r} is not an object")
+        coef[c] = _numbers(entry.get("coef"), (d,), f"{name} coef", path)
+        intercept[c] = _numbers(entry.get("intercept"), (), f"{name} intercept", path)
+        if entry.get("note"):
+            notes[name] = str(entry["note"])
+    known = AffordanceSVM().get_params()
+    try:
+        model = AffordanceSVM(**{k: v for k, v in params.items() if k in known}, feature_names=tuple(expected))
+        model._check_params()
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"model file {path}: bad params {params!r}: {e}") from None
+    model.scaler_ = PaperScaler()
+    model.scaler_.mean_, model.scaler_.std_, model.scaler_.n_features_in_ = mean, std, d
+    model.coef_, model.intercept_ = coef, intercept
+    model.n_features_in_ = d
+    model.feature_names_in_ = np.asarray(expected, dtype=object)
+    model.classes_ = np.asarray(AFFORDANCES, dtype=object)
+    model.notes_ = notes
+    model.n_updates_ = int(doc.get("n_updates", 0))
+    model.training_summary_ = doc.get("training", {})
+    model.package_version_ = str(doc.get("package_version", "unknown"))
+    return model
