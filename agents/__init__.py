@@ -3,6 +3,8 @@
 See :mod:`agents.base` for the interface and how the runner uses a ranking, and
 :func:`make` to build an agent by name (``all_random``, ``random_grasp``, ``heuristic``,
 ``svm``, ``svm_online``, ``oracle``, ``rl``). New agents are added with :func:`register`.
+``import agents`` also registers the gymnasium id ``PileClearDecision-v0``
+(:mod:`agents.decision`).
 """
 
 import pile_task as _pile_task  # noqa: F401  (one BLAS thread before numpy loads: see pile_task/__init__.py)
@@ -10,9 +12,13 @@ import pile_task as _pile_task  # noqa: F401  (one BLAS thread before numpy load
 from .base import Agent, Pair
 from .baselines import AllRandomAgent, HeuristicAgent, RandomGraspAgent
 from .oracle import OracleAgent
+from .decision import DECISION_ENV_ID, make_decision_env, register_decision_env
 from .registry import DEFAULT_MODEL_PATH, available, known_agents, make, register
 
+register_decision_env()
+
 __all__ = [
+    "DECISION_ENV_ID",
     "DEFAULT_MODEL_PATH",
     "Agent",
     "AllRandomAgent",
@@ -23,5 +29,6 @@ __all__ = [
     "available",
     "known_agents",
     "make",
+    "make_decision_env",
     "register",
 ]

@@ -1,7 +1,7 @@
 """The reinforcement-learning ordering agent (the paper's future work, section V).
 
-A stable-baselines3 PPO policy picks among the top K candidates of the SVM (or heuristic)
-proposal ranking (:mod:`pile_task.decision_env`). For deployment the policy's actor network
+A stable-baselines3 (sb3-contrib MaskablePPO) policy picks among the top K candidates of the
+SVM (or heuristic) ranking (:mod:`pile_task.decision_env`). For deployment the policy's actor network
 is exported to plain JSON (layer weights and activations), so a policy file cannot run
 code; :class:`RLAgent` evaluates it with numpy. Ranking: the K rows by decreasing policy
 logit, then the rest of the proposal ranking.
@@ -100,33 +100,54 @@ def policy_logits(doc: dict, obs: np.ndarray) -> np.ndarray:
 
 
 class RLAgent(Agent):
-    """Orders candidates with an exported PPO policy over the proposal's top K."""
+    """Orders candidates with an exported PPO policy over the ranker's top K.
+
+    The ranker (the SVM agent of the policy's ``proposer_model``, or of ``model_path``; the
+    heuristic when the policy was trained without a model) builds the table exactly as in
+    training (:class:`~pile_task.decision_env.PileDecisionEnv`), including its memory of
+    failed pairs, which :meth:`observe` and :meth:`reset` keep up to date. Ranking: the
+    valid rows by decreasing logit (the policy never picks an empty row), then the rest of
+    the ranker's list.
+    """
 
     name = "rl"
 
     def __init__(self, policy_path=None, model_path=None) -> None:
-        from pile_task.decision_env import Proposer
+        from .decision import default_ranker
 
         self.policy = load_policy(policy_path or DEFAULT_POLICY_PATH)
         proposer_model = model_path or self.policy.get("proposer_model")
         if proposer_model is not None and not Path(proposer_model).is_absolute():
             proposer_model = Path(__file__).resolve().parents[1] / proposer_model
-        self.proposer = Proposer(proposer_model)
+        if proposer_model is None:
+            from .baselines import HeuristicAgent
+
+            self.ranker = HeuristicAgent()
+        else:
+            self.ranker = default_ranker(proposer_model)
         self.k = int(self.policy["k"])
 
     def rank(self, candidates: CandidateSet) -> list[Pair]:
-        from pile_task.decision_env import candidate_table, flat_observation
+        from pile_task.decision_env import (candidate_table, flat_observation, ranked_rows,
+                                            scaled_features)
 
         if len(candidates) == 0:
             return []
-        table, mask, pairs = candidate_table(candidates, self.proposer, self.k)
+        ranked = ranked_rows(candidates, self.ranker)
+        table, mask, pairs = candidate_table(candidates, ranked,
+                                             scaled_features(self.ranker, candidates.features), self.k)
         logits = policy_logits(self.policy, flat_observation(table, mask))
         logits = np.where(mask > 0, logits, -math.inf)
         rows = [int(r) for r in np.argsort(-logits, kind="stable") if mask[r] > 0]
         head = [pairs[r] for r in rows]
         seen = set(head)
-        tail = [(i, a) for i, a, _ in self.proposer.ranked(candidates) if (i, a) not in seen]
-        return head + tail
+        return head + [(i, a) for i, a, _ in ranked if (i, a) not in seen]
+
+    def reset(self, seed: int) -> None:
+        self.ranker.reset(seed)
+
+    def observe(self, candidates: CandidateSet, facet_index: int, action: str, outcome) -> None:
+        self.ranker.observe(candidates, facet_index, action, outcome)
 
 
 def _make_rl(model_path=None, policy_path=None, **kwargs) -> Agent:

@@ -70,6 +70,10 @@ class SVMAgent(Agent):
             return None
         return {name: self.last_decision[:, c] for c, name in enumerate(AFFORDANCES)}
 
+    def scale_features(self, features: np.ndarray) -> np.ndarray:
+        """Features as the model scales them (what the decision env's table holds)."""
+        return self.model.scaler_.transform(np.asarray(features, dtype=np.float64))
+
     def rank(self, candidates: CandidateSet) -> list[Pair]:
         if len(candidates) == 0:
             self.last_decision = np.zeros((0, len(AFFORDANCES)))

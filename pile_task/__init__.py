@@ -1,7 +1,8 @@
 """pile_task: a ManiSkill 3 task in which a Barrett WAM + BarrettHand clears a pile of unknown objects.
 
-``import pile_task`` registers the gymnasium ids ``PileClear-v1`` and ``PileClearDecision-v0``
-cheaply (see :mod:`pile_task.registration`): ManiSkill, SAPIEN and torch are imported on the
+``import pile_task`` registers the gymnasium id ``PileClear-v1`` cheaply (see
+:mod:`pile_task.registration`; ``import agents`` adds ``PileClearDecision-v0``, whose default
+ranker is an agent): ManiSkill, SAPIEN and torch are imported on the
 first ``gym.make``, or by ``import pile_task.envs``, which also registers the robot
 ``wam_bhand`` with ManiSkill (as ``import mani_skill.envs`` registers ManiSkill's tasks).
 The submodules ``pile_task.robot``, ``pile_task.envs`` etc. load on first attribute access.

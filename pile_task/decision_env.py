@@ -1,13 +1,24 @@
 """A decision-level gymnasium env over a pile session: each step is one attempt.
 
-``PileClearDecision-v0``. The observation is a fixed-size table of K candidate
-(facet, action) pairs, the top K of a proposal ranking (the SVM ranker when a model is
-given, else the heuristic), each row holding the facet's scaled 41 features, the action
-one-hot, the proposal's score and rank, and whether the facet is inside the graspable zone,
-followed by a validity mask. The action picks a row. Reward: +1 per object newly in the
-bin, -``action_cost`` per attempt, -``drop_penalty`` per object newly on the floor, and
--``invalid_penalty`` for picking an empty row (the first valid row is tried instead). The
-episode ends when the table is clear (terminated) or at ``action_cap`` (truncated).
+``PileDecisionEnv`` (registered as ``PileClearDecision-v0`` by :mod:`agents`, whose default
+builds it with the shipped SVM agent as its ranker). The observation is a fixed-size table
+of K candidate (facet, action) pairs, the top K of the *ranker*'s ranking, each row holding
+the facet's scaled 41 features, the action one-hot, the ranker's score and rank, and
+whether the facet is inside the graspable zone, followed by a validity mask. The action
+picks a row; :meth:`PileDecisionEnv.action_masks` gives the valid rows (sb3-contrib's
+``MaskablePPO`` reads it). Reward: +1 per object newly in the bin, -``action_cost`` per
+attempt, -``drop_penalty`` per object newly on the floor, and -``invalid_penalty`` for
+picking an empty row (the first valid row is tried instead). The episode ends when the
+table is clear (terminated) or at ``action_cap`` (truncated).
+
+The ranker is a parameter, so this ground-floor module needs nothing from the agents built
+above it. Any object with ``rank(candidates) -> [(facet_index, action), ...]`` will do; the
+env also calls its ``reset(seed)`` at every reset and ``observe(candidates, facet_index,
+action, outcome)`` after every attempt when it has them (a ranker that remembers failed
+pairs, as the SVM agent does, then puts them at the bottom of the table), reads the
+per-facet score of each action from ``last_scores`` (``{action: (N,) scores}``; else the
+score is ``1 - rank / n``) and scales features with ``scale_features(features)`` (else a
+scale-free signed log).
 
 A planning failure leaves the scene as it was: the same table is offered again with the
 failed row masked out.
@@ -15,12 +26,17 @@ failed row masked out.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pile_task.registration import register_lazily
 from pile_task.types import ACTIONS, N_FEATURES, PLANNING_FAILURE, CandidateSet
+
+__all__ = ["ROW_DIM", "OBS_BOUND", "PileDecisionEnv", "squash_features", "ranked_rows",
+           "scaled_features", "candidate_table", "flat_observation"]
 
 #: Columns of one candidate row.
 ROW_DIM = N_FEATURES + len(ACTIONS) + 3
@@ -34,49 +50,43 @@ def squash_features(features: np.ndarray) -> np.ndarray:
     return np.clip(np.sign(f) * np.log1p(np.abs(f) * 100.0) / 3.0, -5.0, 5.0)
 
 
-class Proposer:
-    """Ranks candidates and gives each pair a score; with a model, the paper's SVM ranking."""
-
-    def __init__(self, model_path=None):
-        self.model = None
-        if model_path is not None:
-            from agents.svm import load_model
-
-            self.model = load_model(model_path)
-
-    def scaled(self, features: np.ndarray) -> np.ndarray:
-        if self.model is None:
-            return squash_features(features)
-        return self.model.scaler_.transform(np.asarray(features, float))
-
-    def ranked(self, cands: CandidateSet) -> list[tuple[int, str, float]]:
-        if len(cands) == 0:
-            return []
-        if self.model is None:
-            from agents.baselines import HeuristicAgent
-
-            order = HeuristicAgent().rank(cands)
-            n = len(order)
-            return [(i, a, 1.0 - k / max(n, 1)) for k, (i, a) in enumerate(order)]
-        from agents.svm import ACTION_COLUMNS, ACTIONABLE, paper_ranking
-
-        d = self.model.decision_function(cands.features)
-        scores = d[:, list(ACTION_COLUMNS)]
-        order = paper_ranking(scores, d[:, ACTIONABLE] >= 0)
-        return [(i, a, float(scores[i, ACTIONS.index(a)])) for i, a in order]
+def scaled_features(ranker: Any, features: np.ndarray) -> np.ndarray:
+    """The ranker's ``scale_features`` of ``features`` when it has one, else
+    :func:`squash_features`."""
+    scale = getattr(ranker, "scale_features", None)
+    return np.asarray(scale(features) if callable(scale) else squash_features(features), float)
 
 
-def candidate_table(cands: CandidateSet, proposer: Proposer, k: int,
-                    excluded: set | None = None) -> tuple[np.ndarray, np.ndarray, list]:
-    """(K, ROW_DIM) table, (K,) validity mask, and the (facet, action) of each valid row."""
+def ranked_rows(cands: CandidateSet, ranker: Any) -> list[tuple[int, str, float]]:
+    """``(facet_index, action, score)`` in the ranker's order (see the module docstring)."""
+    if len(cands) == 0:
+        return []
+    pairs = list(ranker.rank(cands))
+    scores = getattr(ranker, "last_scores", None)
+    n = len(pairs)
+    rows = []
+    for k, (i, a) in enumerate(pairs):
+        if isinstance(scores, dict) and a in scores:
+            s = float(np.asarray(scores[a])[int(i)])
+        else:
+            s = 1.0 - k / max(n, 1)
+        rows.append((int(i), str(a), s))
+    return rows
+
+
+def candidate_table(cands: CandidateSet, ranked: Sequence[tuple[int, str, float]], scaled: np.ndarray,
+                    k: int, excluded: set | None = None) -> tuple[np.ndarray, np.ndarray, list]:
+    """(K, ROW_DIM) table, (K,) validity mask, and the (facet, action) of each valid row.
+
+    ``ranked``: :func:`ranked_rows`; ``scaled``: (N, 41) :func:`scaled_features`;
+    ``excluded``: pairs left out (planning failures of this frame).
+    """
     excluded = excluded or set()
-    ranked = [r for r in proposer.ranked(cands) if (r[0], r[1]) not in excluded][:k]
+    rows = [r for r in ranked if (r[0], r[1]) not in excluded][:k]
     table = np.zeros((k, ROW_DIM), dtype=np.float32)
     mask = np.zeros(k, dtype=np.float32)
     pairs = []
-    if ranked:
-        scaled = proposer.scaled(cands.features)
-    for row, (i, a, s) in enumerate(ranked):
+    for row, (i, a, s) in enumerate(rows):
         table[row, :N_FEATURES] = np.clip(scaled[i], -OBS_BOUND, OBS_BOUND)
         table[row, N_FEATURES + ACTIONS.index(a)] = 1.0
         table[row, N_FEATURES + 4] = float(np.clip(s, -5, 5))
@@ -92,15 +102,42 @@ def flat_observation(table: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 class PileDecisionEnv(gym.Env):
-    """See the module docstring. ``session`` is any :class:`eval.session.PileSession`."""
+    """See the module docstring.
+
+    Parameters
+    ----------
+    ranker
+        Orders the candidates (required; ``agents.make("svm")`` is the registered default).
+    session
+        Any :class:`eval.session.PileSession`; default a simulator session built from
+        ``session_config``.
+    k : int
+        Rows of the table.
+    seed_range : (int, int), optional
+        Pile seeds drawn at a reset without a seed: uniform in ``[low, high)``. Training
+        draws from a range disjoint from every evaluation seed. Default: any 31-bit seed.
+    action_cap, action_cost, drop_penalty, invalid_penalty
+        Episode limit and reward terms (module docstring).
+    """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, session=None, session_config=None, model_path=None, k: int = 8,
+    def __init__(self, ranker=None, session=None, session_config=None, k: int = 8,
                  action_cap: int = 50, action_cost: float = 0.05, drop_penalty: float = 0.5,
-                 invalid_penalty: float = 0.1):
+                 invalid_penalty: float = 0.1, seed_range: tuple[int, int] | None = None):
+        if ranker is None or not callable(getattr(ranker, "rank", None)):
+            raise ValueError("expected a ranker with rank(candidates), got "
+                             f"{type(ranker).__name__}: gym.make('PileClearDecision-v0') after "
+                             "`import agents` builds one, or pass ranker=agents.make('svm')")
         if k < 1:
             raise ValueError(f"expected k >= 1, got {k}")
+        if seed_range is not None:
+            lo, hi = (int(v) for v in seed_range)
+            if not 0 <= lo < hi:
+                raise ValueError(f"expected seed_range (low, high) with 0 <= low < high, got {seed_range}")
+            seed_range = (lo, hi)
+        self.seed_range = seed_range
+        self.ranker = ranker
         if session is None:
             from pile_task.interaction import SessionConfig, SimSession
 
@@ -108,7 +145,6 @@ class PileDecisionEnv(gym.Env):
         self.session = session
         #: wall time (s) of the last step's attempt; kept out of ``info`` (not seed-determined)
         self.last_wall_s: float | None = None
-        self.proposer = Proposer(model_path)
         self.k = int(k)
         self.action_cap = int(action_cap)
         self.action_cost = float(action_cost)
@@ -124,22 +160,41 @@ class PileDecisionEnv(gym.Env):
         if fresh:
             self._cands = self.session.observe()
             self._excluded = set()
-        table, mask, self._pairs = candidate_table(self._cands, self.proposer, self.k, self._excluded)
+            self._ranked = ranked_rows(self._cands, self.ranker)
+            self._scaled = (scaled_features(self.ranker, self._cands.features)
+                            if len(self._cands) else np.zeros((0, N_FEATURES)))
+        table, mask, self._pairs = candidate_table(self._cands, self._ranked, self._scaled, self.k,
+                                                   self._excluded)
         self._mask = mask
         return flat_observation(table, mask)
+
+    def action_masks(self) -> np.ndarray:
+        """(K,) bool: the rows that hold a candidate (all True when none does: the next step
+        then ends the episode whatever is chosen)."""
+        m = np.asarray(self._mask, bool)
+        return m if m.any() else np.ones_like(m)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         if seed is None:
-            seed = int(self.np_random.integers(2**31 - 1))
+            if self.seed_range is None:
+                seed = int(self.np_random.integers(2**31 - 1))
+            else:
+                seed = int(self.np_random.integers(*self.seed_range))
+        self.pile_seed = int(seed)
         self.session.reset(int(seed))
+        if callable(getattr(self.ranker, "reset", None)):
+            self.ranker.reset(int(seed))
         self._actions = 0
         self._counts = self.session.counts()
         obs = self._observe(True)
         return obs, {"counts": dict(self._counts), "n_candidates": len(self._pairs)}
 
     def step(self, action):
-        a = int(np.asarray(action).reshape(-1)[0]) if np.ndim(action) else int(action)
+        arr = np.asarray(action)
+        if arr.size != 1 or not np.issubdtype(arr.dtype, np.number) or not np.isfinite(arr).all():
+            raise ValueError(f"expected an action in [0, {self.k}), got {action!r}")
+        a = int(arr.reshape(-1)[0])
         if not 0 <= a < self.k:
             raise ValueError(f"expected an action in [0, {self.k}), got {action!r}")
         reward = 0.0
@@ -150,6 +205,8 @@ class PileDecisionEnv(gym.Env):
             a = 0
         facet_index, act = self._pairs[a]
         outcome = self.session.execute(facet_index, act)
+        if callable(getattr(self.ranker, "observe", None)):
+            self.ranker.observe(self._cands, facet_index, act, outcome)
         self._actions += 1
         counts = self.session.counts()
         reward += (counts["in_bin"] - self._counts["in_bin"]) - self.action_cost
@@ -161,7 +218,7 @@ class PileDecisionEnv(gym.Env):
             self._excluded.add((facet_index, act))
             obs = self._observe(False)
         else:
-            obs = self._observe(not terminated)
+            obs = self._observe(not terminated)  # an executed attempt: a new frame
         if not self._pairs and not terminated:
             truncated = True
         out = outcome.to_dict()
@@ -175,5 +232,3 @@ class PileDecisionEnv(gym.Env):
     def close(self):
         self.session.close()
 
-
-register_lazily()  # idempotent: PileClearDecision-v0 is registered by ``import pile_task``

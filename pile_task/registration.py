@@ -12,11 +12,10 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["ENV_ID", "DECISION_ENV_ID", "MAX_EPISODE_STEPS", "register_lazily", "make_pile_clear",
+__all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "register_lazily", "make_pile_clear",
            "drop_lazy_spec"]
 
 ENV_ID = "PileClear-v1"
-DECISION_ENV_ID = "PileClearDecision-v0"
 #: ManiSkill's time limit of PileClear-v1 (control steps); an episode is ended by the harness
 MAX_EPISODE_STEPS = 100_000
 
@@ -31,7 +30,8 @@ def make_pile_clear(**kwargs: Any):
 
 
 def register_lazily() -> None:
-    """Register light specs of ``PileClear-v1`` and ``PileClearDecision-v0`` unless present."""
+    """Register the light spec of ``PileClear-v1`` unless present. (``PileClearDecision-v0``
+    needs a ranker, built by the agents above this package: ``import agents`` registers it.)"""
     import gymnasium as gym
     from gymnasium.envs.registration import WrapperSpec
 
@@ -43,8 +43,6 @@ def register_lazily() -> None:
             additional_wrappers=(WrapperSpec(
                 "MSTimeLimit", entry_point="mani_skill.utils.registration:TimeLimitWrapper",
                 kwargs=dict(max_episode_steps=MAX_EPISODE_STEPS)),))
-    if DECISION_ENV_ID not in gym.registry:
-        gym.register(DECISION_ENV_ID, entry_point="pile_task.decision_env:PileDecisionEnv")
 
 
 def drop_lazy_spec(env_id: str) -> None:

@@ -1,32 +1,58 @@
-"""Train the RL ordering agent with stable-baselines3 PPO (``pile train-rl``).
+"""Train the RL ordering agent (``pile train-rl``): sb3-contrib MaskablePPO.
 
 Two environments, same observation and action (:mod:`pile_task.decision_env`):
 
-- ``offline`` (default): scenes of the self-labelled dataset, where the outcome of every
-  (facet, action) from the same simulator state is known. Each episode is one decision:
-  pick one of the top K proposals; reward 1 for a successful grasp (an object in the bin),
-  ``move_reward`` for a successful push or pull (preparatory: nothing leaves the table),
-  minus ``action_cost``. A contextual bandit over real simulator outcomes: fast to train.
-  (With ``move_reward`` = 1 the policy learned to pull, the easiest success, and put fewer
-  objects in the bin than the SVM ranking it chose from.)
-- ``online``: ``PileClearDecision-v0`` on the simulator itself, whole pile-clearing
-  episodes (slow: seconds per step on a CPU); use it to fine-tune.
+- ``sim`` (default): ``PileDecisionEnv`` on the simulator itself, whole pile-clearing
+  episodes on *training* pile seeds (``train_seed``, ``train_seed + 1``, ...: episode ``j``
+  of env ``i`` gets ``train_seed + j * n_envs + i``; keep them apart from every evaluation
+  seed). The ranker is the SVM agent of ``model`` (with its memory of failed pairs).
+- ``offline``: scenes of the self-labelled dataset, where the outcome of every (facet,
+  action) from the same simulator state is known; one decision per episode (a contextual
+  bandit over simulator outcomes: fast, for tests and quick experiments).
 
-The trained actor is exported to JSON (:func:`agents.rl.export_policy`); the SB3 zip is
-kept beside it for resuming training only (it is never loaded by the agent).
+Invalid rows (no candidate) are masked out of the policy's distribution
+(``action_masks``), so an empty row is never chosen, in training or in use.
+
+Warm start (``warm_logit``): the last layer starts with a bias of ``warm_logit`` on row 0,
+the ranker's first choice, and SB3's small-gain weights elsewhere: the greedy policy *is*
+the SVM ranking at the start, and sampling keeps exploring (row 0 with probability
+``e^b / (e^b + K - 1)``, 0.74 for b = 3, K = 8). Training improves on the base policy rather
+than starting from random.
+
+Resume (``--resume``, sim mode): after every PPO update the run folder (``run_dir``, default
+beside ``out``) receives the SB3 checkpoint (policy and optimiser), the random states of
+torch, numpy and Python, and each env's episode in progress (its index and the actions
+taken so far). Resuming loads them, replays those actions on freshly reset piles of the
+same seeds (the simulator is deterministic on the CPU) and goes on: the result equals that
+of an uninterrupted run. ``episodes.jsonl`` (one line per finished training episode:
+return, objects in the bin, actions, seed) is cut back to the checkpoint and continues.
+
+Outputs: the exported actor (``out``, plain JSON: :func:`agents.rl.export_policy`),
+``run_dir/learning_curve.png`` (return and objects in the bin per episode) and the SB3 zip
+(for resuming only; never loaded by the agent).
 """
 
 from __future__ import annotations
 
+import json
+import os
+import random
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from pile_task.types import ACTIONS, AFFORDANCES, GRASPS, CandidateSet, Facet
+
+__all__ = ["TrainRLArgs", "main", "LabelledSceneEnv", "SeedSchedule", "warm_start"]
+
+#: First training pile seed: evaluation seeds in this project stay below it (Table III 0-9,
+#: labelled scenes 1000-1039, issue-11 evaluations 2000-2999).
+TRAIN_SEED = 100_000
 
 
 @dataclass
@@ -38,22 +64,56 @@ class TrainRLArgs:
     data: Path = Path("assets/data/affordances.jsonl")
     """labelled dataset (offline mode)"""
     model: Path | None = Path("assets/models/svm_default.json")
-    """SVM model of the proposal ranking (None: the heuristic proposes)"""
-    mode: str = "offline"
-    """offline (dataset scenes) or online (the simulator)"""
-    timesteps: int = 20000
+    """SVM model of the ranker (None: the heuristic ranks)"""
+    mode: str = "sim"
+    """sim (whole episodes in the simulator) or offline (dataset scenes)"""
+    timesteps: int = 1536
+    """environment steps (attempts) in all"""
     k: int = 8
     seed: int = 0
+    """seed of the policy's initialisation and sampling"""
+    workers: int = 1
+    """envs, each in its own process when > 1 (SubprocVecEnv)"""
+    n_steps: int = 32
+    """steps per env between PPO updates"""
+    batch_size: int = 32
+    n_epochs: int = 4
+    learning_rate: float = 3e-4
+    gamma: float = 0.95
+    warm_logit: float = 3.0
+    """initial bias of row 0 (the ranker's choice); 0: a uniform start"""
+    train_seed: int = TRAIN_SEED
+    """first training pile seed (sim mode)"""
+    objects: str = "paper10"
+    num_objects: int | None = None
+    layout: str = "paper"
+    action_cap: int = 50
     action_cost: float = 0.05
     move_reward: float = 0.2
     """offline reward of a successful push or pull (a grasp into the bin earns 1)"""
+    run_dir: Path | None = None
+    """checkpoints, episode log, learning curve (default: OUT without suffix + '_run')"""
+    resume: bool = False
+    """continue the run in run_dir from its last checkpoint"""
     progress: bool = False
+    stop_after_updates: int | None = None
+    """stop after this many PPO updates in this call (to test resuming)"""
 
 
 def _dummy_facet(i: int, features: np.ndarray) -> Facet:
     return Facet(mask=np.zeros((1, 1), bool), points_world=np.zeros((1, 3)), cog=np.zeros(3),
                  axes=np.eye(3)[:2], lengths=np.asarray(features[4:6], float), normal=np.array([0, 0, 1.0]),
                  index=i)
+
+
+def _ranker(model_path):
+    if model_path is None:
+        from agents.baselines import HeuristicAgent
+
+        return HeuristicAgent()
+    from agents.decision import default_ranker
+
+    return default_ranker(model_path)
 
 
 class LabelledSceneEnv(gym.Env):
@@ -63,7 +123,7 @@ class LabelledSceneEnv(gym.Env):
 
     def __init__(self, data_path, model_path=None, k: int = 8, action_cost: float = 0.05,
                  grasp_r_max_m: float | None = None, move_reward: float = 0.2):
-        from pile_task.decision_env import OBS_BOUND, ROW_DIM, Proposer
+        from pile_task.decision_env import OBS_BOUND, ROW_DIM
         from train.dataset import load_dataset
 
         X, Y, meta = load_dataset(data_path)
@@ -87,7 +147,7 @@ class LabelledSceneEnv(gym.Env):
             cands = CandidateSet(facets=[_dummy_facet(i, f) for i, f in enumerate(feats)],
                                  features=feats, in_graspable_zone=zone)
             self.scenes.append((cands, succ))
-        self.proposer = Proposer(model_path)
+        self.ranker = _ranker(model_path)
         self.k = int(k)
         self.action_cost = float(action_cost)
         self.move_reward = float(move_reward)
@@ -95,13 +155,23 @@ class LabelledSceneEnv(gym.Env):
                                             dtype=np.float32)
         self.action_space = spaces.Discrete(self.k)
 
+    def table(self, cands: CandidateSet):
+        from pile_task.decision_env import candidate_table, ranked_rows, scaled_features
+
+        return candidate_table(cands, ranked_rows(cands, self.ranker),
+                               scaled_features(self.ranker, cands.features), self.k)
+
     def reset(self, *, seed=None, options=None):
-        from pile_task.decision_env import candidate_table, flat_observation
+        from pile_task.decision_env import flat_observation
 
         super().reset(seed=seed)
         self._scene = self.scenes[int(self.np_random.integers(len(self.scenes)))]
-        table, mask, self._pairs = candidate_table(self._scene[0], self.proposer, self.k)
-        return flat_observation(table, mask), {}
+        table, self._mask, self._pairs = self.table(self._scene[0])
+        return flat_observation(table, self._mask), {}
+
+    def action_masks(self) -> np.ndarray:
+        m = np.asarray(self._mask, bool)
+        return m if m.any() else np.ones_like(m)
 
     def step(self, action):
         a = int(action)
@@ -116,74 +186,343 @@ class LabelledSceneEnv(gym.Env):
         return obs, gain - self.action_cost, True, False, {"success": ok}
 
 
-def main(args: TrainRLArgs) -> dict:
-    """Train PPO and export the policy; returns training figures and a markdown line."""
-    from stable_baselines3 import PPO
+class SeedSchedule(gym.Wrapper):
+    """Gives episode ``j`` of env ``index`` the pile seed ``first + j * stride + index``
+    (whatever seed the vector env passes), sums each episode's return and reports the
+    finished episode in ``info["pile_episode"]``. Its state (episode count, actions of the
+    episode in progress) is what a checkpoint needs to replay the env."""
+
+    def __init__(self, env: gym.Env, first: int, stride: int, index: int) -> None:
+        super().__init__(env)
+        self.first, self.stride, self.index = int(first), int(stride), int(index)
+        self.episode = -1
+        self.actions: list[int] = []
+        self._return = 0.0
+
+    def seed_of(self, episode: int) -> int:
+        return self.first + int(episode) * self.stride + self.index
+
+    def reset(self, *, seed=None, options=None):
+        self.episode += 1
+        self.actions, self._return = [], 0.0
+        return self.env.reset(seed=self.seed_of(self.episode), options=options)
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.env.step(action)
+        self.actions.append(int(np.asarray(action).reshape(-1)[0]))
+        self._return += float(r)
+        if term or trunc:
+            counts = info.get("counts", {})
+            info = {**info, "pile_episode": {
+                "env": self.index, "episode": self.episode, "seed": self.seed_of(self.episode),
+                "return": self._return, "actions": len(self.actions),
+                "objects_in_bin": int(counts.get("in_bin", 0)),
+                "cleared": bool(term)}}
+        return obs, r, term, trunc, info
+
+    def action_masks(self) -> np.ndarray:
+        return self.env.unwrapped.action_masks()
+
+    def replay(self, episode: int, actions: list[int]):
+        """Reset to ``episode`` and take ``actions``: the env as a checkpoint left it."""
+        self.episode = int(episode) - 1
+        obs, _ = self.reset()
+        for a in actions:
+            obs, _, term, trunc, _ = self.step(a)
+            if term or trunc:
+                raise RuntimeError(f"replay of env {self.index} episode {episode} ended early: "
+                                   "the simulator gave another result than when it was logged")
+        return obs
+
+    def state(self) -> dict:
+        return {"episode": self.episode, "actions": list(self.actions)}
+
+
+def _make_sim_env(args_dict: dict, index: int, stride: int):
+    from pile_task.decision_env import PileDecisionEnv
+    from pile_task.interaction import SessionConfig, SimSession
+
+    session = SimSession(SessionConfig(objects=args_dict["objects"],
+                                       num_objects=args_dict["num_objects"],
+                                       layout=args_dict["layout"]))
+    env = PileDecisionEnv(ranker=_ranker(args_dict["model"]), session=session, k=args_dict["k"],
+                          action_cap=args_dict["action_cap"], action_cost=args_dict["action_cost"])
+    return SeedSchedule(env, args_dict["train_seed"], stride, index)
+
+
+class _EnvFactory:
+    """Picklable env constructor for SubprocVecEnv (and the tests' fake sessions)."""
+
+    def __init__(self, build, args_dict: dict, index: int, stride: int) -> None:
+        self.build, self.args_dict, self.index, self.stride = build, args_dict, index, stride
+
+    def __call__(self):
+        if os.environ.get("LP_NUM_THREADS") != "1":
+            from eval.backends import limit_threads
+
+            limit_threads(1)
+        return self.build(self.args_dict, self.index, self.stride)
+
+
+def warm_start(ppo, warm_logit: float) -> None:
+    """Bias the last layer towards row 0 (the ranker's first choice); see the docstring."""
+    import torch
+
+    with torch.no_grad():
+        ppo.policy.action_net.bias.zero_()
+        ppo.policy.action_net.bias[0] = float(warm_logit)
+
+
+def _vec_env(args: TrainRLArgs, build) -> Any:
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    d = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(args).items()}
+    n = int(args.workers)
+    fns = [_EnvFactory(build, d, i, n) for i in range(n)]
+    return SubprocVecEnv(fns, start_method="spawn") if n > 1 else DummyVecEnv(fns)
+
+
+def _rng_state() -> dict:
+    import torch
+
+    st = np.random.get_state()
+    return {"torch": torch.get_rng_state().tolist(),
+            "numpy": [st[0], st[1].tolist(), int(st[2]), int(st[3]), float(st[4])],
+            "python": [random.getstate()[0], list(random.getstate()[1]), random.getstate()[2]]}
+
+
+def _set_rng_state(doc: dict) -> None:
+    import torch
+
+    torch.set_rng_state(torch.tensor(doc["torch"], dtype=torch.uint8))
+    n = doc["numpy"]
+    np.random.set_state((n[0], np.asarray(n[1], dtype=np.uint32), n[2], n[3], n[4]))
+    p = doc["python"]
+    random.setstate((p[0], tuple(p[1]), p[2]))
+
+
+def _write_json(path: Path, doc: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(doc, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+#: Settings a resumed run must share (the budget, ``timesteps``, may grow or shrink: a run
+#: already past it exports its policy at once).
+_RESULT_FIELDS = ("model", "mode", "k", "seed", "workers", "n_steps", "batch_size",
+                  "n_epochs", "learning_rate", "gamma", "warm_logit", "train_seed", "objects",
+                  "num_objects", "layout", "action_cap", "action_cost")
+
+
+def _settings(args: TrainRLArgs) -> dict:
+    return {k: (str(getattr(args, k)) if isinstance(getattr(args, k), Path) else getattr(args, k))
+            for k in _RESULT_FIELDS}
+
+
+def plot_training(episodes: list[dict], path: Path, window: int = 20) -> Path:
+    """Return and objects in the bin per training episode (dots) with a running mean."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from eval.learn import running_band
+
+    fig = Figure(figsize=(10, 4), dpi=110)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    for ax, key, label in zip(axes, ("return", "objects_in_bin"),
+                              ("episode return", "objects in the bin")):
+        y = np.array([e[key] for e in episodes], float)
+        x = np.arange(len(y))
+        m, lo, hi = running_band(y, window) if len(y) else (y, y, y)
+        ax.plot(x, y, ".", alpha=0.4)
+        ax.plot(x, m, label=f"running mean ({window} episodes)")
+        ax.fill_between(x, lo, hi, alpha=0.2)
+        ax.set_xlabel("training episode (finish order)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    return path
+
+
+def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
+    """MaskablePPO on whole episodes (module docstring); resumable. ``build(args_dict,
+    index, stride)`` makes one wrapped env (default: the simulator)."""
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3.common.callbacks import BaseCallback
 
     from agents.rl import export_policy
 
-    if args.timesteps < 1:
-        raise ValueError(f"expected timesteps >= 1, got {args.timesteps}")
-    model_path = str(args.model) if args.model is not None else None
-    if model_path is not None and not Path(model_path).is_file():
-        raise FileNotFoundError(f"no SVM model at {model_path} (train one with `pile train-svm`)")
-    if args.mode == "offline":
-        if not Path(args.data).is_file():
-            raise FileNotFoundError(f"no dataset at {args.data} (make one with `pile label`)")
-        env = LabelledSceneEnv(args.data, model_path, args.k, args.action_cost, move_reward=args.move_reward)
-        n_steps = 256
-    elif args.mode == "online":
-        from pile_task.decision_env import PileDecisionEnv
+    run = Path(args.run_dir) if args.run_dir is not None else Path(args.out).with_name(
+        Path(args.out).stem + "_run")
+    run.mkdir(parents=True, exist_ok=True)
+    ckpt, zip_path, ep_path = run / "checkpoint.json", run / "ppo.zip", run / "episodes.jsonl"
+    settings = _settings(args)
+    per_update = int(args.n_steps) * int(args.workers)
+    venv = _vec_env(args, build)
+    try:
+        if args.resume and ckpt.exists():
+            state = json.loads(ckpt.read_text(encoding="utf-8"))
+            if state["settings"] != settings:
+                raise ValueError(f"{run} holds a training run with other settings "
+                                 f"{state['settings']} (requested {settings}); choose another "
+                                 "--run-dir or drop --resume")
+            ppo = MaskablePPO.load(str(zip_path), env=venv, device="cpu")
+            obs = np.stack([venv.env_method("replay", e["episode"], e["actions"], indices=[i])[0]
+                            for i, e in enumerate(state["envs"])])
+            ppo._last_obs = obs
+            ppo._last_episode_starts = np.array([len(e["actions"]) == 0 for e in state["envs"]])
+            ppo.num_timesteps = int(state["num_timesteps"])
+            _set_rng_state(state["rng"])
+            # the episode log as it was at the checkpoint: later lines are run again
+            lines = ep_path.read_text(encoding="utf-8").splitlines() if ep_path.exists() else []
+            lines = lines[: int(state["episodes_logged"])]
+            ep_path.write_text("".join(line + "\n" for line in lines), encoding="utf-8")
+            updates_done = int(state["updates"])
+        else:
+            if ckpt.exists() and not args.resume:
+                raise ValueError(f"{run} holds a training run; pass --resume to continue it "
+                                 "or choose another --run-dir")
+            ep_path.write_text("", encoding="utf-8")
+            ppo = MaskablePPO("MlpPolicy", venv, n_steps=int(args.n_steps),
+                              batch_size=int(args.batch_size), n_epochs=int(args.n_epochs),
+                              learning_rate=float(args.learning_rate), gamma=float(args.gamma),
+                              seed=int(args.seed), verbose=0, device="cpu",
+                              policy_kwargs=dict(net_arch=[64, 64]))
+            warm_start(ppo, args.warm_logit)
+            updates_done = 0
 
-        env = PileDecisionEnv(model_path=model_path, k=args.k, action_cost=args.action_cost)
-        n_steps = 64
-    else:
-        raise ValueError(f"expected mode 'offline' or 'online', got {args.mode!r}")
+        total_updates = -(-int(args.timesteps) // per_update)
+        t0 = time.perf_counter()
+
+        class _Log(BaseCallback):
+            def _on_step(self) -> bool:
+                with open(ep_path, "a", encoding="utf-8") as f:
+                    for info in self.locals.get("infos", []):
+                        if "pile_episode" in info:
+                            f.write(json.dumps(info["pile_episode"]) + "\n")
+                return True
+
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=total_updates, initial=updates_done, desc="PPO updates",
+                   disable=not args.progress)
+        stop = total_updates if args.stop_after_updates is None else min(
+            total_updates, updates_done + int(args.stop_after_updates))
+        while updates_done < stop:
+            ppo.learn(total_timesteps=per_update, reset_num_timesteps=False, callback=_Log())
+            updates_done += 1
+            ppo.save(str(zip_path))
+            n_logged = sum(1 for _ in open(ep_path, encoding="utf-8"))
+            _write_json(ckpt, {"settings": settings, "updates": updates_done,
+                               "num_timesteps": int(ppo.num_timesteps),
+                               "envs": venv.env_method("state"), "rng": _rng_state(),
+                               "episodes_logged": n_logged})
+            bar.update(1)
+        bar.close()
+        wall = time.perf_counter() - t0
+    finally:
+        venv.close()
+    episodes = [json.loads(line) for line in ep_path.read_text(encoding="utf-8").splitlines()
+                if line.strip()]
+    finished = updates_done >= total_updates
+    fig = plot_training(episodes, run / "learning_curve.png")
+    half = len(episodes) // 2
+    first = episodes[:half] or episodes
+    last = episodes[half:] or episodes
+    mean = lambda rows, k: float(np.mean([r[k] for r in rows])) if rows else None  # noqa: E731
+    training = {"mode": "sim", **settings, "updates": updates_done, "finished": finished,
+                "num_timesteps": int(ppo.num_timesteps), "episodes": len(episodes),
+                "train_wall_s_this_call": wall,
+                "return_first_half": mean(first, "return"), "return_second_half": mean(last, "return"),
+                "in_bin_first_half": mean(first, "objects_in_bin"),
+                "in_bin_second_half": mean(last, "objects_in_bin"),
+                "train_seeds": [settings["train_seed"],
+                                max([e["seed"] for e in episodes], default=settings["train_seed"])]}
+    if finished:
+        export_policy(ppo, Path(args.out), args.k,
+                      None if args.model is None else str(args.model), training=training)
+    md = (f"MaskablePPO (sim, {updates_done}/{total_updates} updates, {ppo.num_timesteps} steps, "
+          f"{len(episodes)} finished episodes, {wall:.0f} s this call)"
+          + (f" -> {args.out}" if finished else f"; resume with --resume (run folder {run})")
+          + (f"; return per episode {training['return_first_half']:.2f} (first half) -> "
+             f"{training['return_second_half']:.2f} (second half), objects in the bin "
+             f"{training['in_bin_first_half']:.2f} -> {training['in_bin_second_half']:.2f}"
+             if episodes else "") + f"; curve: {fig}")
+    return {**training, "out": str(args.out), "run_dir": str(run), "markdown": md}
+
+
+def train_offline(args: TrainRLArgs) -> dict:
+    """MaskablePPO on the labelled scenes (module docstring)."""
+    from sb3_contrib import MaskablePPO
+
+    from agents.rl import export_policy, load_policy, policy_logits
+    from pile_task.decision_env import flat_observation
+
+    model_path = str(args.model) if args.model is not None else None
+    if not Path(args.data).is_file():
+        raise FileNotFoundError(f"no dataset at {args.data} (make one with `pile label`)")
+    env = LabelledSceneEnv(args.data, model_path, args.k, args.action_cost, move_reward=args.move_reward)
     t0 = time.perf_counter()
-    ppo = PPO("MlpPolicy", env, n_steps=n_steps, batch_size=64, learning_rate=3e-4, gamma=0.9,
-              seed=args.seed, verbose=0, device="cpu", policy_kwargs=dict(net_arch=[64, 64]))
+    ppo = MaskablePPO("MlpPolicy", env, n_steps=256, batch_size=64, learning_rate=3e-4, gamma=0.9,
+                      seed=args.seed, verbose=0, device="cpu", policy_kwargs=dict(net_arch=[64, 64]))
+    warm_start(ppo, args.warm_logit)
     ppo.learn(total_timesteps=args.timesteps, progress_bar=args.progress)
     wall = time.perf_counter() - t0
-    # Evaluate greedily on the training distribution: success rate of the chosen candidate.
-    stats = {}
-    if args.mode == "offline":
-        from agents.rl import load_policy, policy_logits
-
-        out_tmp = export_policy(ppo, Path(args.out), args.k, model_path,
-                                training={"mode": args.mode, "timesteps": args.timesteps})
-        doc = load_policy(out_tmp)
-        hits = first = hits_g = first_g = 0
-        for cands, succ in env.scenes:
-            from pile_task.decision_env import candidate_table, flat_observation
-
-            table, mask, pairs = candidate_table(cands, env.proposer, env.k)
-            if not pairs:
-                continue
-            logits = np.where(mask > 0, policy_logits(doc, flat_observation(table, mask)), -np.inf)
-            i, a = pairs[int(np.argmax(logits))]
-            hits += bool(succ[i, ACTIONS.index(a)])
-            hits_g += bool(succ[i, ACTIONS.index(a)]) and a in GRASPS
-            i0, a0 = pairs[0]
-            first += bool(succ[i0, ACTIONS.index(a0)])
-            first_g += bool(succ[i0, ACTIONS.index(a0)]) and a0 in GRASPS
-        n = len(env.scenes)
-        stats = {"policy_first_choice_success": hits / n, "proposal_first_choice_success": first / n,
-                 "policy_first_choice_grasp_success": hits_g / n,
-                 "proposal_first_choice_grasp_success": first_g / n, "scenes": n}
-    training = {"mode": args.mode, "timesteps": args.timesteps, "seed": args.seed,
-                "move_reward": args.move_reward,
-                "train_wall_s": wall, **stats,
-                "data": str(args.data) if args.mode == "offline" else None}
+    out_tmp = export_policy(ppo, Path(args.out), args.k, model_path,
+                            training={"mode": "offline", "timesteps": args.timesteps})
+    doc = load_policy(out_tmp)
+    hits = first = hits_g = first_g = 0
+    for cands, succ in env.scenes:
+        table, mask, pairs = env.table(cands)
+        if not pairs:
+            continue
+        logits = np.where(mask > 0, policy_logits(doc, flat_observation(table, mask)), -np.inf)
+        i, a = pairs[int(np.argmax(logits))]
+        hits += bool(succ[i, ACTIONS.index(a)])
+        hits_g += bool(succ[i, ACTIONS.index(a)]) and a in GRASPS
+        i0, a0 = pairs[0]
+        first += bool(succ[i0, ACTIONS.index(a0)])
+        first_g += bool(succ[i0, ACTIONS.index(a0)]) and a0 in GRASPS
+    n = len(env.scenes)
+    stats = {"policy_first_choice_success": hits / n, "proposal_first_choice_success": first / n,
+             "policy_first_choice_grasp_success": hits_g / n,
+             "proposal_first_choice_grasp_success": first_g / n, "scenes": n}
+    training = {"mode": "offline", "timesteps": args.timesteps, "seed": args.seed,
+                "move_reward": args.move_reward, "train_wall_s": wall, **stats,
+                "data": str(args.data)}
     export_policy(ppo, Path(args.out), args.k, model_path, training=training)
-    ppo.save(str(Path(args.out).with_suffix(".sb3.zip")))
-    md = (f"PPO ({args.mode}, {args.timesteps} steps, {wall:.0f} s) -> {args.out}"
-          + (f"; first-choice success on the labelled scenes: policy "
-             f"{100 * stats['policy_first_choice_success']:.0f} % vs proposal "
-             f"{100 * stats['proposal_first_choice_success']:.0f} %; successful grasp: policy "
-             f"{100 * stats['policy_first_choice_grasp_success']:.0f} % vs proposal "
-             f"{100 * stats['proposal_first_choice_grasp_success']:.0f} % ({stats['scenes']} scenes)"
-             if stats else ""))
+    md = (f"MaskablePPO (offline, {args.timesteps} steps, {wall:.0f} s) -> {args.out}; first-choice "
+          f"success on the labelled scenes (in-sample): policy "
+          f"{100 * stats['policy_first_choice_success']:.0f} % vs ranker "
+          f"{100 * stats['proposal_first_choice_success']:.0f} % ({n} scenes)")
     return {**training, "out": str(args.out), "markdown": md}
+
+
+def main(args: TrainRLArgs) -> dict:
+    """Train and export the policy; returns training figures and a markdown line."""
+    if args.timesteps < 1:
+        raise ValueError(f"expected timesteps >= 1, got {args.timesteps}")
+    if int(args.workers) < 1:
+        raise ValueError(f"expected workers >= 1, got {args.workers}")
+    if args.model is not None and not Path(args.model).is_file():
+        raise FileNotFoundError(f"no SVM model at {args.model} (train one with `pile train-svm`)")
+    if args.mode == "offline":
+        return train_offline(args)
+    if args.mode == "sim":
+        if int(args.train_seed) < TRAIN_SEED:
+            import logging
+
+            logging.getLogger(__name__).warning(
+                "training pile seeds from %d overlap this project's evaluation seeds (< %d)",
+                args.train_seed, TRAIN_SEED)
+        return train_sim(args)
+    raise ValueError(f"expected mode 'sim' or 'offline', got {args.mode!r}")
 
 
 if __name__ == "__main__":

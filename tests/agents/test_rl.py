@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from agents.rl import POLICY_FORMAT, RLAgent, load_policy, policy_logits
-from pile_task.decision_env import ROW_DIM
+from pile_task.decision_env import ROW_DIM, ranked_rows
 from pile_task.types import Facet, CandidateSet
 
 
@@ -43,7 +43,7 @@ def test_rank_puts_the_highest_logit_row_first(tmp_path):
     agent = RLAgent(policy_path=_policy(tmp_path / "p.json", bias=[0, 0, 5, 0]))
     c = _cands()
     order = agent.rank(c)
-    proposal = [(i, a) for i, a, _ in agent.proposer.ranked(c)]
+    proposal = [(i, a) for i, a, _ in ranked_rows(c, agent.ranker)]
     assert order[0] == proposal[2]
     assert sorted(order) == sorted(proposal)  # every proposed pair, once
 

@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+import agents  # noqa: F401  (registers PileClearDecision-v0 with its default ranker)
 import pile_task.decision_env as de
+from agents.baselines import HeuristicAgent
 from eval.session import FakeSession
 
 
@@ -60,7 +62,7 @@ def test_invalid_row_is_penalised_and_bad_action_refused():
 
 def test_planning_failure_masks_the_row():
     sess = FakeSession(num_objects=4, p_planning_failure=1.0)
-    env = de.PileDecisionEnv(session=sess, k=8)
+    env = de.PileDecisionEnv(ranker=HeuristicAgent(), session=sess, k=8)
     env.reset(seed=4)
     first = env._pairs[0]
     env.step(0)
@@ -75,8 +77,6 @@ def test_real_decision_env_passes_gymnasium_and_sb3_checkers():
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    import pile_task  # noqa: F401
-
     env = gym.make("PileClearDecision-v0")
     try:
         check_env(env.unwrapped, skip_render_check=True)
@@ -84,3 +84,46 @@ def test_real_decision_env_passes_gymnasium_and_sb3_checkers():
         assert env.unwrapped.last_wall_s is None or env.unwrapped.last_wall_s >= 0
     finally:
         env.close()
+
+
+def test_the_ranker_is_a_parameter_and_is_told_every_outcome():
+    class Spy(HeuristicAgent):
+        def __init__(self):
+            super().__init__()
+            self.seen, self.resets = [], []
+
+        def reset(self, seed):
+            self.resets.append(seed)
+            super().reset(seed)
+
+        def observe(self, cands, i, a, outcome):
+            self.seen.append((i, a, outcome.status))
+            super().observe(cands, i, a, outcome)
+
+    spy = Spy()
+    env = de.PileDecisionEnv(ranker=spy, session=FakeSession(num_objects=4), k=4)
+    env.reset(seed=7)
+    _, _, _, _, info = env.step(0)
+    assert spy.resets == [7] and spy.seen == [(info["facet_index"], info["action"],
+                                               info["outcome"]["status"])]
+    with pytest.raises(ValueError, match="expected a ranker"):
+        de.PileDecisionEnv(session=FakeSession(num_objects=4))
+
+
+def test_action_masks_match_the_valid_rows_and_nan_is_refused():
+    env = make(k=50)
+    env.reset(seed=3)
+    m = env.action_masks()
+    assert m.dtype == bool and m.sum() == len(env._pairs) < 50
+    with pytest.raises(ValueError, match="expected an action"):
+        env.step(np.nan)
+
+
+def test_seed_range_keeps_training_piles_apart():
+    env = make(seed_range=(100_000, 100_010))
+    env.reset(seed=None)
+    for _ in range(5):
+        env.reset()
+        assert 100_000 <= env.pile_seed < 100_010
+    with pytest.raises(ValueError, match="seed_range"):
+        make(seed_range=(5, 5))

@@ -1,5 +1,7 @@
 """pile train-rl offline: PPO on labelled scenes learns to pick the candidate that succeeded."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -43,7 +45,8 @@ def test_offline_env_rewards_the_labelled_outcome(tmp_path):
 @pytest.mark.slow
 def test_ppo_offline_training_exports_a_loadable_policy(tmp_path):
     data = _dataset(tmp_path / "d.jsonl")
-    out = main(TrainRLArgs(out=tmp_path / "p.json", data=data, model=None, timesteps=512, k=4))
+    out = main(TrainRLArgs(out=tmp_path / "p.json", data=data, model=None, timesteps=512, k=4,
+                           mode="offline"))
     assert (tmp_path / "p.json").is_file()
     import agents
 
@@ -56,6 +59,74 @@ def test_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="timesteps"):
         main(TrainRLArgs(out=tmp_path / "p.json", timesteps=0, model=None))
     with pytest.raises(FileNotFoundError, match="pile label"):
-        main(TrainRLArgs(out=tmp_path / "p.json", data=tmp_path / "none.jsonl", model=None))
+        main(TrainRLArgs(out=tmp_path / "p.json", data=tmp_path / "none.jsonl", model=None,
+                         mode="offline"))
     with pytest.raises(ValueError, match="mode"):
         main(TrainRLArgs(out=tmp_path / "p.json", mode="bogus", model=None))
+
+
+# ---- sim mode, on the deterministic FakeSession (the simulator's stand-in for speed) -------
+
+def _fake_build(args_dict, index, stride):
+    from agents.baselines import HeuristicAgent
+    from eval.session import FakeSession
+    from pile_task.decision_env import PileDecisionEnv
+    from train.rl import SeedSchedule
+
+    class StrictEnv(PileDecisionEnv):
+        def step(self, action):
+            # masking must never let the policy pick an empty row
+            assert not self._pairs or int(action) < len(self._pairs), "an invalid row was chosen"
+            return super().step(action)
+
+    env = StrictEnv(ranker=HeuristicAgent(), session=FakeSession(num_objects=4),
+                    k=args_dict["k"], action_cap=args_dict["action_cap"])
+    return SeedSchedule(env, args_dict["train_seed"], stride, index)
+
+
+def _sim_args(tmp_path, name, **kw):
+    base = dict(out=tmp_path / f"{name}.json", run_dir=tmp_path / name, model=None, mode="sim",
+                timesteps=39, n_steps=13, batch_size=13, n_epochs=2, k=12, action_cap=8,
+                workers=1)
+    base.update(kw)
+    return TrainRLArgs(**base)
+
+
+def test_sim_training_resumed_equals_uninterrupted(tmp_path):
+    from train.rl import train_sim
+
+    full = train_sim(_sim_args(tmp_path, "full"), build=_fake_build)
+    assert full["finished"] and full["updates"] == 3
+    cut = train_sim(_sim_args(tmp_path, "cut", stop_after_updates=1), build=_fake_build)
+    assert not cut["finished"] and not (tmp_path / "cut.json").exists()
+    envs = json.loads((tmp_path / "cut" / "checkpoint.json").read_text())["envs"]
+    assert envs[0]["actions"], "the checkpoint should fall mid-episode, so that resuming replays"
+    # a killed run also leaves episode lines after its checkpoint: they are cut and rerun
+    with open(tmp_path / "cut" / "episodes.jsonl", "a") as f:
+        f.write('{"env": 0, "episode": 99, "return": 5.0}\n')
+    res = train_sim(_sim_args(tmp_path, "cut", resume=True), build=_fake_build)
+    assert res["finished"]
+    a = json.loads((tmp_path / "full.json").read_text())
+    b = json.loads((tmp_path / "cut.json").read_text())
+    assert a["layers"] == b["layers"]
+    assert ((tmp_path / "full" / "episodes.jsonl").read_text()
+            == (tmp_path / "cut" / "episodes.jsonl").read_text())
+    assert (tmp_path / "full" / "learning_curve.png").stat().st_size > 5_000
+    with pytest.raises(ValueError, match="other settings"):
+        train_sim(_sim_args(tmp_path, "cut", resume=True, gamma=0.5), build=_fake_build)
+    with pytest.raises(ValueError, match="--resume"):
+        train_sim(_sim_args(tmp_path, "full"), build=_fake_build)
+
+
+def test_warm_start_makes_the_greedy_policy_the_rankers_choice(tmp_path):
+    import agents
+    from train.rl import train_sim
+
+    train_sim(_sim_args(tmp_path, "w", timesteps=13, learning_rate=0.0), build=_fake_build)
+    agent = agents.make("rl", policy_path=tmp_path / "w.json")
+    from eval.session import FakeSession
+
+    s = FakeSession(num_objects=4)
+    s.reset(3)
+    c = s.observe()
+    assert agent.rank(c)[0] == agent.ranker.rank(c)[0]
