@@ -11,7 +11,10 @@ a failure; actionable becomes 1 on success). Two modes:
 - ``refit``: fit new SVMs on the labelled dataset ``--data`` plus the logged rows.
 
 It reports, on the logged attempts, how often each class's prediction matched the outcome
-before and after.
+before and after. With ``--eval-trials N`` it closes the loop: the SVM agent with the
+retrained model and with the starting model meet the same N fresh piles (seeds not in the
+logs), and the paired differences (bootstrap intervals, Wilcoxon tests:
+:mod:`eval.paired`) say whether retraining helped.
 """
 
 from __future__ import annotations
@@ -39,6 +42,17 @@ class RetrainArgs:
     """labelled dataset for refit mode"""
     epochs: int = 1
     """passes over the logged attempts in partial mode"""
+    eval_trials: int = 0
+    """> 0: evaluate the retrained model against --model on this many fresh piles"""
+    eval_seed: int = 2000
+    """first fresh pile seed (the logged piles' seeds are refused)"""
+    eval_workers: int = 1
+    eval_out: Path | None = None
+    """folder of the two evaluation runs and compare.md (default: beside --out, eval/)"""
+    eval_start_run: Path | None = None
+    """an existing pile eval run of --model (agent svm) on those seeds to reuse/resume"""
+    eval_objects: str = "paper10"
+    eval_action_cap: int = 50
 
 
 def _log_files(paths) -> list[Path]:
@@ -96,7 +110,9 @@ def _agreement(model, X, Y) -> dict[str, float | None]:
     return out
 
 
-def main(args: RetrainArgs) -> dict:
+def main(args: RetrainArgs, session_factory=None) -> dict:
+    """Retrain (and with ``eval_trials``, evaluate; ``session_factory``: the evaluation's
+    sessions, default the simulator)."""
     from agents.svm import AffordanceSVM, load_model, save_model
 
     X, Y, meta = read_attempts(args.logs)
@@ -127,8 +143,38 @@ def main(args: RetrainArgs) -> dict:
     fmt = lambda v: "-" if v is None else f"{100 * v:.1f} %"  # noqa: E731
     for name in AFFORDANCES:
         rows.append(f"| {name} | {labelled[name]} | {fmt(before.get(name))} | {fmt(after[name])} |")
-    return {"out": str(path), "attempts": len(X), "before": before, "after": after,
-            "labelled": labelled, "markdown": "\n".join(rows) + f"\n\nmodel written to {path}"}
+    result = {"out": str(path), "attempts": len(X), "before": before, "after": after,
+              "labelled": labelled, "markdown": "\n".join(rows) + f"\n\nmodel written to {path}"}
+    if int(args.eval_trials) > 0:
+        result.update(evaluate_retrained(args, path, {m["seed"] for m in meta}, session_factory))
+        result["markdown"] += "\n\n" + result["eval"]["markdown"]
+    return result
+
+
+def evaluate_retrained(args: RetrainArgs, retrained: Path, logged_seeds: set,
+                       session_factory=None) -> dict:
+    """The closed loop: pile eval of ``svm`` with the start and the retrained model on the
+    same fresh piles, then :func:`eval.compare.main` of the two runs."""
+    from eval.compare import CompareArgs
+    from eval.compare import main as compare
+    from eval.evaluate import EvalArgs
+    from eval.evaluate import main as evaluate
+
+    seeds = set(range(int(args.eval_seed), int(args.eval_seed) + int(args.eval_trials)))
+    reused = sorted(seeds & {int(s) for s in logged_seeds if s is not None})
+    if reused:
+        raise ValueError(f"expected fresh evaluation piles, got seeds {reused[:10]} that are in "
+                         "the logs the model was retrained on: choose another --eval-seed")
+    out = Path(args.eval_out) if args.eval_out is not None else Path(args.out).parent / "eval"
+    runs = {"start": Path(args.eval_start_run) if args.eval_start_run is not None else out / "start",
+            "retrained": out / "retrained"}
+    for name, model in (("start", Path(args.model)), ("retrained", Path(retrained))):
+        evaluate(EvalArgs(agents="svm", trials=int(args.eval_trials), seed=int(args.eval_seed),
+                          objects=args.eval_objects, action_cap=int(args.eval_action_cap),
+                          workers=int(args.eval_workers), model=model, out=runs[name],
+                          progress=False), session_factory=session_factory)
+    cmp = compare(CompareArgs(runs=[runs["retrained"], runs["start"]], out=out))
+    return {"eval": cmp, "eval_runs": {k: str(v) for k, v in runs.items()}}
 
 
 if __name__ == "__main__":

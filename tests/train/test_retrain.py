@@ -61,3 +61,32 @@ def test_refit_needs_data_and_bad_logs_are_refused(tmp_path):
         read_attempts([bad])
     with pytest.raises(FileNotFoundError):
         read_attempts([tmp_path / "missing.jsonl"])
+
+
+def _seeded_log(path, seed, rows):
+    with open(path, "w") as fh:
+        for feats, action, status in rows:
+            fh.write(json.dumps({"kind": "attempt", "seed": seed, "features": list(map(float, feats)),
+                                 "action": action, "outcome": {"status": status, "action": action}}) + "\n")
+
+
+def test_closed_loop_evaluates_on_fresh_piles_only(tmp_path):
+    from eval.session import make_fake_session
+
+    rng = np.random.default_rng(1)
+    m = _model(tmp_path, rng)
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    _seeded_log(logs / "a.jsonl", 3, [(rng.normal(size=41), "grasp_p", "success"),
+                                      (rng.normal(size=41), "push", "execution_failure")])
+    args = RetrainArgs(logs=[logs], model=m, out=tmp_path / "r.json", eval_trials=2,
+                       eval_seed=2, eval_out=tmp_path / "ev")
+    with pytest.raises(ValueError, match="fresh evaluation piles"):
+        main(args, session_factory=make_fake_session)
+    args.eval_seed = 10
+    res = main(args, session_factory=make_fake_session)
+    assert res["eval"]["seeds"] == [10, 11]
+    labels = {(r["a"], r["b"]) for r in res["eval"]["paired"]}
+    assert labels == {("retrained/svm", "start/svm")}
+    assert (tmp_path / "ev" / "compare.md").is_file()
+    assert "Wilcoxon" in res["markdown"]
