@@ -265,7 +265,8 @@ def plot_learning_curve(series: dict[str, list[dict]], path: Path, window: int =
             ax.plot(x, y, ".", alpha=0.35, color=line.get_color())
         ax.set_xlabel("pile (in the order the learner met them)")
         ax.set_ylabel(label)
-        ax.set_title(f"{label}: running mean of {window} piles, 95 % band")
+        ax.set_title(f"running mean of {window} piles, 95 % band", fontsize=9)
+        ax.set_ylim(bottom=0, top=(100 if "%" in label else None))
         ax.grid(alpha=0.3)
     axes[0].legend(loc="lower right", fontsize=8)
     fig.tight_layout()
@@ -345,10 +346,12 @@ def main(args: LearnArgs, session_factory: Callable[[Any], Any] | None = None) -
         by = {n: {t["seed"]: pile_metrics(t, cap) for t in labelled if t["agent"] == n}
               for n in ("online", "fixed start", "fixed reference")}
         seeds = sorted(set.intersection(*(set(v) for v in by.values())))
-        for m in ("objects_in_bin", "actions_to_clear"):
-            gaps[m] = gap_closed([by["online"][s][m] for s in seeds],
-                                 [by["fixed start"][s][m] for s in seeds],
-                                 [by["fixed reference"][s][m] for s in seeds])
+        for m in ("objects_in_bin", "actions_to_clear", "grasp_success_pct"):
+            ok = [s for s in seeds if all(by[n][s][m] is not None for n in by)]
+            if ok:
+                gaps[m] = gap_closed([by["online"][s][m] for s in ok],
+                                     [by["fixed start"][s][m] for s in ok],
+                                     [by["fixed reference"][s][m] for s in ok])
     fig = plot_learning_curve(series, out / "learning_curve.png", int(args.window), cap)
     md = [f"# Learning curve: {args.agent} from `{args.start_model}` over {args.trials} piles "
           f"(seeds {args.seed}-{int(args.seed) + int(args.trials) - 1})", "",
