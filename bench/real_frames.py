@@ -17,7 +17,6 @@ inside one facet: touching objects of different colours merged), and the time.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -25,6 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from eval.rgbd import load_frames
 from pile_task.perception.facets import FacetConfig, segment_scene
 
 #: the pipeline before the support-plane choice and the colour cue
@@ -40,32 +40,6 @@ class RealFramesArgs:
     out: Path | None = None
     #: run the pipeline as before the support-plane choice and the colour cue
     before: bool = False
-
-
-def load_frames(folder: Path) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
-    """(name, depth_m, rgb, K) of every ``*-depth.png`` in ``folder``."""
-    folder = Path(folder)
-    params_path = folder / "camera_params.json"
-    if not params_path.is_file():
-        raise FileNotFoundError(f"expected camera intrinsics at {params_path}")
-    p = json.loads(params_path.read_text())
-    try:
-        K = np.array([[p["fx"], 0.0, p["x_offset"]], [0.0, p["fy"], p["y_offset"]], [0.0, 0.0, 1.0]])
-    except KeyError as err:
-        raise ValueError(f"{params_path}: expected fx, fy, x_offset, y_offset, missing {err}") from None
-    out = []
-    for dp in sorted(folder.glob("*-depth.png")):
-        name = dp.name[: -len("-depth.png")]
-        depth = cv2.imread(str(dp), cv2.IMREAD_UNCHANGED)
-        bgr = cv2.imread(str(folder / f"{name}-color.png"), cv2.IMREAD_COLOR)
-        if depth is None or depth.dtype != np.uint16 or depth.ndim != 2:
-            raise ValueError(f"{dp}: expected a uint16 depth PNG in millimetres")
-        if bgr is None or bgr.shape[:2] != depth.shape:
-            raise ValueError(f"{folder / (name + '-color.png')}: expected a colour image of the depth's size")
-        out.append((name, depth.astype(np.float32) / 1000.0, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), K))
-    if not out:
-        raise FileNotFoundError(f"no *-depth.png frames in {folder}")
-    return out
 
 
 def _mixed_colour(rgb: np.ndarray, mask: np.ndarray) -> bool:

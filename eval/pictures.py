@@ -20,6 +20,21 @@ _ACTION_COLOURS = {"grasp_p": (255, 60, 60), "grasp_s": (60, 200, 60), "push": (
                    "pull": (255, 200, 0)}
 
 
+def draw_zone_line(img: np.ndarray, frame, zone_radius_m: float, robot_base_world) -> np.ndarray:
+    """Draw the graspable-zone boundary (a circle on the table plane) into ``img``, in place."""
+    H, W = img.shape[:2]
+    base = np.asarray(robot_base_world, float)
+    a = np.linspace(-np.pi, np.pi, 721)
+    arc = np.stack([base[0] + zone_radius_m * np.cos(a), base[1] + zone_radius_m * np.sin(a),
+                    np.zeros_like(a)], 1)
+    uv, z = project_points(arc, frame.K, frame.cam2world)
+    ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
+    for p, q, g in zip(uv[:-1], uv[1:], ok[:-1] & ok[1:]):
+        if g:
+            cv2.line(img, tuple(int(v) for v in p), tuple(int(v) for v in q), (255, 255, 255), 2)
+    return img
+
+
 def draw_step(frame, cands: CandidateSet, facet_index: int, action: str, outcome: Outcome | None,
               zone_radius_m: float, robot_base_world, path) -> Path:
     """Write one step picture (RGB PNG) and return its path."""
@@ -32,16 +47,7 @@ def draw_step(frame, cands: CandidateSet, facet_index: int, action: str, outcome
     img = rgb.astype(np.float32)
     img[has] = 0.55 * img[has] + 0.45 * tint[has]
     img = img.astype(np.uint8)
-    # the graspable-zone boundary on the table plane
-    base = np.asarray(robot_base_world, float)
-    a = np.linspace(-np.pi, np.pi, 721)
-    arc = np.stack([base[0] + zone_radius_m * np.cos(a), base[1] + zone_radius_m * np.sin(a),
-                    np.zeros_like(a)], 1)
-    uv, z = project_points(arc, frame.K, frame.cam2world)
-    ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
-    for p, q, g in zip(uv[:-1], uv[1:], ok[:-1] & ok[1:]):
-        if g:
-            cv2.line(img, tuple(int(v) for v in p), tuple(int(v) for v in q), (255, 255, 255), 2)
+    draw_zone_line(img, frame, zone_radius_m, robot_base_world)
     f = cands.facets[facet_index]
     colour = _ACTION_COLOURS.get(action, (255, 255, 255))
     cnts, _ = cv2.findContours(f.mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)

@@ -224,6 +224,8 @@ COMMANDS: dict[str, Command] = {
                        "Paired differences (bootstrap CIs, Wilcoxon) across finished runs on the same piles."),
     "learn": Command("eval.learn:LearnArgs", "eval.learn:main",
                      "Learning curve: the online SVM from a weak start over a pile sequence, against fixed models."),
+    "operate": Command("eval.operate.server:OperateArgs", "eval.operate.server:main",
+                       "The human operator as a local web page (or --label FRAMES: label affordances)."),
     "label": Command("train.label:LabelArgs", "train.label:main",
                      "Self-label facets in simulation: the affordance dataset for train-svm."),
     "retrain": Command("train.retrain:RetrainArgs", "train.retrain:main",

@@ -53,7 +53,7 @@ if [ ! -f "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ] || [ scripts/setup.sh -n
     "$VENV/bin/pip" install -q "torch==2.13.0+cpu" \
       || "$VENV/bin/pip" install -q "torch==2.13.0"
   fi
-  "$VENV/bin/pip" install -q -e ".[test,ray]"
+  "$VENV/bin/pip" install -q -e ".[test,ray,operate]"
   touch "$STAMP"
 fi
 echo "setup: ok ($("$VENV/bin/python" -c 'import sys; print(sys.version.split()[0])'))"

@@ -1,0 +1,206 @@
+"""``pile operate``: the human operator (and labeller) as a local web page.
+
+FastAPI + uvicorn (``pip install -e .[operate]``). One page (``static/index.html``) for both
+modes; the JSON API it calls:
+
+* ``GET /api/state``: what the page shows (mode, status, frame id, facets, counts, row);
+* ``GET /api/frame.png[?depth=1]``: the current frame, facets tinted, outlined and numbered,
+  the graspable-zone line; ``GET /api/step.png``: the last attempt's step picture;
+* operate mode: ``POST /api/start`` (start or resume the next trial), ``POST /api/pick``
+  ``{frame_id, x, y}`` (the facet under a pixel), ``POST /api/act`` ``{frame_id, facet,
+  action}`` (execute; answers once the robot waits again or the trial ended);
+* label mode: ``POST /api/labels`` ``{frame_id, labels: {facet: {affordance: 0|1|null}}}``.
+
+Safety: the server binds to 127.0.0.1 unless ``--allow-remote`` is given with another
+``--host``; then a random token is made and every request must carry it (``?token=`` or the
+``X-Pile-Token`` header; the printed URL has it). A bad request (unknown facet or action,
+malformed body) is answered 400 or 422, a choice on a frame that is no longer shown 409, and
+nothing changes; a crashed simulator step is shown on the page and the next start builds a
+fresh simulator.
+"""
+
+from __future__ import annotations
+
+import secrets
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fastapi import Depends, FastAPI, HTTPException, Request
+from fastapi.responses import HTMLResponse, JSONResponse, Response
+from pydantic import BaseModel, ConfigDict
+
+from .core import OperateConfig, OperateError, OperatorSession, StaleFrame
+
+__all__ = ["OperateArgs", "create_app", "main", "make_session"]
+
+STATIC = Path(__file__).resolve().parent / "static"
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+
+
+@dataclass
+class OperateArgs:
+    """Arguments of ``pile operate``."""
+
+    out: Path = Path("results/operate")
+    """run folder (the pile eval format: config.json, trials.jsonl, attempts/human-*.jsonl)"""
+    seed: int = 0
+    """pile seed of trial 0 (the agents' Table III runs use 0)"""
+    trials: int = 1
+    objects: str = "paper10"
+    num_objects: int | None = None
+    layout: str = "paper"
+    action_cap: int = 50
+    stall_limit: int | None = None
+    """as the paper's runs: no stall rule"""
+    label: str | None = None
+    """labelling mode: frames to label (sim:2000-2004, or a folder of real RGB-D frames)"""
+    label_out: Path = Path("results/labels/human.jsonl")
+    """dataset file the labels go to (labelling mode)"""
+    host: str = "127.0.0.1"
+    port: int = 8765
+    allow_remote: bool = False
+    """needed to bind to another interface than loopback; a token is then required"""
+
+
+def make_session(args: OperateArgs, session_factory=None):
+    """The operate or label session the page drives."""
+    if args.label is not None:
+        from .labelling import LabelSession
+
+        return LabelSession(args.label, args.label_out, session_factory=session_factory,
+                            objects=args.objects, num_objects=args.num_objects, layout=args.layout)
+    cfg = OperateConfig(out=args.out, seed=args.seed, trials=args.trials, objects=args.objects,
+                        num_objects=args.num_objects, layout=args.layout,
+                        action_cap=args.action_cap, stall_limit=args.stall_limit)
+    return OperatorSession(cfg, session_factory)
+
+
+def check_host(host: str, allow_remote: bool) -> str | None:
+    """The token a server on ``host`` needs (None on loopback); refuses a remote host
+    without ``allow_remote``."""
+    if host in LOOPBACK:
+        return None
+    if not allow_remote:
+        raise ValueError(f"expected a loopback host ({', '.join(LOOPBACK)}), got {host!r}: "
+                         "serving on another interface needs --allow-remote (a token is then "
+                         "required in the URL)")
+    return secrets.token_urlsafe(16)
+
+
+class Act(BaseModel):
+    """Body of ``POST /api/act``."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+    frame_id: int
+    facet: int
+    action: str
+
+
+class Pick(BaseModel):
+    """Body of ``POST /api/pick`` (pixel coordinates of the frame image)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+    frame_id: int
+    x: int
+    y: int
+
+
+class Labels(BaseModel):
+    """Body of ``POST /api/labels``."""
+
+    model_config = ConfigDict(extra="forbid")
+    frame_id: int
+    labels: dict[str, dict[str, int | None]]
+
+
+def create_app(session: Any, token: str | None = None):
+    """The FastAPI app over an :class:`OperatorSession` or a :class:`LabelSession`."""
+    from .labelling import LabelSession
+
+    labelling = isinstance(session, LabelSession)
+    app = FastAPI(title="pile operate", docs_url=None, redoc_url=None, openapi_url=None)
+
+    def authorised(request: Request) -> None:
+        if token is None:
+            return
+        got = request.query_params.get("token") or request.headers.get("x-pile-token") or ""
+        if not secrets.compare_digest(got, token):
+            raise HTTPException(403, "expected the session token (?token=... in the URL)")
+
+    @app.exception_handler(StaleFrame)
+    async def _stale(request, exc):  # noqa: ANN001
+        return JSONResponse({"detail": str(exc)}, status_code=409)
+
+    @app.exception_handler(OperateError)
+    async def _bad(request, exc):  # noqa: ANN001
+        return JSONResponse({"detail": str(exc)}, status_code=400)
+
+    def _mode(want_label: bool) -> None:
+        if labelling != want_label:
+            raise HTTPException(404, f"not available in {'label' if labelling else 'operate'} mode")
+
+    @app.get("/", response_class=HTMLResponse, dependencies=[Depends(authorised)])
+    def page() -> str:
+        return (STATIC / "index.html").read_text(encoding="utf-8")
+
+    @app.get("/api/state", dependencies=[Depends(authorised)])
+    def state() -> dict:
+        return session.state()
+
+    @app.get("/api/frame.png", dependencies=[Depends(authorised)])
+    def frame(depth: int = 0) -> Response:
+        return Response(session.frame_image(depth=bool(depth)), media_type="image/png",
+                        headers={"Cache-Control": "no-store"})
+
+    @app.get("/api/step.png", dependencies=[Depends(authorised)])
+    def step() -> Response:
+        _mode(False)
+        return Response(session.step_image(), media_type="image/png",
+                        headers={"Cache-Control": "no-store"})
+
+    @app.post("/api/start", dependencies=[Depends(authorised)])
+    def start() -> dict:
+        _mode(False)
+        session.start()
+        return session.wait_ready()
+
+    @app.post("/api/pick", dependencies=[Depends(authorised)])
+    def pick(body: Pick) -> dict:
+        return {"facet": session.pick(body.frame_id, body.x, body.y)}
+
+    @app.post("/api/act", dependencies=[Depends(authorised)])
+    def act(body: Act) -> dict:
+        _mode(False)
+        session.act(body.frame_id, body.facet, body.action)
+        return session.wait_ready()
+
+    @app.post("/api/labels", dependencies=[Depends(authorised)])
+    def labels(body: Labels) -> dict:
+        _mode(True)
+        saved = session.save(body.frame_id, body.labels)
+        return {"saved": saved, "state": session.state()}
+
+    return app
+
+
+def main(args: OperateArgs, session_factory=None) -> dict:
+    """Serve the page until interrupted (Ctrl-C); prints its URL first. Returns what was done."""
+    import uvicorn
+
+    token = check_host(args.host, args.allow_remote)
+    session = make_session(args, session_factory)
+    app = create_app(session, token)
+    config = uvicorn.Config(app, host=args.host, port=int(args.port), log_level="warning")
+    server = uvicorn.Server(config)
+    url = f"http://{args.host}:{args.port}/" + (f"?token={token}" if token else "")
+    mode = "labelling " + str(args.label) if args.label else f"operating {args.trials} trial(s) from seed {args.seed}"
+    # A command's entry point (not library code): the URL must be seen before it blocks.
+    print(f"pile operate ({mode}): open {url}  (Ctrl-C stops; runs resume)", flush=True)
+    try:
+        server.run()
+    finally:
+        session.close()
+    if args.label:
+        return {"markdown": f"labels in {args.label_out}"}
+    return {"markdown": f"operated trials in {args.out} (trials.jsonl, attempts/human-*.jsonl)"}

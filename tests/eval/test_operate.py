@@ -1,0 +1,161 @@
+"""pile operate's API over the FakeSession: choices, refusals, resume, token, labelling."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("fastapi")
+from fastapi.testclient import TestClient  # noqa: E402
+
+from eval.logs import read_jsonl  # noqa: E402
+from eval.operate.core import OperateConfig, OperatorSession  # noqa: E402
+from eval.operate.server import check_host, create_app  # noqa: E402
+from eval.session import FakeSession  # noqa: E402
+
+
+def _fake(config):
+    return FakeSession(num_objects=3)
+
+
+def _session(tmp_path, **kw):
+    cfg = OperateConfig(out=tmp_path / "op", seed=5, trials=2, num_objects=3, action_cap=6, **kw)
+    return OperatorSession(cfg, _fake)
+
+
+@pytest.fixture()
+def client(tmp_path):
+    s = _session(tmp_path)
+    with TestClient(create_app(s)) as c:
+        c.session = s
+        yield c
+    s.close()
+
+
+def _start(c):
+    r = c.post("/api/start")
+    assert r.status_code == 200, r.text
+    st = r.json()
+    assert st["status"] == "waiting" and st["facets"], st
+    return st
+
+
+def test_a_choice_is_executed_and_logged_as_pile_eval_logs_it(client, tmp_path):
+    st = _start(client)
+    r = client.post("/api/act", json={"frame_id": st["frame_id"], "facet": 0, "action": "grasp_p"})
+    assert r.status_code == 200, r.text
+    after = r.json()
+    assert after["last"]["action"] == "grasp_p" and after["row"]["actions"] == 1
+    recs = [x for x in read_jsonl(tmp_path / "op/attempts/human-000.jsonl") if x["kind"] == "attempt"]
+    assert len(recs) == 1 and recs[0]["agent"] == "human" and recs[0]["seed"] == 5
+    assert json.loads((tmp_path / "op/config.json").read_text())["seed"] == 5
+
+
+@pytest.mark.parametrize("body, code, match", [
+    ({"facet": 99, "action": "push"}, 400, "facet index"),
+    ({"facet": 0, "action": "kick"}, 400, "expected an action"),
+    ({"facet": "zero", "action": "push"}, 422, ""),
+    ({"facet": 0}, 422, ""),
+    ({"facet": 0, "action": "push", "extra": 1}, 422, ""),
+])
+def test_bad_requests_get_a_4xx_and_change_nothing(client, tmp_path, body, code, match):
+    st = _start(client)
+    r = client.post("/api/act", json={"frame_id": st["frame_id"], **body})
+    assert r.status_code == code and match in r.text
+    again = client.get("/api/state").json()
+    assert again["status"] == "waiting" and again["frame_id"] == st["frame_id"]
+    assert again["row"] is None  # no attempt was made
+
+
+def test_a_stale_frame_is_refused_with_409(client):
+    st = _start(client)
+    r = client.post("/api/act", json={"frame_id": st["frame_id"] - 1, "facet": 0, "action": "push"})
+    assert r.status_code == 409 and "frame" in r.json()["detail"]
+    r = client.post("/api/pick", json={"frame_id": st["frame_id"], "x": 0, "y": 0})
+    assert r.status_code == 400 and "no facet" in r.json()["detail"]
+    r = client.post("/api/pick", json={"frame_id": st["frame_id"], "x": 3, "y": 3})
+    assert r.status_code == 200 and r.json()["facet"] == 0
+
+
+def test_an_interrupted_trial_resumes_by_replaying_its_log(tmp_path):
+    s = _session(tmp_path)
+    st = s.start()
+    st = s.wait_ready()
+    choices = []
+    for _ in range(2):
+        fi = len(st["facets"]) - 1
+        choices.append(fi)
+        s.act(st["frame_id"], fi, "pull")
+        st = s.wait_ready()
+    first = [r for r in read_jsonl(tmp_path / "op/attempts/human-000.jsonl") if r["kind"] == "attempt"]
+    s.close()  # the server stops mid-trial
+    s2 = _session(tmp_path)
+    s2.start()
+    st2 = s2.wait_ready()
+    assert st2["status"] == "waiting" and not st2["replaying"]
+    again = [r for r in read_jsonl(tmp_path / "op/attempts/human-000.jsonl") if r["kind"] == "attempt"]
+    strip = lambda rs: [{k: v for k, v in r.items() if k != "wall_s"} for r in rs]  # noqa: E731
+    assert strip(again) == strip(first)
+    assert st2["row"]["actions"] == 2
+    assert not (tmp_path / "op/attempts/human-000.jsonl.resume").exists()
+    s2.close()
+
+
+def test_a_crashed_step_is_reported_and_the_next_start_recovers(tmp_path):
+    class Crashing(FakeSession):
+        def execute(self, i, a):
+            raise RuntimeError("PhysX exploded")
+
+    sessions = []
+
+    def factory(cfg):
+        sessions.append(Crashing(num_objects=3) if not sessions else FakeSession(num_objects=3))
+        return sessions[-1]
+
+    s = OperatorSession(OperateConfig(out=tmp_path / "op", seed=1, num_objects=3), factory)
+    with TestClient(create_app(s)) as c:
+        st = c.post("/api/start").json()
+        st = c.post("/api/act", json={"frame_id": st["frame_id"], "facet": 0, "action": "push"}).json()
+        assert st["status"] == "error" and "PhysX exploded" in st["error"]
+        st = c.post("/api/start").json()  # a fresh simulator; the trial starts again
+        assert st["status"] == "waiting" and len(sessions) == 2
+    s.close()
+
+
+def test_a_finished_session_is_a_run_folder_pile_compare_reads(tmp_path):
+    from eval.compare import load_run
+
+    s = _session(tmp_path)
+    for _ in range(2):
+        s.start()
+        st = s.wait_ready()
+        while st["status"] == "waiting":
+            s.act(st["frame_id"], 0, "grasp_s")
+            st = s.wait_ready()
+        assert st["status"] == "finished"
+    cfg, trials = load_run(tmp_path / "op")
+    assert [t["agent"] for t in trials] == ["human", "human"] and cfg["action_cap"] == 6
+    assert "human" in (tmp_path / "op/table3.md").read_text()
+    s.close()
+
+
+def test_remote_hosts_need_the_flag_and_a_token(tmp_path):
+    assert check_host("127.0.0.1", False) is None
+    with pytest.raises(ValueError, match="--allow-remote"):
+        check_host("0.0.0.0", False)
+    token = check_host("0.0.0.0", True)
+    assert len(token) >= 16
+    s = _session(tmp_path)
+    with TestClient(create_app(s, token)) as c:
+        assert c.get("/api/state").status_code == 403
+        assert c.get("/api/state", params={"token": "wrong"}).status_code == 403
+        assert c.get("/api/state", params={"token": token}).status_code == 200
+        assert c.get("/", headers={"X-Pile-Token": token}).status_code == 200
+    s.close()
+
+
+def test_other_settings_in_the_same_folder_are_refused(tmp_path):
+    _session(tmp_path).close()
+    with pytest.raises(ValueError, match="other settings"):
+        OperatorSession(OperateConfig(out=tmp_path / "op", seed=9, trials=2), _fake)
