@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Idempotent set-up: CPU Vulkan driver (if needed), .venv, torch, the package.
+# Idempotent set-up: CPU Vulkan driver (if needed), Chromium (browser test), .venv, torch,
+# the package.
 # A second run takes seconds: each step is skipped when its stamp is newer than its inputs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -39,7 +40,26 @@ SRC
     mesa-vulkan-drivers libvulkan1 libegl1 libgl1
 }
 
+install_browser() {
+  # pile operate's end-to-end test drives a system Chromium through Playwright.
+  if command -v chromium >/dev/null || command -v chromium-browser >/dev/null \
+      || command -v google-chrome >/dev/null; then
+    return 0
+  fi
+  if command -v apt-get >/dev/null; then
+    echo "setup: installing Chromium (the browser test of pile operate)"
+    sudo_ env DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium \
+      || { sudo_ env DEBIAN_FRONTEND=noninteractive apt-get update -q \
+           && sudo_ env DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium; } \
+      || echo "setup: could not install Chromium: the browser test will skip" >&2
+  else
+    echo "setup: no Chromium found: install one (or .venv/bin/playwright install chromium)" \
+      "for the browser test of pile operate" >&2
+  fi
+}
+
 if ! have_gpu; then install_cpu_vulkan; fi
+install_browser
 
 if [ ! -x "$VENV/bin/python" ]; then
   echo "setup: creating $VENV"
