@@ -87,6 +87,10 @@ class HumanAgent(Agent):
         self.waiting.clear()
         if choice is None:
             raise _Stop()
+        if choice == "end":
+            # the operator ends the trial: an empty ranking stops the runner
+            # (stop_reason "no_ranked_actions") and the trial is scored as it stands
+            return []
         return [choice]
 
     def choose(self, facet_index: int, action: str) -> None:
@@ -94,6 +98,9 @@ class HumanAgent(Agent):
 
     def stop(self) -> None:
         self._choices.put(None)
+
+    def end(self) -> None:
+        self._choices.put("end")
 
     def observe(self, candidates, facet_index, action, outcome: Outcome) -> None:
         self.last = {"facet_index": int(facet_index), "action": action, **outcome.to_dict()}
@@ -341,6 +348,13 @@ class OperatorSession:
                 raise OperateError(f"expected a facet index in [0, {len(cands)}), got {facet_index!r}")
             st.agent.waiting.clear()
             st.agent.choose(int(facet_index), action)
+
+    def end_trial(self) -> None:
+        """End the current trial now (the operator gives up): it is scored as it stands."""
+        with self._lock:
+            st, _ = self._waiting()
+            st.agent.waiting.clear()
+            st.agent.end()
 
     def pick(self, frame_id: int, x: int, y: int) -> int:
         """The facet under pixel (x, y) of the current frame."""

@@ -175,6 +175,12 @@ def create_app(session: Any, token: str | None = None):
         session.act(body.frame_id, body.facet, body.action)
         return session.wait_ready()
 
+    @app.post("/api/end", dependencies=[Depends(authorised)])
+    def end() -> dict:
+        _mode(False)
+        session.end_trial()
+        return session.wait_ready()
+
     @app.post("/api/labels", dependencies=[Depends(authorised)])
     def labels(body: Labels) -> dict:
         _mode(True)

@@ -159,3 +159,12 @@ def test_other_settings_in_the_same_folder_are_refused(tmp_path):
     _session(tmp_path).close()
     with pytest.raises(ValueError, match="other settings"):
         OperatorSession(OperateConfig(out=tmp_path / "op", seed=9, trials=2), _fake)
+
+
+def test_the_operator_can_end_a_trial_and_it_is_scored(client, tmp_path):
+    st = _start(client)
+    client.post("/api/act", json={"frame_id": st["frame_id"], "facet": 0, "action": "pull"})
+    st = client.post("/api/end").json()
+    assert st["status"] == "finished" and st["row"]["stop_reason"] == "no_ranked_actions"
+    assert st["row"]["actions"] == 1
+    assert client.post("/api/end").status_code == 409  # nothing waits any more
