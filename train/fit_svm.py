@@ -58,6 +58,9 @@ class TrainSVMArgs:
         the held-out folds), instead of using ``C``. 0 (default) uses ``C``.
     C_grid : tuple of float
         The candidate values of C for ``cv_folds``.
+    extra_data : tuple of Path
+        More labelled datasets to train on beside ``data`` (e.g. human labels from ``pile
+        operate --label`` mixed with the self-made ones); their facets join the split.
     scenes : int or None
         Use only the facets of the first ``scenes`` scenes of the dataset (lowest scene
         seeds): a deliberately weak start for the online learner (``pile learn``).
@@ -73,6 +76,7 @@ class TrainSVMArgs:
     balanced: bool = False
     cv_folds: int = 0
     C_grid: tuple[float, ...] = (0.001, 0.01, 0.1, 1.0, 10.0)
+    extra_data: tuple[Path, ...] = ()
     scenes: int | None = None
 
 
@@ -309,6 +313,10 @@ def main(args: TrainSVMArgs) -> dict:
         raise ValueError(f"expected labelled facets in {data}, got none (no complete scene)")
     if args.scenes is not None:
         X, Y, meta = first_scenes(X, Y, meta, args.scenes)
+    for extra in args.extra_data:
+        Xe, Ye, me = load_dataset(Path(extra))
+        X, Y = np.vstack([X, Xe]), np.vstack([Y, Ye])
+        meta = meta + [{**m, "dataset": str(extra)} for m in me]
     train, test, desc = split_indices(Y, args.test_size, args.train_size, args.seed)
     class_weight = "balanced" if args.balanced else None
     C, cv_scores = args.C, None
@@ -321,9 +329,13 @@ def main(args: TrainSVMArgs) -> dict:
         "dataset": str(data),
         "dataset_sha256": hashlib.sha256(data.read_bytes()).hexdigest(),
         "n_facets": int(len(X)),
-        "n_scenes": len({m["scene_seed"] for m in meta}),
+        "n_scenes": len({(m.get("dataset"), m["scene_seed"]) for m in meta}),
+        "extra_data": [{"path": str(p), "sha256": hashlib.sha256(Path(p).read_bytes()).hexdigest()}
+                       for p in args.extra_data],
         "split": split,
-        "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(args).items()},
+        "args": {k: (str(v) if isinstance(v, Path) else
+                     [str(x) for x in v] if isinstance(v, tuple) and v and isinstance(v[0], Path)
+                     else v) for k, v in asdict(args).items()},
         "per_class": model.training_summary_["per_class"],
         "notes": dict(model.notes_),
         "table2": rows,

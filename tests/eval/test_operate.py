@@ -168,3 +168,63 @@ def test_the_operator_can_end_a_trial_and_it_is_scored(client, tmp_path):
     assert st["status"] == "finished" and st["row"]["stop_reason"] == "no_ranked_actions"
     assert st["row"]["actions"] == 1
     assert client.post("/api/end").status_code == 409  # nothing waits any more
+
+
+def _real_folder(tmp_path):
+    """A frame in the real-RGB-D format: a 10 cm box on a table 1 m below the camera."""
+    import cv2
+    import numpy as np
+
+    H, W, f = 240, 320, 300.0
+    depth = np.full((H, W), 1.0, np.float32)
+    depth[90:150, 120:200] = 0.9
+    folder = tmp_path / "real"
+    folder.mkdir(parents=True)
+    cv2.imwrite(str(folder / "000000-depth.png"), (depth * 1000).astype(np.uint16))
+    bgr = np.full((H, W, 3), 180, np.uint8)
+    bgr[90:150, 120:200] = (40, 40, 200)
+    cv2.imwrite(str(folder / "000000-color.png"), bgr)
+    (folder / "camera_params.json").write_text(json.dumps(
+        {"fx": f, "fy": f, "x_offset": W / 2, "y_offset": H / 2}))
+    return folder
+
+
+def test_label_a_real_frame_into_the_dataset_format(tmp_path):
+    from eval.operate.labelling import REAL_SEED0, LabelSession
+    from train.dataset import load_dataset
+
+    s = LabelSession(str(_real_folder(tmp_path)), tmp_path / "human.jsonl")
+    with TestClient(create_app(s)) as c:
+        st = c.get("/api/state").json()
+        assert st["mode"] == "label" and st["facets"] and st["scene_seed"] == REAL_SEED0
+        assert c.get("/api/frame.png").headers["content-type"] == "image/png"
+        bad = c.post("/api/labels", json={"frame_id": st["frame_id"], "labels": {"0": {"kick": 1}}})
+        assert bad.status_code == 400
+        stale = c.post("/api/labels", json={"frame_id": st["frame_id"] + 1, "labels": {}})
+        assert stale.status_code == 409
+        r = c.post("/api/labels", json={"frame_id": st["frame_id"], "labels": {
+            "0": {"actionable": 1, "push": 0, "pull": 0, "grasp_p": 1, "grasp_s": 0}}})
+        assert r.status_code == 200 and r.json()["state"]["status"] == "finished"
+        assert c.post("/api/act", json={"frame_id": 1, "facet": 0, "action": "push"}).status_code == 404
+    s.close()
+    X, Y, meta = load_dataset(tmp_path / "human.jsonl")
+    assert Y[0].tolist() == [1, 0, 0, 1, 0] and np_finite(X)
+    # a second session on the same file resumes: the labelled frame is not offered again
+    s2 = LabelSession(str(_real_folder(tmp_path / "again")), tmp_path / "human.jsonl")
+    assert s2.state()["status"] == "finished"
+    s2.close()
+
+
+def np_finite(X):
+    import numpy as np
+
+    return bool(np.isfinite(X).all()) and X.shape[1] == 41
+
+
+def test_frame_specs():
+    from eval.operate.labelling import parse_frames
+
+    assert [s for s, _, _ in parse_frames("sim:3-5,9")] == [3, 4, 5, 9]
+    for bad in ("sim:", "sim:5-3", "sim:x"):
+        with pytest.raises(ValueError, match="sim:"):
+            parse_frames(bad)

@@ -210,3 +210,19 @@ def test_cross_validated_C(tmp_path):
     assert model.C in (0.01, 1.0) and model.training_summary_["C"] == model.C
     assert set(model.training_summary_["cv_rate_by_C"]) == {"0.01", "1.0"}
     assert "cross-validation on the training split" in result["markdown"]
+
+
+def test_extra_data_mixes_datasets_and_scenes_takes_the_first(tmp_path):
+    X, Y = synthetic(300)
+    self_made = write_dataset(tmp_path / "self.jsonl", X[:200], Y[:200])
+    human = write_dataset(tmp_path / "human.jsonl", X[200:], Y[200:])
+    res = main(TrainSVMArgs(data=self_made, out=tmp_path / "m.json", extra_data=(human,),
+                            test_size=0.2))
+    t = load_model(tmp_path / "m.json").training_summary_
+    assert t["n_facets"] == 300 and t["n_scenes"] == 30  # scene seeds repeat across files
+    assert t["extra_data"][0]["path"] == str(human) and len(t["extra_data"][0]["sha256"]) == 64
+    assert res["split"]["n_total"] == 300
+    main(TrainSVMArgs(data=self_made, out=tmp_path / "w.json", scenes=3, test_size=0.2))
+    assert load_model(tmp_path / "w.json").training_summary_["n_facets"] == 30
+    with pytest.raises(ValueError, match="scenes <= 20"):
+        main(TrainSVMArgs(data=self_made, out=tmp_path / "x.json", scenes=21))
