@@ -114,6 +114,11 @@ class TrialResult:
         One of :data:`STOP_REASONS`, or ``"incomplete"`` for a log without its end record.
     wall_s : float
         Wall-clock time of the episode, s.
+    pile_fingerprint, frame_fingerprint : str or None
+        Fingerprints of the settled pile (object poses, 0.1 mm) and of the first depth
+        frame (mm), when the session gives them: equal digits on two machines mean the same
+        pile and the same first frame; different ones say which machine-dependent step
+        changed a result.
     start_beyond_line : int or None
         Objects whose centre lay beyond the graspable zone's outer radius (the white line)
         when the episode started; ``None`` when the session does not say (and in records
@@ -150,6 +155,8 @@ class TrialResult:
     stop_reason: str
     wall_s: float
     start_beyond_line: int | None = None
+    pile_fingerprint: str | None = None
+    frame_fingerprint: str | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -178,6 +185,12 @@ def _start_beyond_line(session: Any) -> int | None:
     fn = getattr(session, "start_beyond_line", None)
     value = fn() if callable(fn) else getattr(getattr(session, "u", None), "start_beyond_line", None)
     return None if value is None else int(value)
+
+
+def _fingerprint(session: Any, name: str) -> str | None:
+    """The session's ``name()`` fingerprint (the simulator's); None when it has none."""
+    fn = getattr(session, name, None)
+    return str(fn()) if callable(fn) else None
 
 
 def _check_ranking(ranked: Any, n: int, agent_name: str) -> list[tuple[int, str]]:
@@ -284,6 +297,8 @@ def run_episode(
     counts = _check_counts(session.counts())
     counts_start = dict(counts)
     beyond_start = _start_beyond_line(session)
+    pile_fp = _fingerprint(session, "pile_fingerprint")
+    frame_fp: str | None = None
     records: list[dict] = []
 
     def emit(rec: dict) -> None:
@@ -297,6 +312,8 @@ def run_episode(
     stop: str | None = "cleared" if counts["on_table"] == 0 else None
     while stop is None:
         cands: CandidateSet = session.observe()
+        if step == 0:
+            frame_fp = _fingerprint(session, "frame_fingerprint")
         if len(cands) == 0:
             stop = "no_facets"
             break
@@ -359,6 +376,8 @@ def run_episode(
         "interactions": step,
         "counts_start": counts_start,
         "start_beyond_line": beyond_start,
+        "pile_fingerprint": pile_fp,
+        "frame_fingerprint": frame_fp,
         "counts": counts,
         "action_cap": config.action_cap,
         "stall_limit": stall_limit,

@@ -145,6 +145,9 @@ def trial_stats(records: Iterable[Mapping[str, Any]]) -> dict:
         # written by the runner since pile layouts exist; older logs have none
         "start_beyond_line": None if end is None or end.get("start_beyond_line") is None
         else int(end["start_beyond_line"]),
+        # what depends on the machine: the settled pile and the first depth frame
+        "pile_fingerprint": None if end is None else end.get("pile_fingerprint"),
+        "frame_fingerprint": None if end is None else end.get("frame_fingerprint"),
     }
 
 

@@ -24,6 +24,8 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+import os
+import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,8 +71,59 @@ class InfoArgs:
 
 
 #: Distributions whose versions ``pile info`` prints.
-INFO_PACKAGES = ("pile-task", "mani-skill", "sapien", "torch", "numpy", "mplib", "gymnasium",
-                 "opencv-python", "opencv-python-headless")
+INFO_PACKAGES = ("pile-task", "mani-skill", "sapien", "torch", "numpy", "scipy", "scikit-learn",
+                 "mplib", "gymnasium", "stable-baselines3", "sb3-contrib", "opencv-python",
+                 "opencv-python-headless", "coacd", "trimesh")
+
+
+def machine_facts() -> dict[str, str]:
+    """What about this machine can change a result for the same seed: the CPU (PhysX and
+    numpy take other float paths on other instruction sets), the BLAS numpy uses and its
+    thread count, the Vulkan driver that renders the depth frames, the OS and libc."""
+    import platform
+
+    facts = {"cpu": platform.processor() or platform.machine()}
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    facts["cpu"] = line.split(":", 1)[1].strip()
+                    break
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            flags = next((ln.split(":", 1)[1].split() for ln in f if ln.startswith("flags")), [])
+        facts["cpu vector extensions"] = " ".join(x for x in ("sse4_2", "avx", "avx2", "fma",
+                                                             "avx512f") if x in flags) or "-"
+    except OSError:
+        pass
+    facts["cores"] = str(os.cpu_count())
+    facts["os"] = f"{platform.system()} {platform.release()}"
+    facts["libc"] = " ".join(platform.libc_ver()) or "-"
+    try:
+        from threadpoolctl import threadpool_info
+
+        facts["BLAS"] = ", ".join(f"{d.get('internal_api')} {d.get('version')} "
+                                  f"({d.get('num_threads')} thread(s), {d.get('architecture')})"
+                                  for d in threadpool_info() if d.get("user_api") == "blas") or "-"
+    except ImportError:
+        facts["BLAS"] = "unknown (threadpoolctl missing)"
+    try:
+        out = subprocess.run(["vulkaninfo", "--summary"], capture_output=True, text=True,
+                             timeout=20).stdout
+        drv = [ln.split("=", 1)[1].strip() for ln in out.splitlines()
+               if ln.strip().startswith(("driverName", "driverInfo", "deviceName"))]
+        facts["Vulkan driver"] = "; ".join(drv) or "-"
+    except (OSError, subprocess.SubprocessError):
+        facts["Vulkan driver"] = _dpkg_version("mesa-vulkan-drivers")
+    return facts
+
+
+def _dpkg_version(pkg: str) -> str:
+    try:
+        out = subprocess.run(["dpkg-query", "-W", "-f=${Version}", pkg], capture_output=True,
+                             text=True, timeout=10)
+        return f"{pkg} {out.stdout.strip()}" if out.returncode == 0 else "-"
+    except (OSError, subprocess.SubprocessError):
+        return "-"
 
 
 def _version(dist: str) -> str:
@@ -115,6 +168,8 @@ def info(args: InfoArgs) -> str:
     lines += [f"- {d}: {_version(d)}" for d in INFO_PACKAGES]
     lines.append(f"- python: {sys.version.split()[0]}")
     rd = render_device_report()
+    lines += ["", "## This machine (what can change a result for the same seed)", ""]
+    lines += [f"- {k}: {v}" for k, v in machine_facts().items()]
     lines += ["", "## Rendering", "",
               f"- render device: {rd['device']}",
               f"- Vulkan devices SAPIEN accepts: {', '.join(rd['vulkan_supported']) or 'none'}"

@@ -565,6 +565,16 @@ class SimSession:
         self.timings["execute"].append(time.perf_counter() - t0)
         return out
 
+    def pile_fingerprint(self) -> str:
+        """Fingerprint of the settled pile (:meth:`PileClearEnv.pile_fingerprint`)."""
+        return self.u.pile_fingerprint()
+
+    def frame_fingerprint(self) -> str | None:
+        """Fingerprint of the last perceived depth frame (mm), None before the first."""
+        from pile_task.types import depth_fingerprint
+
+        return None if self._frame is None else depth_fingerprint(self._frame.depth_m)
+
     def counts(self) -> dict:
         c = self.u.counts()
         return {k: int(c[k]) for k in ("in_bin", "on_table", "on_floor", "total")}

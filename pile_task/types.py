@@ -216,3 +216,26 @@ class Outcome:
             "failure": str(self.failure),
             "launch_deviation_deg": float(self.launch_deviation_deg),
         }
+
+
+def pose_fingerprint(poses: np.ndarray) -> str:
+    """16 hex digits of a SHA-256 of (n, 7) poses ``[x, y, z, qw, qx, qy, qz]``: positions
+    rounded to 0.1 mm, quaternions (sign fixed: first nonzero component positive) to 1e-4."""
+    import hashlib
+
+    P = np.asarray(poses, dtype=np.float64).reshape(-1, 7)
+    q = P[:, 3:].copy()
+    first = np.array([row[np.flatnonzero(np.abs(row) > 1e-9)[0]] if np.any(np.abs(row) > 1e-9)
+                      else 1.0 for row in q])
+    q *= np.sign(first)[:, None]
+    r = np.concatenate([np.round(P[:, :3] * 1e4), np.round(q * 1e4)], axis=1).astype(np.int64)
+    return hashlib.sha256(r.tobytes()).hexdigest()[:16]
+
+
+def depth_fingerprint(depth_m: np.ndarray) -> str:
+    """16 hex digits of a SHA-256 of a depth image rounded to whole millimetres."""
+    import hashlib
+
+    d = np.asarray(depth_m, dtype=np.float64)
+    mm = np.where(np.isfinite(d), np.round(d * 1000.0), -1).astype(np.int32)
+    return hashlib.sha256(np.ascontiguousarray(mm).tobytes() + str(mm.shape).encode()).hexdigest()[:16]

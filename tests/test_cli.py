@@ -37,6 +37,8 @@ def test_info_prints_env_robot_and_versions() -> None:
     for dist in ("mani-skill", "sapien", "torch", "numpy", "mplib"):
         assert f"- {dist}:" in out
     assert "render device:" in out and "graspable zone" in out
+    for fact in ("- cpu:", "- BLAS:", "- Vulkan driver:", "- libc:"):
+        assert fact in out  # the machine facts that can change a result
 
 
 def test_unknown_subcommand_fails() -> None:

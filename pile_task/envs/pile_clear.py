@@ -22,6 +22,7 @@ from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
 from pile_task.objects import build_actor, load_object_set
 from pile_task.robot.kinematics import graspable_radii_cached
+from pile_task.types import pose_fingerprint
 from pile_task.robot.wam_bhand import WamBHand  # noqa: F401  (registers the agent)
 from pile_task.types import Frame
 
@@ -377,6 +378,13 @@ class PileClearEnv(BaseEnv):
         """(n, 3) world positions of the objects' frames."""
         # The SAPIEN entities directly: ManiSkill's batched Pose costs more than the physics.
         return np.array([o._objs[0].pose.p for o in self.objs], dtype=np.float64)
+
+    def pile_fingerprint(self) -> str:
+        """16 hex digits of a SHA-256 of the objects' poses, positions rounded to 0.1 mm and
+        unit quaternions (sign fixed) to 1e-4: two machines that settled the same pile give
+        the same digits; a pile that settled otherwise (another CPU's float path) does not."""
+        return pose_fingerprint(np.array([np.concatenate([o._objs[0].pose.p, o._objs[0].pose.q])
+                                          for o in self.objs], dtype=np.float64))
 
     def object_speeds(self) -> np.ndarray:
         """(n,) linear speeds of the objects, m/s."""

@@ -58,6 +58,7 @@ def test_trial_stats_hand_computed() -> None:
         "objects_in_bin": 3, "objects_dropped": 1, "objects_on_table": 0, "objects_total": 4,
         "interactions": 7, "stop_reason": "cleared", "wall_s": 12.5,
         "start_beyond_line": None,  # an end record written before the field existed
+        "pile_fingerprint": None, "frame_fingerprint": None,  # the same
     }
     assert row == pytest.approx(expected)
     # the row is exactly a TrialResult
