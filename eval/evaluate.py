@@ -385,13 +385,14 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
     trials = sorted((done[u] for u in units), key=lambda r: (order[r["agent"]], r["trial"]))
     _write_sorted(trials_path, done, order)
     summary = summarize(trials)
-    paired = paired_report(with_repeats(trials, out / "attempts"), int(args.action_cap))
+    counted = with_repeats(trials, out / "attempts")
+    paired = paired_report(counted, int(args.action_cap))
     for agent, stats in summary.items():
         stats["action_cap"] = int(args.action_cap)
         stats["intervals"] = paired["intervals"][agent]
         stats["paired"] = [r for r in paired["paired"] if r["a"] == agent]
     write_summary(summary, out / "summary.json")
-    write_table3(trials, out / "table3.md")
+    write_table3(counted, out / "table3.md")
     plot_fig6(summary, out / "fig6.png")
     plot_fig7(summary, out / "fig7.png")
     (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")

@@ -327,6 +327,9 @@ def main(args: LearnArgs, session_factory: Callable[[Any], Any] | None = None) -
             evaluate(_eval_args(args, model, out / name, 1), session_factory=session_factory)
 
     series = {f"{args.agent} (online, from start)": with_repeats(online_trials, out / "online" / "attempts")}
+    from .report import write_table3
+
+    write_table3(next(iter(series.values())), out / "online" / "table3.md")
     labelled = [{**t, "agent": "online"} for t in series[next(iter(series))]]
     names = {"fixed-start": "fixed start", "fixed-reference": "fixed reference"}
     for name, _ in fixed:

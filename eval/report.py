@@ -88,13 +88,18 @@ def _mean(values: Iterable[Any]) -> float | None:
 def table3_markdown(trials: Iterable[Mapping[str, Any]]) -> str:
     """Table III as Markdown: one block per agent (first-appearance order), trials sorted.
 
-    Each block has one row per trial and a final ``mean`` row (means over trials where a
+    Each block has one row per trial (and a ``repeats`` column, the repeated identical
+    failures of the pile, when the trials carry ``repeat_failures``) and a final ``mean`` row (means over trials where a
     value is defined; ``cleared`` as cleared / trials). ``-`` marks an undefined percentage
     (no action, or no failure).
     """
+    trials = list(trials)
+    # repeated identical failures per pile (eval.paired.repeated_failures), when counted
+    repeats = any(t.get("repeat_failures") is not None for t in trials)
+    columns = TABLE3_COLUMNS + (("repeats",) if repeats else ())
     lines = ["# Table III: per-trial results", ""]
-    header = "| " + " | ".join(TABLE3_COLUMNS) + " |"
-    rule = "|" + "|".join("---:" for _ in TABLE3_COLUMNS) + "|"
+    header = "| " + " | ".join(columns) + " |"
+    rule = "|" + "|".join("---:" for _ in columns) + "|"
     for agent, rows in _group(trials).items():
         label = PAPER_RESULTS.get(agent, {}).get("label")
         lines += [f"## {agent}" + (f" (paper: {label})" if label else ""), "", header, rule]
@@ -102,6 +107,8 @@ def table3_markdown(trials: Iterable[Mapping[str, Any]]) -> str:
             cells = [r["trial"], r["actions"], r["pct_GP"], r["pct_GS"], r["pct_PU"],
                      r["pct_PL"], r["failures"], r["pct_EF"], r["pct_PF"], bool(r["cleared"]),
                      r["objects_in_bin"], r["objects_dropped"]]
+            if repeats:
+                cells.append(r.get("repeat_failures"))
             lines.append("| " + " | ".join(_fmt(c) for c in cells) + " |")
         cols = ("actions", "pct_GP", "pct_GS", "pct_PU", "pct_PL", "failures", "pct_EF",
                 "pct_PF")
@@ -110,6 +117,8 @@ def table3_markdown(trials: Iterable[Mapping[str, Any]]) -> str:
         cells = (["mean"] + [_fmt(m, 1) for m in means] + [f"{n_clear}/{len(rows)}"]
                  + [_fmt(_mean(r[c] for r in rows), 1) for c in ("objects_in_bin",
                                                                  "objects_dropped")])
+        if repeats:
+            cells.append(_fmt(_mean(r.get("repeat_failures") for r in rows), 1))
         lines += ["| " + " | ".join(cells) + " |", ""]
     return "\n".join(lines)
 
