@@ -67,7 +67,13 @@ def trial_stats(records: Iterable[Mapping[str, Any]]) -> dict:
         raise ValueError("expected at least one attempt or episode_end record, got none")
     if len(ends) > 1:
         raise ValueError(f"expected at most one episode_end record, got {len(ends)}")
-    labels = {(r.get("agent"), r.get("seed"), r.get("trial")) for r in attempts + ends}
+    for i, r in enumerate(attempts + ends):
+        a, sd, t = r.get("agent"), r.get("seed"), r.get("trial")
+        if not isinstance(a, str) or isinstance(sd, bool) or not isinstance(sd, int) \
+                or isinstance(t, bool) or not isinstance(t, int):
+            raise ValueError(f"expected records with a str agent and int seed and trial, got "
+                             f"agent {a!r}, seed {sd!r}, trial {t!r} in record {i}")
+    labels = {(r["agent"], r["seed"], r["trial"]) for r in attempts + ends}
     if len(labels) != 1:
         raise ValueError(f"expected the records of one trial, got (agent, seed, trial) {labels}")
     agent, seed, trial = labels.pop()

@@ -13,6 +13,7 @@ the scale and the CoACD parameters, so later loads skip the decomposition.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import re
 import tomllib
@@ -25,6 +26,8 @@ import trimesh
 
 from .cache import resolve_cache_dir, sha256_hex, write_atomic, write_mesh
 from .spec import MASS_RANGE_KG, USER_EXTENT_RANGE_M, ObjectSpec, as_color
+
+log = logging.getLogger(__name__)
 
 #: File suffixes read as meshes (lower case).
 MESH_SUFFIXES: tuple[str, ...] = (".obj", ".stl", ".ply", ".glb")
@@ -297,7 +300,15 @@ def load_mesh_file(path: Path, options: MeshOptions, cache_dir: Path,
         raise ValueError(f"{path}: mesh has zero volume (flat or degenerate; largest extent {largest:.4g} m, "
                          f"hull volume {hull_volume:.3g} m^3); a collision shape needs thickness")
 
-    if mesh.is_convex:
+    if not mesh.is_watertight:
+        # CoACD on an open or non-manifold mesh can take minutes (130 s for a box without
+        # its lid): close small holes first; what stays open gets its convex hull.
+        mesh = mesh.copy()
+        trimesh.repair.fill_holes(mesh)
+    if mesh.is_convex or not mesh.is_watertight:
+        if not mesh.is_watertight:
+            log.warning("%s: the mesh is not watertight (open or non-manifold) even after "
+                        "filling holes: its collision shape is its convex hull", path)
         parts = [hull]
         part_files = [write_mesh(hull, cache_dir, "mesh")]
     else:
