@@ -69,7 +69,44 @@ def main(args: DemoArgs) -> dict:
            f"({time.perf_counter() - t0:.0f} s)\n"
            f"video: {videos[-1] if videos else '(off)'}\nstep pictures: {out / 'steps'} "
            f"({len(pictures.paths)} files)\nattempt log: {log_path}")
+    md += "\n" + beside_readme(args, rec)
     return {"trial": rec, "video": str(videos[-1]) if videos else None, "markdown": md}
+
+
+#: What the README's demo printed (assets/demo_expected.json), for the default arguments.
+EXPECTED = Path(__file__).resolve().parents[1] / "assets" / "demo_expected.json"
+
+
+def beside_readme(args: DemoArgs, rec: dict, expected_path: Path = EXPECTED) -> str:
+    """This run's numbers beside the README's, and which machine-dependent step differs."""
+    try:
+        exp = json.loads(Path(expected_path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return "README numbers: not found"
+    mine = {"agent": args.agent, "seed": int(args.seed), "objects": args.objects,
+            "num_objects": args.num_objects, "layout": args.layout,
+            "action_cap": int(args.action_cap), "model": None if args.model is None else str(args.model)}
+    if mine != exp.get("args"):
+        return "README numbers: for the default arguments only"
+    line = (f"README (on {exp['machine']}): {exp['objects_in_bin']}/{exp['objects_total']} "
+            f"after {exp['actions']} actions ({exp['stop_reason']}); this run: "
+            f"{rec['objects_in_bin']}/{rec['objects_total']} after {rec['actions']} "
+            f"({rec['stop_reason']}).")
+    same_pile = rec.get("pile_fingerprint") == exp.get("pile_fingerprint")
+    same_frame = rec.get("frame_fingerprint") == exp.get("frame_fingerprint")
+    if not same_pile:
+        line += (" The settled pile differs (pile fingerprint "
+                 f"{rec.get('pile_fingerprint')} against {exp.get('pile_fingerprint')}): this "
+                 "CPU's float path (PhysX, numpy's BLAS) settled the drop otherwise, so other "
+                 "numbers are expected from here on.")
+    elif not same_frame:
+        line += (" The same settled pile, but another first depth frame (fingerprint "
+                 f"{rec.get('frame_fingerprint')} against {exp.get('frame_fingerprint')}): "
+                 "the renderer (Vulkan driver) differs, so perception and everything after it "
+                 "may.")
+    else:
+        line += " The same settled pile and the same first frame as the README's machine."
+    return line
 
 
 if __name__ == "__main__":

@@ -51,3 +51,19 @@ def test_draw_step_writes_a_picture(tmp_path):
     img = cv2.imread(str(p))
     assert img.shape == (H, W, 3)
     assert (img != 128).any()
+
+
+def test_demo_prints_its_numbers_beside_the_readmes():
+    import json as _json
+
+    from eval.demo import EXPECTED, DemoArgs, beside_readme
+
+    exp = _json.loads(EXPECTED.read_text())
+    rec = {"objects_in_bin": 5, "objects_total": 10, "actions": 20, "stop_reason": "cleared",
+           "pile_fingerprint": exp["pile_fingerprint"], "frame_fingerprint": exp["frame_fingerprint"]}
+    same = beside_readme(DemoArgs(), rec)
+    assert f"{exp['objects_in_bin']}/10 after {exp['actions']}" in same and "5/10 after 20" in same
+    assert "same settled pile and the same first frame" in same
+    assert "settled the drop otherwise" in beside_readme(DemoArgs(), {**rec, "pile_fingerprint": "0"})
+    assert "renderer" in beside_readme(DemoArgs(), {**rec, "frame_fingerprint": "0"})
+    assert "default arguments only" in beside_readme(DemoArgs(seed=4), rec)
