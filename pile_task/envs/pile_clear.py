@@ -278,6 +278,20 @@ class PileClearEnv(BaseEnv):
                     self._lay_down_safely(i, rng)
                     self.pile_fallbacks += 1
                 self.settle_steps += self._settle(max_s=3.0)
+        if not self._at_rest():
+            # A ball or a can may still roll when the rounds are spent (3 piles in 1000 of
+            # paper10, pile soak): give it time, then stop what still creeps (PhysX has no
+            # rolling resistance) and lay down anything that rolled where it may not be.
+            self.settle_steps += self._settle(max_s=5.0)
+            if not self._at_rest():
+                for o in self.objs:
+                    o.set_linear_velocity(torch.zeros(1, 3))
+                    o.set_angular_velocity(torch.zeros(1, 3))
+                self.settle_steps += self._settle(max_s=1.0)
+            if pl.settle_rule != "table":
+                for i in self._misplaced():
+                    self._lay_down_safely(i, rng)
+                    self.pile_fallbacks += 1
         self._check_sane()
         self._initial_positions = self.object_positions()
         self.start_beyond_line = self.objects_beyond_line()
@@ -350,6 +364,12 @@ class PileClearEnv(BaseEnv):
         if xy is not None and within_m is not None:
             on &= np.linalg.norm(p[:, :2] - np.asarray(xy)[None], axis=1) <= within_m
         return float(p[on, 2].max()) if on.any() else 0.0
+
+    def _at_rest(self, lin_tol: float = 0.01, ang_tol: float = 0.1) -> bool:
+        """Every object slower than ``lin_tol`` m/s and turning slower than ``ang_tol`` rad/s."""
+        v = float(self.object_speeds().max())
+        w = max(float(np.linalg.norm(o._bodies[0].angular_velocity)) for o in self.objs)
+        return v < lin_tol and w < ang_tol
 
     def _settle(self, lin_tol: float = 0.01, ang_tol: float = 0.1, max_s: float | None = None) -> int:
         """Step physics until every object is at rest (or ``max_s``, default ``settle_max_s``);

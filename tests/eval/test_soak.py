@@ -51,3 +51,12 @@ def test_the_comparison_sees_a_lost_attempt_line(tmp_path):
     (tmp_path / "b/attempts/x-000.jsonl").write_text('{"n": 1}\n')
     res = compare_eval_runs(tmp_path / "a", tmp_path / "b")
     assert res["problems"] and "differing" in res["problems"][0]
+
+
+@pytest.mark.slow
+def test_a_pile_that_still_rolled_after_the_drop_rounds_now_comes_to_rest():
+    from eval.soak import soak_pile
+
+    # paper10 pile 624: a ball rolled at 0.32 m/s when the re-drop rounds were spent
+    r = soak_pile(SoakArgs(), 624)
+    assert r["at_rest"] and not r["blow_up"] and r["left_table"] == 0
