@@ -20,6 +20,18 @@ _ACTION_COLOURS = {"grasp_p": (255, 60, 60), "grasp_s": (60, 200, 60), "push": (
                    "pull": (255, 200, 0)}
 
 
+def tint_facets(rgb: np.ndarray, facets: list, alpha: float) -> np.ndarray:
+    """A uint8 copy of ``rgb`` with each facet's pixels blended with its colour (``alpha``)."""
+    H, W = rgb.shape[:2]
+    tint = facet_label_image(facets, (H, W))
+    has = np.zeros((H, W), bool)
+    for f in facets:
+        has |= f.mask
+    img = rgb.astype(np.float32)
+    img[has] = (1.0 - alpha) * img[has] + alpha * tint[has]
+    return img.astype(np.uint8)
+
+
 def draw_zone_line(img: np.ndarray, frame, zone_radius_m: float, robot_base_world) -> np.ndarray:
     """Draw the graspable-zone boundary (a circle on the table plane) into ``img``, in place."""
     H, W = img.shape[:2]
@@ -38,15 +50,8 @@ def draw_zone_line(img: np.ndarray, frame, zone_radius_m: float, robot_base_worl
 def draw_step(frame, cands: CandidateSet, facet_index: int, action: str, outcome: Outcome | None,
               zone_radius_m: float, robot_base_world, path) -> Path:
     """Write one step picture (RGB PNG) and return its path."""
-    rgb = frame.rgb.copy()
-    H, W = rgb.shape[:2]
-    tint = facet_label_image(cands.facets, (H, W))
-    has = np.zeros((H, W), bool)
-    for f in cands.facets:
-        has |= f.mask
-    img = rgb.astype(np.float32)
-    img[has] = 0.55 * img[has] + 0.45 * tint[has]
-    img = img.astype(np.uint8)
+    img = tint_facets(frame.rgb, cands.facets, 0.45)
+    H, W = img.shape[:2]
     draw_zone_line(img, frame, zone_radius_m, robot_base_world)
     f = cands.facets[facet_index]
     colour = _ACTION_COLOURS.get(action, (255, 255, 255))

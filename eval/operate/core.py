@@ -112,19 +112,13 @@ def frame_png(cands: CandidateSet, zone_radius_m: float, robot_base, chosen: tup
     """The page's picture: facets tinted, outlined and numbered, the graspable-zone line."""
     import cv2
 
-    from ..pictures import draw_zone_line
-    from pile_task.perception.draw import _depth_to_rgb, facet_label_image
+    from pile_task.perception.draw import _depth_to_rgb
+
+    from ..pictures import draw_zone_line, tint_facets
 
     frame = cands.extra["frame"]
-    rgb = (_depth_to_rgb(frame.depth_m) if depth else frame.rgb).copy()
-    H, W = rgb.shape[:2]
-    tint = facet_label_image(cands.facets, (H, W))
-    has = np.zeros((H, W), bool)
-    for f in cands.facets:
-        has |= f.mask
-    img = rgb.astype(np.float32)
-    img[has] = 0.6 * img[has] + 0.4 * tint[has]
-    img = img.astype(np.uint8)
+    rgb = _depth_to_rgb(frame.depth_m) if depth else frame.rgb
+    img = tint_facets(rgb, cands.facets, 0.4)
     draw_zone_line(img, frame, zone_radius_m, robot_base)
     for f in cands.facets:
         cnts, _ = cv2.findContours(f.mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
