@@ -1,5 +1,8 @@
 """``pile kill-soak``: kill ``pile eval`` / ``pile label`` with SIGKILL, resume, compare.
 
+``pile train-rl --mode sim --resume`` is soaked the same way (the exported policy and the
+training-episode log must equal an uninterrupted run's).
+
 The command runs once uninterrupted (the reference), then again in another folder, killing
 its whole process group (workers included) with SIGKILL at ``kills`` seeded random moments
 and starting it again after each kill, until it finishes. Then it compares the two folders:
@@ -35,7 +38,7 @@ class KillSoakArgs:
     """Arguments of ``pile kill-soak``."""
 
     command: str = "eval"
-    """eval or label"""
+    """eval, label or train-rl"""
     kills: int = 10
     seed: int = 0
     """seed of the kill moments"""
@@ -45,7 +48,7 @@ class KillSoakArgs:
     """latest kill after a (re)start, s"""
     out: Path = Path("results/kill_soak")
     trials: int = 4
-    """pile eval: trials per agent (label: scenes)"""
+    """pile eval: trials per agent (label: scenes; train-rl: PPO updates of 8 steps per env)"""
     agents: str = "heuristic,svm"
     num_objects: int | None = 4
     workers: int = 2
@@ -67,7 +70,13 @@ def _command(args: KillSoakArgs, out: Path) -> list[str]:
         return base + ["label", "--scenes", str(args.trials), "--seed", "3000",
                        "--max-facets", str(args.max_facets),
                        "--out", str(out / "dataset.jsonl")] + n + common
-    raise ValueError(f"expected command 'eval' or 'label', got {args.command!r}")
+    if args.command == "train-rl":
+        return base + ["train-rl", "--mode", "sim", "--resume", "--timesteps",
+                       str(8 * int(args.trials)), "--n-steps", "8", "--batch-size", "8",
+                       "--n-epochs", "2", "--action-cap", str(args.action_cap),
+                       "--workers", str(args.workers), "--out", str(out / "policy.json"),
+                       "--run-dir", str(out / "run")] + n
+    raise ValueError(f"expected command 'eval', 'label' or 'train-rl', got {args.command!r}")
 
 
 def _run(cmd: list[str], timeout_s: float | None = None) -> int:
@@ -128,6 +137,19 @@ def compare_eval_runs(ref: Path, got: Path) -> dict:
     return {"trials": len(t_ref), "attempt_lines": n_att, "problems": problems}
 
 
+def compare_rl_runs(ref: Path, got: Path) -> dict:
+    """Two ``pile train-rl`` runs: the exported policies and the training-episode logs."""
+    problems = []
+    a = json.loads((ref / "policy.json").read_text(encoding="utf-8"))
+    b = json.loads((got / "policy.json").read_text(encoding="utf-8"))
+    if a["layers"] != b["layers"]:
+        problems.append("the exported policies differ")
+    ea, eb = _lines(ref / "run" / "episodes.jsonl"), _lines(got / "run" / "episodes.jsonl")
+    if ea != eb:
+        problems.append(f"episodes.jsonl: {len(ea)} reference lines, {len(eb)} after kills, differing")
+    return {"updates": int(b["training"]["updates"]), "episodes": len(eb), "problems": problems}
+
+
 def compare_datasets(ref: Path, got: Path) -> dict:
     """Two dataset files scene by scene (wall times aside)."""
     from train.dataset import load_dataset
@@ -156,7 +178,8 @@ def main(args: KillSoakArgs) -> dict:
     ref = Path(args.reference) if args.reference is not None else out / "reference"
     got = out / "killed"
     t0 = time.perf_counter()
-    if args.reference is None and not ((ref / "trials.jsonl").exists() or (ref / "dataset.jsonl").exists()):
+    if args.reference is None and not any((ref / n).exists() for n in
+                                          ("trials.jsonl", "dataset.jsonl", "policy.json")):
         _run(_command(args, ref))
     t_ref = time.perf_counter() - t0
     rng = np.random.default_rng(int(args.seed))
@@ -174,6 +197,10 @@ def main(args: KillSoakArgs) -> dict:
     if args.command == "eval":
         cmp = compare_eval_runs(ref, got)
         what = f"{cmp['trials']} trials, {cmp['attempt_lines']} attempt lines"
+    elif args.command == "train-rl":
+        cmp = compare_rl_runs(ref, got)
+        what = (f"the policy after {cmp['updates']} PPO updates and {cmp['episodes']} training "
+                "episodes")
     else:
         cmp = compare_datasets(ref / "dataset.jsonl", got / "dataset.jsonl")
         what = f"{cmp['scenes']} scenes, {cmp['facets']} facets"

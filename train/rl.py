@@ -29,7 +29,7 @@ return, objects in the bin, actions, seed) is cut back to the checkpoint and con
 
 Outputs: the exported actor (``out``, plain JSON: :func:`agents.rl.export_policy`),
 ``run_dir/learning_curve.png`` (return and objects in the bin per episode) and the SB3 zip
-(for resuming only; never loaded by the agent).
+of the last update, ``ppo-NNNN.zip`` (for resuming only; never loaded by the agent).
 """
 
 from __future__ import annotations
@@ -361,7 +361,7 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
     run = Path(args.run_dir) if args.run_dir is not None else Path(args.out).with_name(
         Path(args.out).stem + "_run")
     run.mkdir(parents=True, exist_ok=True)
-    ckpt, zip_path, ep_path = run / "checkpoint.json", run / "ppo.zip", run / "episodes.jsonl"
+    ckpt, ep_path = run / "checkpoint.json", run / "episodes.jsonl"
     settings = _settings(args)
     per_update = int(args.n_steps) * int(args.workers)
     venv = _vec_env(args, build)
@@ -372,7 +372,8 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
                 raise ValueError(f"{run} holds a training run with other settings "
                                  f"{state['settings']} (requested {settings}); choose another "
                                  "--run-dir or drop --resume")
-            ppo = MaskablePPO.load(str(zip_path), env=venv, device="cpu")
+            ppo = MaskablePPO.load(str(run / state.get("zip", "ppo.zip")), env=venv,
+                                   device="cpu")
             obs = np.stack([venv.env_method("replay", e["episode"], e["actions"], indices=[i])[0]
                             for i, e in enumerate(state["envs"])])
             ppo._last_obs = obs
@@ -417,12 +418,18 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
         while updates_done < stop:
             ppo.learn(total_timesteps=per_update, reset_num_timesteps=False, callback=_Log())
             updates_done += 1
-            ppo.save(str(zip_path))
+            # One zip per update, named in the checkpoint written after it: a kill between
+            # the two leaves the previous, consistent pair (SB3's save is not atomic).
+            zip_name = f"ppo-{updates_done:04d}.zip"
+            ppo.save(str(run / zip_name))
             n_logged = sum(1 for _ in open(ep_path, encoding="utf-8"))
-            _write_json(ckpt, {"settings": settings, "updates": updates_done,
+            _write_json(ckpt, {"settings": settings, "updates": updates_done, "zip": zip_name,
                                "num_timesteps": int(ppo.num_timesteps),
                                "envs": venv.env_method("state"), "rng": _rng_state(),
                                "episodes_logged": n_logged})
+            for old_zip in run.glob("ppo-*.zip"):
+                if old_zip.name != zip_name:
+                    old_zip.unlink(missing_ok=True)
             bar.update(1)
         bar.close()
         wall = time.perf_counter() - t0
