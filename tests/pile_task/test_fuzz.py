@@ -24,6 +24,9 @@ from pile_task.perception import detect_facets  # noqa: E402
 from pile_task.types import Facet  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
+# trimesh's OBJ reader warns on the broken files this module writes on purpose
+pytestmark = pytest.mark.filterwarnings(
+    "ignore:string or file could not be read to its end:DeprecationWarning")
 FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
                                        HealthCheck.too_slow])
