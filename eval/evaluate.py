@@ -17,6 +17,9 @@ Output folder (``args.out``)::
                              (summary.md/json: per-agent 95 % intervals and paired
                              differences with Wilcoxon tests, :mod:`eval.paired`)
 
+A ``human`` agent (:data:`RECORDED_AGENTS`) is never run here: its trials are the ones
+``pile operate`` recorded in the same folder, reported beside the agents'.
+
 Resume: units already in ``trials.jsonl`` are skipped (a truncated last line from a killed
 run is repaired first); a unit with an attempt log but no trial line is rerun from scratch.
 """
@@ -47,6 +50,10 @@ log = logging.getLogger(__name__)
 DEFAULT_KNOWN_AGENTS: tuple[str, ...] = (
     "all_random", "random_grasp", "heuristic", "svm", "svm_online", "oracle", "rl",
 )
+
+#: Agents whose trials are recorded by another command into the run folder, never run by
+#: ``pile eval``: ``human`` (``pile operate --out`` the same folder, the same settings).
+RECORDED_AGENTS: tuple[str, ...] = ("human",)
 
 #: EvalArgs fields that change results; a resumed run must match them.
 _RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "layout", "action_cap",
@@ -165,7 +172,7 @@ def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
     dupes = sorted({a for a in names if names.count(a) > 1})
     if dupes:
         raise ValueError(f"expected each agent once in --agents, got {dupes} more than once")
-    known = tuple(known_agents) if known_agents is not None else _known_agents()
+    known = (tuple(known_agents) if known_agents is not None else _known_agents()) + RECORDED_AGENTS
     unknown = [a for a in names if a not in known]
     if unknown:
         raise ValueError(f"unknown agent(s) {unknown}; known agents: {', '.join(known)}")
@@ -343,6 +350,12 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
 
     done = _read_done(trials_path)
     units = [(a, t) for a in names for t in range(int(args.trials))]
+    missing = [u for u in units if u not in done and u[0] in RECORDED_AGENTS]
+    if missing:
+        raise ValueError(
+            f"the {missing[0][0]!r} trials {sorted(t for _, t in missing)} are not in {trials_path}: "
+            f"record them with `pile operate --out {out} --seed {args.seed} --trials "
+            f"{args.trials}` (the same settings), then run this again")
     todo = _longest_first([u for u in units if u not in done], args, agent_factory)
     errors: list[tuple[tuple[str, int], BaseException]] = []
 

@@ -226,7 +226,9 @@ class OperatorSession:
         if not self.trials_path.exists():
             return {}
         repair_jsonl(self.trials_path)
-        return {int(r["trial"]): r for r in read_jsonl(self.trials_path)}
+        # a pile eval run may share the folder: its agents' trials are not the operator's
+        return {int(r["trial"]): r for r in read_jsonl(self.trials_path)
+                if r.get("agent") == AGENT_NAME}
 
     def attempt_path(self, trial: int) -> Path:
         return self.out / "attempts" / f"{AGENT_NAME}-{int(trial):03d}.jsonl"
@@ -304,7 +306,10 @@ class OperatorSession:
         from ..report import summary_markdown, write_summary, write_table3
         from ..stats import summarize
 
-        trials = [self.done[t] for t in sorted(self.done)]
+        # every trial in the folder: the operator's beside a pile eval run's that shares it
+        trials = sorted(read_jsonl(self.trials_path),
+                        key=lambda r: (r.get("agent") != AGENT_NAME, str(r.get("agent")),
+                                       int(r.get("trial", 0))))
         summary = summarize(trials)
         write_summary(summary, self.out / "summary.json")
         write_table3(trials, self.out / "table3.md")

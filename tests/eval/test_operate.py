@@ -228,3 +228,26 @@ def test_frame_specs():
     for bad in ("sim:", "sim:5-3", "sim:x"):
         with pytest.raises(ValueError, match="sim:"):
             parse_frames(bad)
+
+
+def test_operated_trials_sit_beside_pile_eval_agents_in_one_run_folder(tmp_path):
+    from eval.evaluate import EvalArgs, main as evaluate
+    from eval.session import make_fake_session
+
+    out = tmp_path / "op"
+    args = EvalArgs(agents="heuristic,human", trials=2, seed=5, num_objects=3, action_cap=6,
+                    stall_limit=None, out=out, progress=False)
+    with pytest.raises(ValueError, match="pile operate --out"):
+        evaluate(args, session_factory=make_fake_session)  # nothing recorded yet
+    s = OperatorSession(OperateConfig(out=out, seed=5, trials=2, num_objects=3, action_cap=6), _fake)
+    for _ in range(2):
+        s.start()
+        st = s.wait_ready()
+        while st["status"] == "waiting":
+            s.act(st["frame_id"], 0, "grasp_p")
+            st = s.wait_ready()
+    s.close()
+    summary = evaluate(args, session_factory=make_fake_session)
+    assert list(summary) == ["heuristic", "human"] and summary["human"]["n_trials"] == 2
+    assert "## human" in (out / "table3.md").read_text()
+    assert any(r["a"] == "heuristic" and r["b"] == "human" for r in summary["heuristic"]["paired"])
