@@ -73,7 +73,9 @@ if [ ! -f "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ] || [ scripts/setup.sh -n
     "$VENV/bin/pip" install -q "torch==2.13.0+cpu" \
       || "$VENV/bin/pip" install -q "torch==2.13.0"
   fi
-  "$VENV/bin/pip" install -q -e ".[test,ray,operate]"
+  # The build backend's notes (editable mode, ...) go to a log; shown only when pip fails.
+  "$VENV/bin/pip" install -q -e ".[test,ray,operate]" 2> "$VENV/pip-install.log" \
+    || { cat "$VENV/pip-install.log" >&2; exit 1; }
   touch "$STAMP"
 fi
 echo "setup: ok ($("$VENV/bin/python" -c 'import sys; print(sys.version.split()[0])'))"
