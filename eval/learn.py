@@ -241,8 +241,7 @@ def running_band(values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarra
     return mean, lo, hi
 
 
-def plot_learning_curve(series: dict[str, list[dict]], path: Path, window: int = 10,
-                        action_cap: int = 50) -> Path:
+def plot_learning_curve(series: dict[str, list[dict]], path: Path, window: int = 10) -> Path:
     """Objects in the bin and grasp success per pile, one line (running mean) and band per
     series (``{label: TrialResults in pile order}``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -355,7 +354,7 @@ def main(args: LearnArgs, session_factory: Callable[[Any], Any] | None = None) -
                 gaps[m] = gap_closed([by["online"][s][m] for s in ok],
                                      [by["fixed start"][s][m] for s in ok],
                                      [by["fixed reference"][s][m] for s in ok])
-    fig = plot_learning_curve(series, out / "learning_curve.png", int(args.window), cap)
+    fig = plot_learning_curve(series, out / "learning_curve.png", int(args.window))
     md = [f"# Learning curve: {args.agent} from `{args.start_model}` over {args.trials} piles "
           f"(seeds {args.seed}-{int(args.seed) + int(args.trials) - 1})", "",
           rep["markdown"].rstrip("\n"), ""]
