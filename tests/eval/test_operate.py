@@ -33,6 +33,16 @@ def client(tmp_path):
     s.close()
 
 
+def _play_trial(s, action):
+    """Start the next trial and choose facet 0 with ``action`` until it ends."""
+    s.start()
+    st = s.wait_ready()
+    while st["status"] == "waiting":
+        s.act(st["frame_id"], 0, action)
+        st = s.wait_ready()
+    return st
+
+
 def _start(c):
     r = c.post("/api/start")
     assert r.status_code == 200, r.text
@@ -128,12 +138,7 @@ def test_a_finished_session_is_a_run_folder_pile_compare_reads(tmp_path):
 
     s = _session(tmp_path)
     for _ in range(2):
-        s.start()
-        st = s.wait_ready()
-        while st["status"] == "waiting":
-            s.act(st["frame_id"], 0, "grasp_s")
-            st = s.wait_ready()
-        assert st["status"] == "finished"
+        assert _play_trial(s, "grasp_s")["status"] == "finished"
     cfg, trials = load_run(tmp_path / "op")
     assert [t["agent"] for t in trials] == ["human", "human"] and cfg["action_cap"] == 6
     assert "human" in (tmp_path / "op/table3.md").read_text()
@@ -241,11 +246,7 @@ def test_operated_trials_sit_beside_pile_eval_agents_in_one_run_folder(tmp_path)
         evaluate(args, session_factory=make_fake_session)  # nothing recorded yet
     s = OperatorSession(OperateConfig(out=out, seed=5, trials=2, num_objects=3, action_cap=6), _fake)
     for _ in range(2):
-        s.start()
-        st = s.wait_ready()
-        while st["status"] == "waiting":
-            s.act(st["frame_id"], 0, "grasp_p")
-            st = s.wait_ready()
+        _play_trial(s, "grasp_p")
     s.close()
     summary = evaluate(args, session_factory=make_fake_session)
     assert list(summary) == ["heuristic", "human"] and summary["human"]["n_trials"] == 2
