@@ -195,8 +195,7 @@ class BenchRunner:
         return k
 
     def run(self, group: str, g: int, obj: int, trial: int) -> dict:
-        from pile_task.interaction import execute, frame_facets, restore, snapshot
-        from pile_task.perception import scene_points_from_depth
+        from pile_task.interaction import execute, frame_facets, restore, scene_cloud, snapshot
 
         t0 = time.perf_counter()
         u = self.u
@@ -220,7 +219,7 @@ class BenchRunner:
                    facet_lengths_m=[round(float(v), 4) for v in facet.lengths],
                    facet_cog=[round(float(v), 4) for v in facet.cog],
                    facet_tilt_deg=round(math.degrees(math.acos(min(1.0, max(-1.0, float(facet.normal[2]))))), 1))
-        points = scene_points_from_depth(depth, frame.K, frame.cam2world, stride=2)
+        points = scene_cloud(u, depth, frame, stride=2)
         saved = snapshot(self.env)
         for action in self.args.grasps:
             # every grasp from the same rebuilt state (a rebuilt scene has fresh PhysX caches;

@@ -272,8 +272,7 @@ class SceneRunner:
                 self.ctx.primitive_config, push_max_descent_rad=math.radians(self.args.push_max_descent_deg))
 
     def run(self, action: str, trial: int, record_video: bool = False) -> dict:
-        from pile_task.interaction import execute, frame_facets
-        from pile_task.perception import scene_points_from_depth
+        from pile_task.interaction import execute, frame_facets, scene_cloud
 
         t0 = time.perf_counter()
         u = self.u
@@ -292,7 +291,7 @@ class SceneRunner:
             rec.update(status="no_facet", reason="no facet on the target object", wall_s=time.perf_counter() - t0)
             self.records.append(rec)
             return rec
-        points = scene_points_from_depth(depth, frame.K, frame.cam2world, stride=2)
+        points = scene_cloud(u, depth, frame, stride=2)
         env = self.recorder if (record_video and self.recorder is not None) else u
         out = execute(env, facet, action, frame, self.ctx, scene_points_world=points)
         if record_video and self.recorder is not None:

@@ -111,6 +111,21 @@ def frame_facets(frame: Frame) -> tuple[list[Facet], np.ndarray]:
     return facets, depth
 
 
+def scene_cloud(env, depth_m: np.ndarray, frame: Frame, stride: int = 2) -> np.ndarray:
+    """(M, 3) world points for planning and freeSpace: the depth back-projected (every
+    ``stride``-th pixel), and the cell's fixed parts that the self-filter took out of the
+    frame (``PileClearEnv.cell_obstacle_points``: the reach rim)."""
+    from pile_task.perception import scene_points_from_depth
+
+    points = scene_points_from_depth(depth_m, frame.K, frame.cam2world, stride=stride)
+    extra = getattr(env.unwrapped, "cell_obstacle_points", None)
+    if callable(extra):
+        cell = np.asarray(extra(), float).reshape(-1, 3)
+        if len(cell):
+            points = np.concatenate([np.asarray(points, float).reshape(-1, 3), cell], axis=0)
+    return points
+
+
 def facet_target(facet: Facet, frame: Frame) -> int:
     """The object owning most of the facet's pixels (ground truth), or -1."""
     if frame.object_ids is None:
@@ -311,9 +326,7 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
     ctx = ctx or make_context(env)
     cfg = ctx.primitive_config
     if scene_points_world is None:
-        from pile_task.perception import scene_points_from_depth
-
-        scene_points_world = scene_points_from_depth(frame.depth_m, frame.K, frame.cam2world, stride=2)
+        scene_points_world = scene_cloud(u, frame.depth_m, frame, stride=2)
     target = facet_target(facet, frame)
     base = np.asarray(u.layout.robot_base_m, float)
     poses = launch_pose_candidates(facet, action, base, cfg)  # ValueError on a NaN facet
@@ -517,7 +530,7 @@ class SimSession:
         self._previous = None
 
     def observe(self) -> CandidateSet:
-        from pile_task.perception import facet_features, scene_points_from_depth
+        from pile_task.perception import facet_features
 
         t0 = time.perf_counter()
         frame = self.u.capture_frame()
@@ -533,7 +546,7 @@ class SimSession:
             keep.append(f)
         for i, f in enumerate(keep):
             f.index = i
-        points = scene_points_from_depth(depth, frame.K, frame.cam2world, stride=self.config.cloud_stride)
+        points = scene_cloud(self.u, depth, frame, stride=self.config.cloud_stride)
         base = np.asarray(self.u.layout.robot_base_m, float)
         if keep:
             feats = facet_features(keep, points, base, frame.support_plane, previous=self._previous)

@@ -148,7 +148,9 @@ class Frame:
     robot_mask : (H, W) bool or None
         Pixels showing the robot itself: the robot self-filter (a real system renders its
         own model at the measured joint angles; the simulator reads the robot's links from
-        the segmentation). Perception and planning ignore these pixels.
+        the segmentation), with its pedestal and the cell's reach rim, which it knows as
+        well. Perception and planning ignore these pixels (the rim is given back to the
+        planner as known geometry: ``PileClearEnv.cell_obstacle_points``).
     frame_id : int
     """
 

@@ -31,6 +31,11 @@ class CellLayout:
     camera_eye_m: tuple[float, float, float] = (1.05, 0.0, 0.92)
     camera_target_m: tuple[float, float, float] = (0.62, 0.0, 0.0)
     robot_base_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: the reach rim (pile layouts with ``reach_rim``): a low wall on the table top along the
+    #: arc of this radius around the robot base (its inner face), its height and thickness, m
+    reach_rim_radius_m: float = 0.92
+    reach_rim_height_m: float = 0.04
+    reach_rim_thickness_m: float = 0.02
 
     def in_bin(self, p: np.ndarray) -> np.ndarray:
         """Whether points (..., 3) lie inside the bin's volume."""
@@ -94,6 +99,12 @@ class PileLayout:
         inner radius; ``"zone"`` as ``"reach"``, and pile objects (not band ones) also
         beyond the line. Band objects must settle between the line and ``max_reach_m``
         under ``"reach"`` and ``"zone"``.
+    reach_rim : bool
+        Build the reach rim (:class:`CellLayout` ``reach_rim_*``): the paper's orange boundary
+        of reachable space (Figure 1) made a low wall on the table, so that an object knocked
+        away during an episode comes to rest within a pull's reach instead of beyond every
+        primitive's (the evaluation runs without it left objects at 1.0-1.1 m in 3 of 10
+        piles, where 0 of 142 pulls and 0 of 249 grasps succeeded).
     redrop_rounds : int
         Rounds of settle-and-re-drop. Under ``"reach"`` / ``"zone"`` an object still
         misplaced after them is laid down at a seeded point well inside the zone, so the
@@ -107,6 +118,7 @@ class PileLayout:
     beyond_line_share: float = 0.0
     max_reach_m: float = MAX_REACH_M
     settle_rule: str = "zone"
+    reach_rim: bool = True
     redrop_rounds: int = 6
     band_gap_m: float = 0.02
     band_margin_m: float = 0.05
@@ -147,7 +159,8 @@ PILE_LAYOUTS: dict[str, PileLayout] = {
                 "but every object's centre starts inside the graspable zone: whatever settles "
                 "beyond the line, inside the inner radius or off the table is dropped again. "
                 "The paper's random-grasp agent cleared every pile, which is only possible "
-                "when every object starts where a grasp can reach it."),
+                "when every object starts where a grasp can reach it. The reach rim keeps "
+                "what is knocked away within a pull's reach."),
         PileLayout(
             "straddle", center_from_line_m=-0.10, drop_radius_m=0.10, beyond_line_share=0.2,
             settle_rule="reach",
@@ -155,12 +168,12 @@ PILE_LAYOUTS: dict[str, PileLayout] = {
                 "pulled in first; every object still starts within reach of a pull "
                 "(max_reach_m), or it is dropped again."),
         PileLayout(
-            "far", center_from_line_m=-0.07, drop_radius_m=0.10, settle_rule="table",
+            "far", center_from_line_m=-0.07, drop_radius_m=0.10, settle_rule="table", reach_rim=False,
             doc="The original placement (centre 0.07 m inside the line, 0.10 m drop radius, "
                 "only objects off the table dropped again), kept to reproduce earlier "
                 "results. A harder pile: about a fifth of the objects settle beyond the line "
-                "and some beyond any primitive's reach (past max_reach_m), so a pile may "
-                "be impossible to clear."),
+                "and some beyond any primitive's reach (past max_reach_m), and no rim stops "
+                "what is knocked away, so a pile may be impossible to clear."),
     )
 }
 

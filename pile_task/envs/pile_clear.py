@@ -188,12 +188,69 @@ class PileClearEnv(BaseEnv):
                                material=sapien.render.RenderMaterial(base_color=[1, 1, 1, 1]))
         arc.initial_pose = sapien.Pose()  # its parts are placed in world coordinates
         self.white_line = arc.build_static(name="white_line")
+        self.reach_rim = self._build_reach_rim() if self.pile_layout.reach_rim else None
         self._build_bin()
         self.objs = [build_actor(self.scene, spec, name=f"obj{i}_{spec.name}")
                      for i, spec in enumerate(self.object_specs)]
         for o in self.objs:
             # PhysX has no rolling resistance: without damping, cans and balls roll forever.
             o._bodies[0].angular_damping = ANGULAR_DAMPING
+
+    def reach_rim_segments(self) -> list[tuple[np.ndarray, float, float]]:
+        """The reach rim as straight wall segments: (centre (3,), heading rad, half length m)
+        each, world frame; empty without a rim. The segments run along the arc of
+        ``reach_rim_radius_m`` (their inner faces touch it) from one side edge of the table
+        to the other, overlapping a little so that nothing slips between them."""
+        if not self.pile_layout.reach_rim:
+            return []
+        L = self.layout
+        R, t, h = L.reach_rim_radius_m, L.reach_rim_thickness_m, L.reach_rim_height_m
+        x0, x1, y0, y1 = L.table_xy_m
+        bx, by = float(L.robot_base_m[0]), float(L.robot_base_m[1])
+        a0 = math.asin(max(-1.0, min(1.0, (y0 - by) / R)))
+        a1 = math.asin(max(-1.0, min(1.0, (y1 - by) / R)))
+        n = max(1, int(math.ceil((a1 - a0) * R / 0.04)))
+        da = (a1 - a0) / n
+        half_len = R * math.tan(da / 2) + 0.004
+        out = []
+        for k in range(n):
+            a = a0 + (k + 0.5) * da
+            c = np.array([bx + (R + t / 2) * math.cos(a), by + (R + t / 2) * math.sin(a), h / 2])
+            if x0 <= c[0] <= x1:
+                out.append((c, a, half_len))
+        return out
+
+    def _build_reach_rim(self):
+        L = self.layout
+        t, h = L.reach_rim_thickness_m, L.reach_rim_height_m
+        b = self.scene.create_actor_builder()
+        mat = sapien.render.RenderMaterial(base_color=[0.85, 0.45, 0.1, 1])  # the paper's orange
+        for c, a, half_len in self.reach_rim_segments():
+            pose = sapien.Pose(p=[float(v) for v in c], q=[math.cos(a / 2), 0, 0, math.sin(a / 2)])
+            b.add_box_collision(pose, half_size=[t / 2, half_len, h / 2])
+            b.add_box_visual(pose, half_size=[t / 2, half_len, h / 2], material=mat)
+        b.initial_pose = sapien.Pose()  # its parts are placed in world coordinates
+        return b.build_static(name="reach_rim")
+
+    def cell_obstacle_points(self, spacing_m: float = 0.01) -> np.ndarray:
+        """(M, 3) points on the cell's fixed parts that the camera view leaves out of the scene
+        cloud (world, m): the reach rim, self-filtered from the frames like the robot (it is
+        the robot's own cell, not an object), is given back to the planner and to freeSpace
+        as points on its top and inner face. (0, 3) without a rim."""
+        segs = self.reach_rim_segments()
+        if not segs:
+            return np.zeros((0, 3))
+        L = self.layout
+        t, h = L.reach_rim_thickness_m, L.reach_rim_height_m
+        pts = []
+        for c, a, half_len in segs:
+            u = np.array([-math.sin(a), math.cos(a), 0.0])  # along the wall
+            nrm = np.array([math.cos(a), math.sin(a), 0.0])  # outward
+            s = np.arange(-half_len, half_len + 1e-9, spacing_m)
+            for z in np.arange(0.0, h + 1e-9, spacing_m):  # the inner face
+                pts.append(c[None] + s[:, None] * u - nrm * (t / 2) + np.array([0, 0, z - h / 2]))
+            pts.append(c[None] + s[:, None] * u + np.array([0, 0, h / 2]))  # the top
+        return np.concatenate(pts, axis=0)
 
     def _build_bin(self):
         L = self.layout
@@ -310,6 +367,8 @@ class PileClearEnv(BaseEnv):
             else:
                 r_max = self.grasp_r_max_m if pl.settle_rule == "zone" else pl.max_reach_m
                 ok = self.grasp_r_min_m <= d[i] <= r_max
+            if self.reach_rim is not None and d[i] > self.layout.reach_rim_radius_m:
+                ok = False  # on or beyond the rim
             if status[i] != "table" or not ok:
                 out.append(i)
         return out
@@ -483,6 +542,8 @@ class PileClearEnv(BaseEnv):
     def _robot_seg_ids(self) -> np.ndarray:
         ids = [int(link.per_scene_id[0]) for link in self.agent.robot.get_links()]
         ids.append(int(self.pedestal.per_scene_id[0]))
+        if self.reach_rim is not None:
+            ids.append(int(self.reach_rim.per_scene_id[0]))
         return np.array(ids)
 
     def camera_matrices(self) -> tuple[np.ndarray, np.ndarray]:

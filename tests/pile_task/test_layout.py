@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from pile_task.envs.layout import MAX_REACH_M, PILE_LAYOUTS, PileLayout, pile_layout
+from pile_task.envs.layout import MAX_REACH_M, PILE_LAYOUTS, CellLayout, PileLayout, pile_layout
 
 
 # ---- the registry ---------------------------------------------------------------------------
@@ -70,6 +70,69 @@ def test_env_layout_option(make_pile_env, pile_env) -> None:
     np.testing.assert_allclose(env.unwrapped.pile_center_xy, [u.grasp_r_max_m - 0.07, 0.0])
 
 
+# ---- the reach rim ----------------------------------------------------------------------------
+def test_reach_rim_is_part_of_the_clearable_layouts() -> None:
+    assert PILE_LAYOUTS["paper"].reach_rim and PILE_LAYOUTS["straddle"].reach_rim
+    assert not PILE_LAYOUTS["far"].reach_rim  # reproduces the original cell
+    cell = CellLayout()
+    # beyond the white line (0.84 m) and the band of "straddle", within a pull's reach
+    r0, r1 = PILE_LAYOUTS["straddle"].band_radii_m(0.839)
+    assert r1 < cell.reach_rim_radius_m < MAX_REACH_M
+    assert 0.0 < cell.reach_rim_height_m <= 0.05
+
+
+def test_reach_rim_geometry(pile_env, make_pile_env) -> None:
+    """The rim's wall segments stand on the arc from one side edge of the table to the other;
+    the points it gives the planner lie on its inner face and top."""
+    u = pile_env.unwrapped
+    L = u.layout
+    R, t, h = L.reach_rim_radius_m, L.reach_rim_thickness_m, L.reach_rim_height_m
+    segs = u.reach_rim_segments()
+    assert len(segs) >= 10 and u.reach_rim is not None
+    ys = []
+    for c, a, half_len in segs:
+        assert np.hypot(c[0], c[1]) == pytest.approx(R + t / 2, abs=1e-9)
+        assert c[2] == pytest.approx(h / 2)
+        assert math.atan2(c[1], c[0]) == pytest.approx(a)
+        ys += [c[1] - half_len * math.cos(a), c[1] + half_len * math.cos(a)]
+    x0, x1, y0, y1 = L.table_xy_m
+    assert min(ys) <= y0 + 0.03 and max(ys) >= y1 - 0.03  # edge to edge
+    # neighbours overlap: no gap an object could slip through
+    for (c0, a0, l0), (c1, a1, l1) in zip(segs, segs[1:]):
+        assert np.hypot(*(c1 - c0)[:2]) < l0 + l1
+    pts = u.cell_obstacle_points()
+    assert pts.ndim == 2 and pts.shape[1] == 3 and len(pts) > 100
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    assert r.min() >= R - 0.01 and r.max() <= R + t + 0.005
+    assert pts[:, 2].min() >= -1e-9 and pts[:, 2].max() <= h + 1e-9
+    far = make_pile_env(num_objects=2, layout="far").unwrapped
+    assert far.reach_rim is None and far.reach_rim_segments() == [] and far.cell_obstacle_points().shape == (0, 3)
+
+
+@pytest.mark.parametrize("layout", ["paper", "far"])
+def test_reach_rim_stops_a_rolling_ball(make_pile_env, layout) -> None:
+    """A ball knocked outward at 1 m/s comes to rest inside the rim (within a pull's reach)
+    under "paper"; without the rim ("far") it rolls past where the rim would stand."""
+    import sapien
+    import torch
+
+    env = make_pile_env(layout=layout)
+    u = env.unwrapped
+    ball = next(i for i, s in enumerate(u.object_specs) if s.kind == "ball")
+    env.reset(seed=0, options=dict(reconfigure=True, objects_in_play=[ball]))
+    r_ball = 0.5 * float(max(u.object_specs[ball].extents_m))
+    o = u.objs[ball]
+    o.set_pose(sapien.Pose(p=[0.80, 0.05, r_ball + 0.002]))
+    o.set_linear_velocity(torch.tensor([[1.0, 0.0625, 0.0]]))
+    o.set_angular_velocity(torch.zeros(1, 3))
+    u._settle(max_s=6.0)
+    d = float(u.object_distances_m()[ball])
+    if layout == "paper":
+        assert u.object_status()[ball] == "table" and d <= u.layout.reach_rim_radius_m - r_ball + 0.005, d
+    else:
+        assert d > u.layout.reach_rim_radius_m or u.object_status()[ball] != "table", d
+
+
 def test_env_unknown_layout_is_refused(make_pile_env) -> None:
     with pytest.raises(ValueError, match="expected a pile layout in .*'paper'.*got 'nowhere'"):
         make_pile_env(layout="nowhere")
@@ -120,7 +183,8 @@ def test_fallback_lays_objects_down_inside_the_zone(make_pile_env, monkeypatch) 
 # ---- "far" is the original placement --------------------------------------------------------
 def _reference_env_class():
     """PileClear-v1 with the placement code as it was before pile layouts (commit bc7a923),
-    verbatim but for the pile centre and radius, which were attributes of the env."""
+    verbatim but for the pile centre and radius, which were attributes of the env. Built
+    with ``layout="far"`` for the cell of that time: no reach rim."""
     import sapien
     import torch
 
@@ -177,7 +241,7 @@ def test_far_reproduces_the_original_placement(make_pile_env) -> None:
     """Seed 3 of paper10: "far" puts every object where the original code did (same machine,
     so exact), and "paper" does not (the comparison can tell placements apart)."""
     ref = _reference_env_class()(obs_mode="state", depth_noise=False, control_mode="pd_joint_pos",
-                                 render_backend="none")
+                                 render_backend="none", layout="far")
     try:
         ref.reset(seed=3)
         p_ref = ref.object_positions()
