@@ -61,21 +61,38 @@ class Snapshot:
     state: dict
     frame_counter: int
     session: dict = field(default_factory=dict)
+    #: per object of the env: whether PhysX had put its body to sleep
+    sleeping: tuple[bool, ...] = ()
+
+
+def _object_bodies(u) -> list:
+    return [o._bodies[0] for o in getattr(u, "objs", [])]
 
 
 def snapshot(env) -> Snapshot:
     u = env.unwrapped
     state = {k: (v.clone() if hasattr(v, "clone") else copy.deepcopy(v))
              for k, v in _flatten(u.get_state_dict()).items()}
-    return Snapshot(seed=u.episode_seed, state=_unflatten(state), frame_counter=u._frame_counter)
+    return Snapshot(seed=u.episode_seed, state=_unflatten(state), frame_counter=u._frame_counter,
+                    sleeping=tuple(bool(b.is_sleeping) for b in _object_bodies(u)))
 
 
 def restore(env, snap: Snapshot) -> None:
     """Rebuild the scene and load the state: exact (an in-place restore drifts in contact-rich
-    scenes because PhysX caches are not part of the state; see maniskill-notes)."""
+    scenes because PhysX caches are not part of the state; see maniskill-notes).
+
+    The objects PhysX had put to sleep are put to sleep again: a rebuilt scene wakes every
+    body, and an awake can resting on its side (a neutral equilibrium: PhysX has no rolling
+    resistance) rolls away from the solver's residual contact impulses (grasp bench, can:
+    5.7 cm in the first second after a restore, 0 without one)."""
     u = env.unwrapped
     u.reset(seed=snap.seed, options=dict(reconfigure=True, reset_to_env_states=dict(env_states=snap.state)))
     u._frame_counter = snap.frame_counter
+    bodies = _object_bodies(u)
+    if len(snap.sleeping) == len(bodies):
+        for b, asleep in zip(bodies, snap.sleeping):
+            if asleep:
+                b.put_to_sleep()
 
 
 def _flatten(d, prefix=()):

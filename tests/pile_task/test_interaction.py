@@ -124,6 +124,36 @@ def test_snapshot_restore_is_exact(block_runner):
     assert np.linalg.norm(ends[0][0] - after_a) < 0.02  # and close to the original run
 
 
+def test_restore_keeps_a_resting_can_at_rest(make_pile_env):
+    """A can lying on its side, settled until PhysX put it to sleep: after a restore it is
+    asleep again and stays where it lay (a rebuilt scene wakes every body, and an awake can
+    on its side rolls off from the solver's residual impulses)."""
+    import sapien
+
+    from pile_task.interaction import restore, snapshot
+
+    env = make_pile_env(num_objects=2)
+    u = env.unwrapped
+    can = next(i for i, sp in enumerate(u.object_specs) if sp.kind == "can")
+    env.reset(seed=0, options=dict(reconfigure=True, objects_in_play=[can]))
+    radius = 0.5 * float(sorted(u.object_specs[can].extents_m)[0])
+    c, s_ = np.cos(np.pi / 4), np.sin(np.pi / 4)
+    u.objs[can].set_pose(sapien.Pose(p=[0.60, 0.05, radius + 0.003], q=[c, s_, 0.0, 0.0]))  # on its side
+    for _ in range(600):
+        u.scene.step()
+        if u.objs[can]._bodies[0].is_sleeping:
+            break
+    assert u.objs[can]._bodies[0].is_sleeping
+    start = u.object_positions()[can].copy()
+    snap = snapshot(u)
+    assert snap.sleeping[can]
+    restore(u, snap)
+    assert u.objs[can]._bodies[0].is_sleeping
+    for _ in range(100):
+        u.scene.step()
+    assert np.linalg.norm(u.object_positions()[can] - start) < 1e-4
+
+
 def test_session_observe_gives_41_features():
     from pile_task.interaction import SessionConfig, SimSession
     from pile_task.types import FEATURE_NAMES, CandidateSet
