@@ -109,6 +109,28 @@ def test_reach_rim_geometry(pile_env, make_pile_env) -> None:
     assert far.reach_rim is None and far.reach_rim_segments() == [] and far.cell_obstacle_points().shape == (0, 3)
 
 
+def test_scene_cloud_gives_the_planner_the_rim(pile_env) -> None:
+    """The planning / freeSpace cloud is the back-projected depth plus the rim's points (the
+    rim's pixels are self-filtered from the frame like the robot's)."""
+    from pile_task.envs.layout import KINECT_K
+    from pile_task.interaction import scene_cloud
+    from pile_task.perception import scene_points_from_depth
+    from pile_task.types import Frame
+
+    u = pile_env.unwrapped
+    depth = np.zeros((480, 640), np.float32)
+    depth[200:260, 300:340] = 1.0
+    cam2world = np.eye(4)
+    cam2world[:3, 3] = [0.6, 0.0, 1.0]
+    cam2world[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking straight down
+    frame = Frame(rgb=np.zeros((480, 640, 3), np.uint8), depth_m=depth, K=KINECT_K, cam2world=cam2world)
+    pts = scene_cloud(u, depth, frame, stride=2)
+    own = scene_points_from_depth(depth, KINECT_K, cam2world, stride=2)
+    rim = u.cell_obstacle_points()
+    assert len(own) > 0 and pts.shape == (len(own) + len(rim), 3)
+    np.testing.assert_allclose(pts[len(own):], rim)
+
+
 @pytest.mark.parametrize("layout", ["paper", "far"])
 def test_reach_rim_stops_a_rolling_ball(make_pile_env, layout) -> None:
     """A ball knocked outward at 1 m/s comes to rest inside the rim (within a pull's reach)
