@@ -20,6 +20,7 @@ from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
+from pile_task.envs.rim import rim_points, rim_segments
 from pile_task.objects import build_actor, load_object_set
 from pile_task.robot.kinematics import graspable_radii_cached
 from pile_task.types import pose_fingerprint
@@ -58,8 +59,10 @@ class PileClearEnv(BaseEnv):
     the next falls, so that they overlap and occlude each other. Where the pile lies, and
     which settled positions are dropped again, is the pile layout
     (:data:`pile_task.envs.layout.PILE_LAYOUTS`; default ``"paper"``: the pile reaches the
-    white line but every object starts inside the graspable zone). The object set itself is
-    drawn once from ``object_seed``; the pile from the episode seed. Same seed, same pile.
+    white line but every object starts inside the graspable zone, and the reach rim, a low
+    wall 0.92 m from the base, keeps what is knocked away within a pull's reach). The object
+    set itself is drawn once from ``object_seed``; the pile from the episode seed. Same
+    seed, same pile.
     Kinect depth noise (``pile_task.sensor``) is seeded per episode and frame.
 
     **Success:** every object lies in the bin. **Fail:** an object fell to the floor (it has
@@ -197,28 +200,9 @@ class PileClearEnv(BaseEnv):
             o._bodies[0].angular_damping = ANGULAR_DAMPING
 
     def reach_rim_segments(self) -> list[tuple[np.ndarray, float, float]]:
-        """The reach rim as straight wall segments: (centre (3,), heading rad, half length m)
-        each, world frame; empty without a rim. The segments run along the arc of
-        ``reach_rim_radius_m`` (their inner faces touch it) from one side edge of the table
-        to the other, overlapping a little so that nothing slips between them."""
-        if not self.pile_layout.reach_rim:
-            return []
-        L = self.layout
-        R, t, h = L.reach_rim_radius_m, L.reach_rim_thickness_m, L.reach_rim_height_m
-        x0, x1, y0, y1 = L.table_xy_m
-        bx, by = float(L.robot_base_m[0]), float(L.robot_base_m[1])
-        a0 = math.asin(max(-1.0, min(1.0, (y0 - by) / R)))
-        a1 = math.asin(max(-1.0, min(1.0, (y1 - by) / R)))
-        n = max(1, int(math.ceil((a1 - a0) * R / 0.04)))
-        da = (a1 - a0) / n
-        half_len = R * math.tan(da / 2) + 0.004
-        out = []
-        for k in range(n):
-            a = a0 + (k + 0.5) * da
-            c = np.array([bx + (R + t / 2) * math.cos(a), by + (R + t / 2) * math.sin(a), h / 2])
-            if x0 <= c[0] <= x1:
-                out.append((c, a, half_len))
-        return out
+        """The reach rim's wall segments (:func:`pile_task.envs.rim.rim_segments`); empty
+        without a rim."""
+        return rim_segments(self.layout) if self.pile_layout.reach_rim else []
 
     def _build_reach_rim(self):
         L = self.layout
@@ -237,20 +221,7 @@ class PileClearEnv(BaseEnv):
         cloud (world, m): the reach rim, self-filtered from the frames like the robot (it is
         the robot's own cell, not an object), is given back to the planner and to freeSpace
         as points on its top and inner face. (0, 3) without a rim."""
-        segs = self.reach_rim_segments()
-        if not segs:
-            return np.zeros((0, 3))
-        L = self.layout
-        t, h = L.reach_rim_thickness_m, L.reach_rim_height_m
-        pts = []
-        for c, a, half_len in segs:
-            u = np.array([-math.sin(a), math.cos(a), 0.0])  # along the wall
-            nrm = np.array([math.cos(a), math.sin(a), 0.0])  # outward
-            s = np.arange(-half_len, half_len + 1e-9, spacing_m)
-            for z in np.arange(0.0, h + 1e-9, spacing_m):  # the inner face
-                pts.append(c[None] + s[:, None] * u - nrm * (t / 2) + np.array([0, 0, z - h / 2]))
-            pts.append(c[None] + s[:, None] * u + np.array([0, 0, h / 2]))  # the top
-        return np.concatenate(pts, axis=0)
+        return rim_points(self.layout, spacing_m) if self.pile_layout.reach_rim else np.zeros((0, 3))
 
     def _build_bin(self):
         L = self.layout

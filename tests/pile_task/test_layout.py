@@ -81,6 +81,23 @@ def test_reach_rim_is_part_of_the_clearable_layouts() -> None:
     assert 0.0 < cell.reach_rim_height_m <= 0.05
 
 
+def test_rim_segments_follow_the_cell() -> None:
+    """Pure geometry: a narrower table gets a shorter rim; a table that ends before the arc gets
+    none; the points lie on the inner face and top."""
+    from pile_task.envs.rim import rim_points, rim_segments
+
+    wide = rim_segments(CellLayout())
+    narrow = rim_segments(CellLayout(table_xy_m=(0.15, 1.15, -0.2, 0.2)))
+    assert 0 < len(narrow) < len(wide)
+    assert all(abs(c[1]) <= 0.2 + 0.03 for c, _, _ in narrow)
+    short = CellLayout(table_xy_m=(0.15, 0.60, -0.45, 0.55))  # the table ends before the arc
+    assert rim_segments(short) == [] and rim_points(short).shape == (0, 3)
+    cell = CellLayout(reach_rim_radius_m=0.85, reach_rim_height_m=0.03)
+    pts = rim_points(cell, spacing_m=0.005)
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    assert r.min() >= 0.85 - 0.005 and pts[:, 2].max() <= 0.03 + 1e-9
+
+
 def test_reach_rim_geometry(pile_env, make_pile_env) -> None:
     """The rim's wall segments stand on the arc from one side edge of the table to the other;
     the points it gives the planner lie on its inner face and top."""

@@ -1,0 +1,48 @@
+"""The reach rim's geometry: wall segments along an arc around the robot base, and points on
+them for the planner (pure functions of the cell layout; the env builds and filters it)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .layout import CellLayout
+
+__all__ = ["rim_segments", "rim_points"]
+
+
+def rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[np.ndarray, float, float]]:
+    """The rim as straight wall segments, each (centre (3,), heading rad, half length m), world
+    frame. They run along the arc of ``cell.reach_rim_radius_m`` around the robot base (their
+    inner faces touch it) from one side edge of the table to the other, about ``segment_m``
+    long, overlapping a little so that nothing slips between them."""
+    R, t, h = cell.reach_rim_radius_m, cell.reach_rim_thickness_m, cell.reach_rim_height_m
+    x0, x1, y0, y1 = cell.table_xy_m
+    bx, by = float(cell.robot_base_m[0]), float(cell.robot_base_m[1])
+    a0 = math.asin(max(-1.0, min(1.0, (y0 - by) / R)))
+    a1 = math.asin(max(-1.0, min(1.0, (y1 - by) / R)))
+    n = max(1, int(math.ceil((a1 - a0) * R / segment_m)))
+    da = (a1 - a0) / n
+    half_len = R * math.tan(da / 2) + 0.004
+    out = []
+    for k in range(n):
+        a = a0 + (k + 0.5) * da
+        c = np.array([bx + (R + t / 2) * math.cos(a), by + (R + t / 2) * math.sin(a), h / 2])
+        if x0 <= c[0] <= x1:
+            out.append((c, a, half_len))
+    return out
+
+
+def rim_points(cell: CellLayout, spacing_m: float = 0.01) -> np.ndarray:
+    """(M, 3) points on the rim's inner face and top (world, m), ``spacing_m`` apart."""
+    t, h = cell.reach_rim_thickness_m, cell.reach_rim_height_m
+    pts = []
+    for c, a, half_len in rim_segments(cell):
+        along = np.array([-math.sin(a), math.cos(a), 0.0])
+        outward = np.array([math.cos(a), math.sin(a), 0.0])
+        s = np.arange(-half_len, half_len + 1e-9, spacing_m)
+        for z in np.arange(0.0, h + 1e-9, spacing_m):  # the inner face
+            pts.append(c[None] + s[:, None] * along - outward * (t / 2) + np.array([0, 0, z - h / 2]))
+        pts.append(c[None] + s[:, None] * along + np.array([0, 0, h / 2]))  # the top
+    return np.concatenate(pts, axis=0) if pts else np.zeros((0, 3))
