@@ -254,7 +254,9 @@ class SceneRunner:
         from pile_task.interaction import make_context
 
         folder = scene_folder(self.scene, self.args.cache_dir)
-        self.env = gym.make("PileClear-v1", obs_mode="none", objects=str(folder),
+        # The cell without the reach rim (layout "far"): the scenes place their objects
+        # themselves, and block_far lies at 0.95 m, where the rim stands (0.92 m).
+        self.env = gym.make("PileClear-v1", obs_mode="none", objects=str(folder), layout="far",
                             depth_noise=self.args.depth_noise, control_mode="pd_joint_pos",
                             render_mode="rgb_array" if self.args.video_dir else None)
         if self.args.video_dir:
