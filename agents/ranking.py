@@ -12,7 +12,8 @@ __all__ = ["paper_ranking"]
 
 
 def paper_ranking(
-    scores: np.ndarray, actionable: np.ndarray, n_grasps: int = 3, n_moves: int = 3
+    scores: np.ndarray, actionable: np.ndarray, n_grasps: int = 3, n_moves: int = 3,
+    graspable: np.ndarray | None = None,
 ) -> list[Pair]:
     """The paper's action list from per-(facet, action) scores (section V).
 
@@ -30,6 +31,11 @@ def paper_ranking(
         Whether each facet is classified actionable (actionable decision >= 0).
     n_grasps, n_moves : int
         Sizes of the grasp and push/pull heads of the list (3 and 3 in the paper).
+    graspable : (N,) bool, optional
+        Whether each facet lies in the robot's graspable zone. When given, the grasps of
+        facets outside it leave the list above and come after every other pair, by score:
+        the robot cannot grasp behind the white line (the paper's Fig. 1), only push or
+        pull there, and the 41 features do not say where the line is.
 
     Returns
     -------
@@ -47,6 +53,13 @@ def paper_ranking(
         )
     if not np.isfinite(scores).all():
         raise ValueError("expected finite scores, got NaN or infinity")
+    if graspable is not None:
+        graspable = np.asarray(graspable)
+        if graspable.shape != (scores.shape[0],) or graspable.dtype != bool:
+            raise ValueError(
+                f"expected graspable of shape ({scores.shape[0]},) and dtype bool, "
+                f"got {graspable.shape} {graspable.dtype}"
+            )
 
     def by_score(pairs: list[Pair]) -> list[Pair]:
         return sorted(
@@ -54,10 +67,14 @@ def paper_ranking(
         )
 
     n = scores.shape[0]
-    good = [(i, a) for i in range(n) if actionable[i] for a in ACTIONS]
-    bad = [(i, a) for i in range(n) if not actionable[i] for a in ACTIONS]
+    pairs = [(i, a) for i in range(n) for a in ACTIONS]
+    beyond = ([] if graspable is None
+              else [p for p in pairs if p[1] in GRASPS and not graspable[p[0]]])
+    out = set(beyond)
+    good = [p for p in pairs if actionable[p[0]] and p not in out]
+    bad = [p for p in pairs if not actionable[p[0]] and p not in out]
     grasps = by_score([p for p in good if p[1] in GRASPS])[:n_grasps]
     moves = by_score([p for p in good if p[1] not in GRASPS])[:n_moves]
     head = set(grasps) | set(moves)
     rest = by_score([p for p in good if p not in head])
-    return grasps + moves + rest + by_score(bad)
+    return grasps + moves + rest + by_score(bad) + by_score(beyond)

@@ -44,6 +44,13 @@ class SVMAgent(Agent):
         A fitted model (see :func:`load_model`).
     n_grasps, n_moves : int
         Head sizes of the ranking (3 and 3 in the paper).
+    avoid_repeats : bool
+        Demote pairs that failed on an unmoved facet (:class:`~agents.base.FailureMemory`).
+    zone_aware : bool
+        Rank grasps of facets outside the graspable zone last (``paper_ranking``'s
+        ``graspable``): the robot cannot grasp behind the white line. Measured on the Table
+        III piles without it: 4 of the SVM's 18 executed grasps there held, against 91 of
+        125 inside.
 
     Attributes
     ----------
@@ -54,11 +61,12 @@ class SVMAgent(Agent):
     name = "svm"
 
     def __init__(self, model: AffordanceSVM, n_grasps: int = 3, n_moves: int = 3,
-                 avoid_repeats: bool = True) -> None:
+                 avoid_repeats: bool = True, zone_aware: bool = True) -> None:
         check_is_fitted(model, ("coef_", "intercept_", "scaler_"))
         self.model = model
         self.n_grasps = n_grasps
         self.n_moves = n_moves
+        self.zone_aware = bool(zone_aware)
         self.last_decision: np.ndarray | None = None
         #: pairs that failed in this episode, tried last while their facet has not moved
         self.memory = FailureMemory() if avoid_repeats else None
@@ -81,7 +89,8 @@ class SVMAgent(Agent):
         d = self.model.decision_function(candidates.features)
         self.last_decision = d
         pairs = paper_ranking(
-            d[:, list(ACTION_COLUMNS)], d[:, ACTIONABLE] >= 0, self.n_grasps, self.n_moves
+            d[:, list(ACTION_COLUMNS)], d[:, ACTIONABLE] >= 0, self.n_grasps, self.n_moves,
+            graspable=candidates.in_graspable_zone if self.zone_aware else None,
         )
         return self.memory.demote(pairs, candidates) if self.memory is not None else pairs
 
@@ -140,9 +149,9 @@ class OnlineSVMAgent(SVMAgent):
 
     def __init__(
         self, model: AffordanceSVM, carry_over: bool = False, n_grasps: int = 3, n_moves: int = 3,
-        avoid_repeats: bool = True,
+        avoid_repeats: bool = True, zone_aware: bool = True,
     ) -> None:
-        super().__init__(copy.deepcopy(model), n_grasps, n_moves, avoid_repeats)
+        super().__init__(copy.deepcopy(model), n_grasps, n_moves, avoid_repeats, zone_aware)
         self._initial = copy.deepcopy(model)
         self.carry_over = carry_over
 

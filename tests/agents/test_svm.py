@@ -310,6 +310,26 @@ def test_paper_ranking_ties_and_small_sets():
     assert none_ok == [(0, "pull"), (0, "push"), (0, "grasp_s"), (0, "grasp_p")]
 
 
+def test_paper_ranking_puts_grasps_beyond_the_zone_last():
+    scores = np.array(
+        [
+            [0.9, 0.1, -0.5, 0.7],  # facet 0: beyond the line
+            [0.8, 0.95, 0.6, -0.2],  # facet 1
+            [2.0, 2.0, 2.0, 2.0],  # facet 2: not actionable
+        ]
+    )
+    actionable = np.array([True, True, False])
+    graspable = np.array([False, True, True])
+    r = paper_ranking(scores, actionable, graspable=graspable)
+    assert r[:2] == [(1, "grasp_s"), (1, "grasp_p")]  # only facet 1's grasps head the list
+    assert r[2:5] == [(0, "pull"), (1, "push"), (1, "pull")]
+    assert r[-2:] == [(0, "grasp_p"), (0, "grasp_s")]  # after the non-actionable facet's pairs
+    assert r[5:-2] == [(0, "push"), (2, "grasp_p"), (2, "grasp_s"), (2, "push"), (2, "pull")]
+    assert sorted(r) == sorted((i, a) for i in range(3) for a in ACTIONS)
+    # all inside: the same list as without the flags
+    assert paper_ranking(scores, actionable, graspable=np.ones(3, bool)) == paper_ranking(scores, actionable)
+
+
 def test_paper_ranking_refuses_bad_input():
     with pytest.raises(ValueError, match="expected scores of shape"):
         paper_ranking(np.zeros((3, 5)), np.ones(3, bool))
@@ -317,6 +337,10 @@ def test_paper_ranking_refuses_bad_input():
         paper_ranking(np.zeros((3, 4)), np.ones(2, bool))
     with pytest.raises(ValueError, match="finite"):
         paper_ranking(np.full((1, 4), np.nan), np.ones(1, bool))
+    with pytest.raises(ValueError, match="expected graspable of shape"):
+        paper_ranking(np.zeros((3, 4)), np.ones(3, bool), graspable=np.ones(2, bool))
+    with pytest.raises(ValueError, match="dtype bool"):
+        paper_ranking(np.zeros((3, 4)), np.ones(3, bool), graspable=np.ones(3))
 
 
 # --------------------------------------------------------------------------- agents
@@ -347,6 +371,20 @@ def test_svm_agent_ranks_with_the_paper_rule():
     assert r[0] == (2, "grasp_s")
     np.testing.assert_allclose(agent.last_scores["grasp_s"], d[:, 4])
     assert agent.rank(candidate_set(np.zeros((0, N_FEATURES)))) == []
+
+
+def test_svm_agent_knows_the_graspable_zone():
+    model = hand_model([0.0, 0.1, -0.3, 0.2, 0.0], [1.0, 0.0, 0.0, 0.0, 1.0])
+    X = np.zeros((3, N_FEATURES))
+    X[:, FEATURE_NAMES.index("height")] = [0.4, -0.6, 1.0]
+    zone = np.array([True, True, False])  # facet 2, the best grasp, lies beyond the line
+    cands = CandidateSet([facet() for _ in range(3)], X, zone)
+    d = model.decision_function(X)
+    r = SVMAgent(model).rank(cands)
+    assert r == paper_ranking(d[:, [3, 4, 1, 2]], d[:, 0] >= 0, graspable=zone)
+    assert set(r[-2:]) == {(2, "grasp_p"), (2, "grasp_s")}
+    blind = SVMAgent(model, zone_aware=False).rank(cands)
+    assert blind[0] == (2, "grasp_s")
 
 
 @pytest.mark.parametrize(
