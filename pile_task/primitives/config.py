@@ -73,6 +73,13 @@ class PrimitiveConfig:
     grasp_tip_hold_max_force_n: float = 10.0
     tip_clearance_m: float = 0.006
     tip_clearance_min_m: float = 0.002
+    #: grasp: a first contact with every fingertip end above this fraction of the facet's
+    #: top height touched a neighbour, not the target's support (see run_grasp)
+    grasp_tip_max_frac: float = 0.5
+    #: ... then the fingers pause while the lowest tip is more than this above the floor, m,
+    #: for at most this long in all, s
+    neighbour_lag_m: float = 0.008
+    neighbour_wait_s: float = 1.0
     lift_height_m: float = 0.22
     lift_speed_m_s: float = 0.15
     #: extra half-aperture beyond the facet's half length, m

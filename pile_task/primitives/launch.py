@@ -47,6 +47,8 @@ class LaunchPose:
     #: grasps: the lowest the fingertip ends go above the table top while closing, m
     #: (:func:`grasp_tip_floor_m`)
     tip_floor_m: float = 0.006
+    #: grasps: height of the facet's highest point above the table top, m (None: unknown)
+    facet_top_m: float | None = None
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -238,7 +240,7 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
     if action != "pull":
         floor = grasp_tip_floor_m(min(top, float(lengths[1])), config) if grasp else config.tip_clearance_m
         return LaunchPose(tcp_world=T, flex_rad=flex, spread_rad=0.0, approach_dir=z, deviation_rad=deviation,
-                          tip_floor_m=floor)
+                          tip_floor_m=floor, facet_top_m=float(top) if grasp else None)
     half_extent = 0.5 * float(np.sum(lengths * np.abs(axes @ d)))
     target = cog - d * (config.pull_contact_far_frac * half_extent)
     shift = target - first_contact(T, flex, cog, n)[0]

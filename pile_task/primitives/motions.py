@@ -10,6 +10,7 @@ from pile_task.types import ACTIONS
 
 from .driver import ArmDriver
 from .hand import hand_contact_points
+from .config import PrimitiveConfig
 from .launch import LaunchPose
 
 
@@ -63,6 +64,21 @@ def lowest_tip_z_m(drv: ArmDriver) -> float:
     return float(min(p[2] for p in tips))
 
 
+def closing_tip_reference(z_tip_m: float, lp: LaunchPose, config: PrimitiveConfig) -> tuple[float, bool]:
+    """Where the tip hold keeps the lowest fingertip while a grasp closes, m above the table
+    top, and whether the approach was stopped by a neighbour.
+
+    Normally the height where the approach touched (never below ``lp.tip_floor_m``). When
+    every fingertip is still above ``grasp_tip_max_frac`` of the facet's top height, what
+    stopped the approach is a taller neighbour (or the palm on something), not the target's
+    support, and closing from there would pass over the target: the reference is then the
+    floor, and the fingers wait while the palm carries them down (:func:`run_grasp`).
+    """
+    z_ref = max(float(z_tip_m), lp.tip_floor_m)
+    neighbour = lp.facet_top_m is not None and z_tip_m > config.grasp_tip_max_frac * lp.facet_top_m
+    return (lp.tip_floor_m if neighbour else z_ref), bool(neighbour)
+
+
 def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     """Approach, close while complying, hold, lift. (Carrying to the bin is separate.)
 
@@ -75,7 +91,11 @@ def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     2-6 mm by the object's height, :func:`~pile_task.primitives.launch.grasp_tip_floor_m`).
     The tips then sweep along the table and close under a low object's equator instead of
     passing over it. The hold pauses while the press exceeds ``grasp_tip_hold_max_force_n``,
-    and applies to palms facing down within 60 degrees.
+    and applies to palms facing down within 60 degrees. When a taller neighbour stopped the
+    approach (:func:`closing_tip_reference`), the fingers pause while the lowest tip is more
+    than ``neighbour_lag_m`` above the floor, ``neighbour_wait_s`` at most, so the palm can
+    carry them down first (measured on a branch beside a rock: the tips closed 3 cm up,
+    over the branch's top).
     """
     cfg = drv.config
     R = lp.tcp_world[:3, :3]
@@ -86,10 +106,23 @@ def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
     n = max(1, int(round(cfg.close_time_s / drv.dt)))
     f0 = drv.flex.copy()
     down = -float(lp.approach_dir[2])  # how much a step along the approach lowers the hand
-    z_ref = max(lowest_tip_z_m(drv), lp.tip_floor_m)
     hold = cfg.tip_hold and down > 0.5
-    for i in range(1, n + int(round(cfg.hold_time_s / drv.dt)) + 1):
-        a = min(1.0, i / n)
+    z_ref, neighbour = closing_tip_reference(lowest_tip_z_m(drv), lp, cfg)
+    neighbour = neighbour and hold
+    wait_left = int(round(cfg.neighbour_wait_s / drv.dt)) if neighbour else 0
+    a, i = 0.0, 0
+    hold_steps = int(round(cfg.hold_time_s / drv.dt))
+    lag = False
+    while True:
+        i += 1
+        if lag and wait_left > 0:
+            wait_left -= 1
+        else:
+            a = min(1.0, a + 1.0 / n)
+            if a >= 1.0:
+                hold_steps -= 1
+                if hold_steps < 0:
+                    break
         drv.flex = f0 + a * (cfg.closed_flex_rad - f0)
         w = drv.step() if i == 1 else w  # noqa: F821 (first step reads the sensor)
         p = _pressing_force(w)
@@ -98,9 +131,11 @@ def run_grasp(drv: ArmDriver, lp: LaunchPose) -> PrimitiveResult:
         v = float(np.clip(v, -cfg.comply_speed_limit_m_s, cfg.comply_speed_limit_m_s * 0.3))
         if not contact or hold:
             v = min(v, 0.0)
+        lag = False
         if hold and p < cfg.grasp_tip_hold_max_force_n:
             err = lowest_tip_z_m(drv) - z_ref  # > 0: the tips rose
             v += float(np.clip(0.5 * err / (down * drv.dt), -cfg.tip_hold_speed_m_s, cfg.tip_hold_speed_m_s))
+            lag = neighbour and err > cfg.neighbour_lag_m
         w = drv.cartesian_step(lp.approach_dir * v, R)
         # While the fingers squeeze, the simulated sensor over-reads sideways (contact normals
         # of a pinch do not cancel; see the README): the safety stop watches the press along

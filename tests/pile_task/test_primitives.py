@@ -374,3 +374,19 @@ def test_fingertips_come_closer_to_the_table_for_thin_objects():
     block = launch_pose(make_facet(cog=(0.6, 0.0, 0.05), lengths=(0.08, 0.05)), "grasp_s", BASE, cfg)
     assert thin.tip_floor_m == pytest.approx(cfg.tip_clearance_min_m)
     assert block.tip_floor_m == pytest.approx(cfg.tip_clearance_m)
+
+
+def test_a_neighbour_that_stops_the_approach_sends_the_tips_to_the_floor():
+    from pile_task.primitives.motions import closing_tip_reference
+
+    cfg = PrimitiveConfig()
+    lp = launch_pose(make_facet(cog=(0.6, 0.0, 0.024), lengths=(0.09, 0.022)), "grasp_s", BASE, cfg)
+    assert lp.facet_top_m == pytest.approx(0.024 + 0.0, abs=0.01)
+    # a fingertip on the table beside the target: hold there
+    z, neighbour = closing_tip_reference(0.006, lp, cfg)
+    assert (z, neighbour) == (pytest.approx(max(0.006, lp.tip_floor_m)), False)
+    # every tip 3 cm up, above the 2.4 cm branch's top: a neighbour was touched
+    z, neighbour = closing_tip_reference(0.030, lp, cfg)
+    assert neighbour and z == pytest.approx(lp.tip_floor_m)
+    # pushes and pulls carry no facet top
+    assert launch_pose(make_facet(), "push", BASE, cfg).facet_top_m is None
