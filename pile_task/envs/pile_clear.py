@@ -320,6 +320,16 @@ class PileClearEnv(BaseEnv):
                 for i in self._misplaced():
                     self._lay_down_safely(i, rng)
                     self.pile_fallbacks += 1
+            # A steady state of the contact solver can survive the stop (mesh pile 139 of the
+            # soak before the reach rim: an L of two boxes crept at 9 mm/s on a box, the cone
+            # beside it kept turning): lay down what still moves, on a free spot of its own.
+            for _ in range(2):
+                moving = self._moving()
+                if not moving:
+                    break
+                for i in moving:
+                    self._lay_down_safely(i, rng)
+                    self.pile_fallbacks += 1
         self._check_sane()
         self._initial_positions = self.object_positions()
         self.start_beyond_line = self.objects_beyond_line()
@@ -400,6 +410,12 @@ class PileClearEnv(BaseEnv):
         v = float(self.object_speeds().max())
         w = max(float(np.linalg.norm(o._bodies[0].angular_velocity)) for o in self.objs)
         return v < lin_tol and w < ang_tol
+
+    def _moving(self, lin_tol: float = 0.01, ang_tol: float = 0.1) -> list[int]:
+        """In-play objects moving at ``lin_tol`` m/s or more, or turning at ``ang_tol`` rad/s."""
+        v = self.object_speeds()
+        return [i for i in self._in_play
+                if v[i] >= lin_tol or float(np.linalg.norm(self.objs[i]._bodies[0].angular_velocity)) >= ang_tol]
 
     def _settle(self, lin_tol: float = 0.01, ang_tol: float = 0.1, max_s: float | None = None) -> int:
         """Step physics until every object is at rest (or ``max_s``, default ``settle_max_s``);

@@ -219,6 +219,34 @@ def test_fallback_lays_objects_down_inside_the_zone(make_pile_env, monkeypatch) 
     np.testing.assert_allclose(u.object_positions(), p0, atol=1e-6)  # still seeded
 
 
+def test_an_object_still_moving_after_the_stop_is_laid_down(make_pile_env, monkeypatch) -> None:
+    """A contact-solver steady state that survives stopping every object (fault injected:
+    object 1 reads 2 cm/s until it is laid down): the reset lays it down on a spot of its
+    own, inside the zone, and ends with the pile at rest."""
+    env = make_pile_env(num_objects=3)
+    u = env.unwrapped
+    laid: list[int] = []
+    real_speeds, real_lay = type(u).object_speeds, type(u)._lay_down_safely
+
+    def speeds(self):
+        v = real_speeds(self)
+        if 1 not in laid:
+            v[1] = max(v[1], 0.02)
+        return v
+
+    def lay(self, i, rng):
+        laid.append(i)
+        real_lay(self, i, rng)
+
+    monkeypatch.setattr(type(u), "object_speeds", speeds)
+    monkeypatch.setattr(type(u), "_lay_down_safely", lay)
+    env.reset(seed=0)
+    assert 1 in laid and u.pile_fallbacks >= 1
+    assert u._moving() == [] and u._at_rest()
+    assert bool(u.in_graspable_zone(u.object_positions()[1]))
+    assert u.counts()["on_table"] == 3
+
+
 # ---- "far" is the original placement --------------------------------------------------------
 def _reference_env_class():
     """PileClear-v1 with the placement code as it was before pile layouts (commit bc7a923),
