@@ -34,6 +34,9 @@ class CellLayout:
     #: the reach rim (pile layouts with ``reach_rim``): a low wall on the table top along the
     #: arc of this radius around the robot base (its inner face), its height and thickness, m
     reach_rim_radius_m: float = 0.92
+    #: ... and the inner rim's outer face, on the arc of this radius (the graspable zone's
+    #: inner edge, 0.265 m, less a thin object's half width), m
+    reach_rim_inner_radius_m: float = 0.26
     reach_rim_height_m: float = 0.04
     reach_rim_thickness_m: float = 0.02
 

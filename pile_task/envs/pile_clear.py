@@ -20,7 +20,7 @@ from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
-from pile_task.envs.rim import rim_points, rim_segments
+from pile_task.envs.rim import inner_rim_segments, rim_points, rim_segments
 from pile_task.objects import build_actor, load_object_set
 from pile_task.robot.kinematics import graspable_radii_cached
 from pile_task.types import pose_fingerprint
@@ -60,7 +60,8 @@ class PileClearEnv(BaseEnv):
     which settled positions are dropped again, is the pile layout
     (:data:`pile_task.envs.layout.PILE_LAYOUTS`; default ``"paper"``: the pile reaches the
     white line but every object starts inside the graspable zone, and the reach rim, a low
-    wall 0.92 m from the base, keeps what is knocked away within a pull's reach). The object
+    wall 0.92 m from the base, keeps what is knocked away within a pull's reach, and the
+    inner rim, 0.26 m from it, what rolls toward the robot within a grasp's). The object
     set itself is drawn once from ``object_seed``; the pile from the episode seed. Same
     seed, same pile.
     Kinect depth noise (``pile_task.sensor``) is seeded per episode and frame.
@@ -204,12 +205,17 @@ class PileClearEnv(BaseEnv):
         without a rim."""
         return rim_segments(self.layout) if self.pile_layout.reach_rim else []
 
+    def inner_rim_segments(self) -> list[tuple[np.ndarray, float, float]]:
+        """The inner rim's wall segments (:func:`pile_task.envs.rim.inner_rim_segments`);
+        empty without a rim."""
+        return inner_rim_segments(self.layout) if self.pile_layout.reach_rim else []
+
     def _build_reach_rim(self):
         L = self.layout
         t, h = L.reach_rim_thickness_m, L.reach_rim_height_m
         b = self.scene.create_actor_builder()
         mat = sapien.render.RenderMaterial(base_color=[0.85, 0.45, 0.1, 1])  # the paper's orange
-        for c, a, half_len in self.reach_rim_segments():
+        for c, a, half_len in self.reach_rim_segments() + self.inner_rim_segments():
             pose = sapien.Pose(p=[float(v) for v in c], q=[math.cos(a / 2), 0, 0, math.sin(a / 2)])
             b.add_box_collision(pose, half_size=[t / 2, half_len, h / 2])
             b.add_box_visual(pose, half_size=[t / 2, half_len, h / 2], material=mat)
@@ -220,7 +226,8 @@ class PileClearEnv(BaseEnv):
         """(M, 3) points on the cell's fixed parts that the camera view leaves out of the scene
         cloud (world, m): the reach rim, self-filtered from the frames like the robot (it is
         the robot's own cell, not an object), is given back to the planner and to freeSpace
-        as points on its top and inner face. (0, 3) without a rim."""
+        as points on the tops and the faces toward the pile of both rims. (0, 3) without a
+        rim."""
         return rim_points(self.layout, spacing_m) if self.pile_layout.reach_rim else np.zeros((0, 3))
 
     def _build_bin(self):
@@ -348,8 +355,9 @@ class PileClearEnv(BaseEnv):
             else:
                 r_max = self.grasp_r_max_m if pl.settle_rule == "zone" else pl.max_reach_m
                 ok = self.grasp_r_min_m <= d[i] <= r_max
-            if self.reach_rim is not None and d[i] > self.layout.reach_rim_radius_m:
-                ok = False  # on or beyond the rim
+            if self.reach_rim is not None and not (
+                    self.layout.reach_rim_inner_radius_m <= d[i] <= self.layout.reach_rim_radius_m):
+                ok = False  # on or beyond a rim
             if status[i] != "table" or not ok:
                 out.append(i)
         return out

@@ -9,7 +9,7 @@ import numpy as np
 
 from .layout import CellLayout
 
-__all__ = ["rim_segments", "rim_points"]
+__all__ = ["rim_segments", "inner_rim_segments", "rim_points"]
 
 
 def rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[np.ndarray, float, float]]:
@@ -34,15 +34,42 @@ def rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[np.nda
     return out
 
 
+def inner_rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[np.ndarray, float, float]]:
+    """The inner rim, as :func:`rim_segments`: wall segments whose outer faces touch the arc of
+    ``cell.reach_rim_inner_radius_m`` (the graspable zone's inner edge: an object rolling
+    toward the robot stops where a grasp still reaches it), from the table's near edge on one
+    side to the other. Empty when the arc lies off the table."""
+    R, t, h = cell.reach_rim_inner_radius_m, cell.reach_rim_thickness_m, cell.reach_rim_height_m
+    x0, x1, y0, y1 = cell.table_xy_m
+    bx, by = float(cell.robot_base_m[0]), float(cell.robot_base_m[1])
+    rc = R - t / 2
+    if rc <= 0.0 or rc < x0 - bx:
+        return []
+    a1 = math.acos(max(-1.0, min(1.0, (x0 - bx) / rc)))  # where the arc meets the near edge
+    a0 = -a1
+    n = max(1, int(math.ceil((a1 - a0) * R / segment_m)))
+    da = (a1 - a0) / n
+    half_len = R * math.tan(da / 2) + 0.004
+    out = []
+    for k in range(n):
+        a = a0 + (k + 0.5) * da
+        c = np.array([bx + rc * math.cos(a), by + rc * math.sin(a), h / 2])
+        if x0 <= c[0] + 0.01 and y0 <= c[1] <= y1:
+            out.append((c, a, half_len))
+    return out
+
+
 def rim_points(cell: CellLayout, spacing_m: float = 0.01) -> np.ndarray:
-    """(M, 3) points on the rim's inner face and top (world, m), ``spacing_m`` apart."""
+    """(M, 3) points on the faces of both rims toward the pile (the outer rim's inner face,
+    the inner rim's outer face) and on their tops (world, m), ``spacing_m`` apart."""
     t, h = cell.reach_rim_thickness_m, cell.reach_rim_height_m
     pts = []
-    for c, a, half_len in rim_segments(cell):
-        along = np.array([-math.sin(a), math.cos(a), 0.0])
-        outward = np.array([math.cos(a), math.sin(a), 0.0])
-        s = np.arange(-half_len, half_len + 1e-9, spacing_m)
-        for z in np.arange(0.0, h + 1e-9, spacing_m):  # the inner face
-            pts.append(c[None] + s[:, None] * along - outward * (t / 2) + np.array([0, 0, z - h / 2]))
-        pts.append(c[None] + s[:, None] * along + np.array([0, 0, h / 2]))  # the top
+    for side, segs in ((-1.0, rim_segments(cell)), (1.0, inner_rim_segments(cell))):
+        for c, a, half_len in segs:
+            along = np.array([-math.sin(a), math.cos(a), 0.0])
+            outward = np.array([math.cos(a), math.sin(a), 0.0])
+            s = np.arange(-half_len, half_len + 1e-9, spacing_m)
+            for z in np.arange(0.0, h + 1e-9, spacing_m):  # the face toward the pile
+                pts.append(c[None] + s[:, None] * along + side * outward * (t / 2) + np.array([0, 0, z - h / 2]))
+            pts.append(c[None] + s[:, None] * along + np.array([0, 0, h / 2]))  # the top
     return np.concatenate(pts, axis=0) if pts else np.zeros((0, 3))

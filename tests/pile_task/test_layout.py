@@ -91,11 +91,34 @@ def test_rim_segments_follow_the_cell() -> None:
     assert 0 < len(narrow) < len(wide)
     assert all(abs(c[1]) <= 0.2 + 0.03 for c, _, _ in narrow)
     short = CellLayout(table_xy_m=(0.15, 0.60, -0.45, 0.55))  # the table ends before the arc
-    assert rim_segments(short) == [] and rim_points(short).shape == (0, 3)
+    assert rim_segments(short) == []
+    assert np.hypot(*rim_points(short)[:, :2].T).max() < 0.3  # only the inner rim's points
     cell = CellLayout(reach_rim_radius_m=0.85, reach_rim_height_m=0.03)
     pts = rim_points(cell, spacing_m=0.005)
     r = np.hypot(pts[:, 0], pts[:, 1])
-    assert r.min() >= 0.85 - 0.005 and pts[:, 2].max() <= 0.03 + 1e-9
+    assert r[r > 0.5].min() >= 0.85 - 0.005 and pts[:, 2].max() <= 0.03 + 1e-9
+    assert r[r < 0.5].max() <= cell.reach_rim_inner_radius_m + 0.005
+
+
+def test_inner_rim_closes_the_near_side() -> None:
+    """The inner rim's outer faces touch the arc of ``reach_rim_inner_radius_m``; it runs from
+    the table's near edge on one side to the other; no inner rim when the arc is off the table."""
+    from pile_task.envs.rim import inner_rim_segments
+
+    cell = CellLayout()
+    R, t = cell.reach_rim_inner_radius_m, cell.reach_rim_thickness_m
+    segs = inner_rim_segments(cell)
+    assert len(segs) >= 8
+    x0 = cell.table_xy_m[0]
+    for c, a, half_len in segs:
+        assert np.hypot(c[0], c[1]) == pytest.approx(R - t / 2, abs=1e-9)
+        assert c[0] >= x0 - 0.01
+    ends = [c[:2] + s * half_len * np.array([-math.sin(a), math.cos(a)]) for c, a, half_len in (segs[0], segs[-1])
+            for s in (-1.0, 1.0)]
+    assert min(e[0] for e in ends) <= x0 + 0.005  # both ends reach the near edge
+    for (c0, a0, l0), (c1, a1, l1) in zip(segs, segs[1:]):
+        assert np.hypot(*(c1 - c0)[:2]) < l0 + l1
+    assert inner_rim_segments(CellLayout(reach_rim_inner_radius_m=0.12)) == []
 
 
 def test_reach_rim_geometry(pile_env, make_pile_env) -> None:
@@ -120,7 +143,11 @@ def test_reach_rim_geometry(pile_env, make_pile_env) -> None:
     pts = u.cell_obstacle_points()
     assert pts.ndim == 2 and pts.shape[1] == 3 and len(pts) > 100
     r = np.hypot(pts[:, 0], pts[:, 1])
-    assert r.min() >= R - 0.01 and r.max() <= R + t + 0.005
+    outer, inner = r[r > 0.5], r[r < 0.5]
+    assert outer.min() >= R - 0.01 and outer.max() <= R + t + 0.005
+    R_in = L.reach_rim_inner_radius_m
+    assert len(inner) > 50 and inner.min() >= R_in - t - 0.005 and inner.max() <= R_in + 0.01
+    assert len(u.inner_rim_segments()) >= 8
     assert pts[:, 2].min() >= -1e-9 and pts[:, 2].max() <= h + 1e-9
     far = make_pile_env(num_objects=2, layout="far").unwrapped
     assert far.reach_rim is None and far.reach_rim_segments() == [] and far.cell_obstacle_points().shape == (0, 3)
@@ -170,6 +197,28 @@ def test_reach_rim_stops_a_rolling_ball(make_pile_env, layout) -> None:
         assert u.object_status()[ball] == "table" and d <= u.layout.reach_rim_radius_m - r_ball + 0.005, d
     else:
         assert d > u.layout.reach_rim_radius_m or u.object_status()[ball] != "table", d
+
+
+def test_inner_rim_stops_a_ball_rolling_toward_the_robot(make_pile_env) -> None:
+    """A ball knocked toward the robot at 1 m/s comes to rest at the inner rim, inside the
+    graspable zone (without the rim it would reach the robot's pedestal)."""
+    import sapien
+    import torch
+
+    env = make_pile_env()
+    u = env.unwrapped
+    ball = next(i for i, s in enumerate(u.object_specs) if s.kind == "ball")
+    env.reset(seed=0, options=dict(reconfigure=True, objects_in_play=[ball]))
+    r_ball = 0.5 * float(max(u.object_specs[ball].extents_m))
+    o = u.objs[ball]
+    o.set_pose(sapien.Pose(p=[0.45, 0.03, r_ball + 0.002]))
+    o.set_linear_velocity(torch.tensor([[-1.0, -0.0667, 0.0]]))
+    o.set_angular_velocity(torch.zeros(1, 3))
+    u._settle(max_s=6.0)
+    d = float(u.object_distances_m()[ball])
+    assert u.object_status()[ball] == "table", d
+    assert d >= u.layout.reach_rim_inner_radius_m + r_ball - 0.005, d
+    assert bool(u.in_graspable_zone(u.object_positions()[ball])), d
 
 
 def test_env_unknown_layout_is_refused(make_pile_env) -> None:
