@@ -102,8 +102,8 @@ def beside_readme(args: DemoArgs, rec: dict, expected_path: Path = EXPECTED) -> 
     elif not same_frame:
         line += (" The same settled pile, but another first depth frame (fingerprint "
                  f"{rec.get('frame_fingerprint')} against {exp.get('frame_fingerprint')}): "
-                 "the renderer (Vulkan driver) differs, so perception and everything after it "
-                 "may.")
+                 "the renderer (Vulkan driver) differs, or the cell seen by the camera was "
+                 "changed since the README's numbers, so perception and everything after it may.")
     else:
         line += " The same settled pile and the same first frame as the README's machine."
     return line
