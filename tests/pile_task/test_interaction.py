@@ -139,7 +139,8 @@ def test_restore_keeps_a_resting_can_at_rest(make_pile_env):
     radius = 0.5 * float(sorted(u.object_specs[can].extents_m)[0])
     c, s_ = np.cos(np.pi / 4), np.sin(np.pi / 4)
     u.objs[can].set_pose(sapien.Pose(p=[0.60, 0.05, radius + 0.003], q=[c, s_, 0.0, 0.0]))  # on its side
-    for _ in range(600):
+    # it rolls first (to the inner rim and back out, about 700 steps), then sleeps
+    for _ in range(1500):
         u.scene.step()
         if u.objs[can]._bodies[0].is_sleeping:
             break
