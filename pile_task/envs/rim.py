@@ -9,7 +9,7 @@ import numpy as np
 
 from .layout import CellLayout
 
-__all__ = ["rim_segments", "inner_rim_segments", "rim_points"]
+__all__ = ["inner_rim_segments", "rim_points", "rim_segments"]
 
 
 def rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[np.ndarray, float, float]]:
@@ -17,21 +17,12 @@ def rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[np.nda
     frame. They run along the arc of ``cell.reach_rim_radius_m`` around the robot base (their
     inner faces touch it) from one side edge of the table to the other, about ``segment_m``
     long, overlapping a little so that nothing slips between them."""
-    R, t, h = cell.reach_rim_radius_m, cell.reach_rim_thickness_m, cell.reach_rim_height_m
+    R, t = cell.reach_rim_radius_m, cell.reach_rim_thickness_m
     x0, x1, y0, y1 = cell.table_xy_m
-    bx, by = float(cell.robot_base_m[0]), float(cell.robot_base_m[1])
+    by = float(cell.robot_base_m[1])
     a0 = math.asin(max(-1.0, min(1.0, (y0 - by) / R)))
     a1 = math.asin(max(-1.0, min(1.0, (y1 - by) / R)))
-    n = max(1, int(math.ceil((a1 - a0) * R / segment_m)))
-    da = (a1 - a0) / n
-    half_len = R * math.tan(da / 2) + 0.004
-    out = []
-    for k in range(n):
-        a = a0 + (k + 0.5) * da
-        c = np.array([bx + (R + t / 2) * math.cos(a), by + (R + t / 2) * math.sin(a), h / 2])
-        if x0 <= c[0] <= x1:
-            out.append((c, a, half_len))
-    return out
+    return [seg for seg in _arc(cell, R, R + t / 2, a0, a1, segment_m) if x0 <= seg[0][0] <= x1]
 
 
 def inner_rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[np.ndarray, float, float]]:
@@ -39,23 +30,31 @@ def inner_rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[
     ``cell.reach_rim_inner_radius_m`` (the graspable zone's inner edge: an object rolling
     toward the robot stops where a grasp still reaches it), from the table's near edge on one
     side to the other. Empty when the arc lies off the table."""
-    R, t, h = cell.reach_rim_inner_radius_m, cell.reach_rim_thickness_m, cell.reach_rim_height_m
-    x0, x1, y0, y1 = cell.table_xy_m
-    bx, by = float(cell.robot_base_m[0]), float(cell.robot_base_m[1])
+    R, t = cell.reach_rim_inner_radius_m, cell.reach_rim_thickness_m
+    x0, _, y0, y1 = cell.table_xy_m
+    bx = float(cell.robot_base_m[0])
     rc = R - t / 2
     if rc <= 0.0 or rc < x0 - bx:
         return []
     a1 = math.acos(max(-1.0, min(1.0, (x0 - bx) / rc)))  # where the arc meets the near edge
     a0 = -a1
+    return [seg for seg in _arc(cell, R, rc, a0, a1, segment_m)
+            if x0 <= seg[0][0] + 0.01 and y0 <= seg[0][1] <= y1]
+
+
+def _arc(cell: CellLayout, R: float, rc: float, a0: float, a1: float,
+         segment_m: float) -> list[tuple[np.ndarray, float, float]]:
+    """Segments of about ``segment_m`` along the arc of face radius ``R`` from heading ``a0``
+    to ``a1``, their centres on radius ``rc``, overlapping a little so nothing slips through."""
+    bx, by = float(cell.robot_base_m[0]), float(cell.robot_base_m[1])
+    h = cell.reach_rim_height_m
     n = max(1, int(math.ceil((a1 - a0) * R / segment_m)))
     da = (a1 - a0) / n
     half_len = R * math.tan(da / 2) + 0.004
     out = []
     for k in range(n):
         a = a0 + (k + 0.5) * da
-        c = np.array([bx + rc * math.cos(a), by + rc * math.sin(a), h / 2])
-        if x0 <= c[0] + 0.01 and y0 <= c[1] <= y1:
-            out.append((c, a, half_len))
+        out.append((np.array([bx + rc * math.cos(a), by + rc * math.sin(a), h / 2]), a, half_len))
     return out
 
 
