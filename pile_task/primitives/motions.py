@@ -8,9 +8,9 @@ import numpy as np
 
 from pile_task.types import ACTIONS
 
+from .config import PrimitiveConfig
 from .driver import ArmDriver
 from .hand import hand_contact_points
-from .config import PrimitiveConfig
 from .launch import LaunchPose
 
 
