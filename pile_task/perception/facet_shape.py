@@ -16,17 +16,16 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      a[0] * b[1] - a[1] * b[0]])
 
 
-def _orient_axes(normal: np.ndarray, points: np.ndarray, cog: np.ndarray):
+def _orient_axes(normal: np.ndarray, q: np.ndarray):
     """Principal and secondary axes by PCA of the points within the facet's tangent plane.
 
-    Signs are fixed so results repeat: the principal axis has a non-negative world x
+    ``q``: the points relative to their COG. Signs are fixed so results repeat: the principal axis has a non-negative world x
     component (y if x is ~0) and (principal, secondary, normal) is right-handed.
     """
     helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     e1 = _cross(normal, helper)
     e1 /= np.sqrt(e1 @ e1)
     e2 = _cross(normal, e1)
-    q = points - cog
     a, b = q @ e1, q @ e2
     cov = np.array([[a @ a, a @ b], [a @ b, b @ b]])
     w, v = np.linalg.eigh(cov)
@@ -36,7 +35,8 @@ def _orient_axes(normal: np.ndarray, points: np.ndarray, cog: np.ndarray):
     return p, _cross(normal, p)
 
 
-def axis_lengths(points: np.ndarray, cog: np.ndarray, axes: np.ndarray, tolerance_m: float):
+def axis_lengths(points: np.ndarray, cog: np.ndarray, axes: np.ndarray, tolerance_m: float,
+                 q: np.ndarray | None = None):
     """Length of a facet along each axis: the span of the points on (or close to) the axis.
 
     A point is on axis k when its distance to the line ``cog + t axes[k]``, measured along
@@ -50,12 +50,15 @@ def axis_lengths(points: np.ndarray, cog: np.ndarray, axes: np.ndarray, toleranc
     cog : (3,)
     axes : (2, 3) unit principal, secondary
     tolerance_m : float
+    q : (N, 3) or None
+        ``points - cog``, when the caller has it.
 
     Returns
     -------
     lengths : (2,) float64, metres
     """
-    q = points - cog
+    if q is None:
+        q = points - cog
     proj = q @ axes.T  # (N, 2)
     lengths = np.zeros(2)
     for k in range(2):
@@ -80,9 +83,9 @@ def make_facet(points_world, normals_world, mask, config, frame_id, index, cam_c
         normal = mean_normal / np.linalg.norm(mean_normal)
     if normal @ (cam_center - cog) < 0:
         normal = -normal
-    p, s = _orient_axes(normal, points_world, cog)
+    p, s = _orient_axes(normal, q)
     axes = np.stack([p, s])
-    lengths = axis_lengths(points_world, cog, axes, config.axis_tolerance_m)
+    lengths = axis_lengths(points_world, cog, axes, config.axis_tolerance_m, q)
     return Facet(
         mask=mask,
         points_world=points_world,

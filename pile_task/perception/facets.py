@@ -290,9 +290,10 @@ def segment_scene(
 
     # 2. normals (discontinuity pixels left out of the fits)
     blocked_lo = any_in_cells(blocked, s)
+    cells = _cell_points(depth, K, valid & ~disc, s)  # for the normals and the label planes
     normals_cam, normals_valid = estimate_normals(
         depth, K, config.normal_window_px, s, config.normal_min_fraction, exclude=disc,
-        where=~blocked_lo,
+        where=~blocked_lo, cells=cells,
     )
     # 3. normals as colours, blocked cells black
     blocked_lo |= ~normals_valid
@@ -308,8 +309,7 @@ def segment_scene(
     labels = upsample_labels(labels_lo, (H, W), s)
     labels[blocked] = 0
     # the rim of a foreground surface is its own: only the far side keeps facets apart
-    points_lo, _ = _cell_points(depth, K, valid & ~disc, s)
-    planes = label_planes(labels_lo, points_lo, normals_cam, normals_valid, int(labels_lo.max()))
+    planes = label_planes(labels_lo, cells[0], normals_cam, normals_valid, int(labels_lo.max()))
     labels = regrow(
         labels, (~blocked | disc_near) & ~support, config.regrow_px, planes, depth, ray_x,
         ray_y, config.regrow_plane_m,

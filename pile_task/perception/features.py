@@ -32,6 +32,7 @@ from scipy.optimize import linear_sum_assignment
 
 from pile_task.perception.checks import check_cam2world, check_depth, check_K, check_plane
 from pile_task.perception.checks import check_points
+from pile_task.perception.kernels import backproject_world, cylinder_counts, hull_candidates
 from pile_task.types import N_FEATURES, Facet
 
 
@@ -99,26 +100,12 @@ def scene_points_from_depth(
     if int(stride) < 1:
         raise ValueError(f"expected stride >= 1, got {stride}")
     stride = int(stride)
-    d = depth[::stride, ::stride]
-    H, W = d.shape
-    xr = (np.arange(W) * stride - K[0, 2]) / K[0, 0]
-    yr = (np.arange(H) * stride - K[1, 2]) / K[1, 1]
-    R = T[:3, :3]
-    valid = d > 0
-    z = d[valid].astype(np.float64)
-    # world direction of each valid pixel's ray (camera z = 1), scaled by the depth; one
-    # coordinate at a time on contiguous arrays (a third of the memory traffic of (M, 3))
-    xs = np.broadcast_to(xr[None, :], d.shape)[valid]
-    ys = np.broadcast_to(yr[:, None], d.shape)[valid]
-    out = np.empty((len(z), 3))
-    for k in range(3):
-        ray = R[k, 0] * xs
-        ray += R[k, 1] * ys
-        ray += R[k, 2]
-        ray *= z
-        ray += T[k, 3]
-        out[:, k] = ray
-    return out
+    H, W = depth.shape
+    xr = (np.arange((W + stride - 1) // stride) * stride - K[0, 2]) / K[0, 0]
+    yr = (np.arange((H + stride - 1) // stride) * stride - K[1, 2]) / K[1, 1]
+    # one compiled pass over the pixels (the numpy form made 15 passes over (M,) arrays)
+    return backproject_world(depth, stride, xr, yr, np.ascontiguousarray(T[:3, :3]),
+                             np.ascontiguousarray(T[:3, 3]))
 
 
 def _plane_basis(n: np.ndarray) -> np.ndarray:
@@ -172,9 +159,9 @@ def free_space_counts(
 ) -> np.ndarray:
     """Scene points inside each freeSpace cylinder.
 
-    Points are bucketed in a 2-D grid on the support plane (cells one cylinder diameter
-    wide, sorted by cell); each cylinder is tested exactly against the points of the at
-    most 4 cells it touches, all pairs at once.
+    The support plane is cut into square cells one cylinder diameter wide, so a cylinder
+    touches at most 4; each point outside every cylinder's height band is dropped at once,
+    the rest are tested exactly against the cylinders of their cell (one compiled pass).
 
     Parameters
     ----------
@@ -201,55 +188,27 @@ def free_space_counts(
     top = c_uv.max(axis=0) + r
     ncol = int(np.floor((top[1] - origin[1]) / g)) + 1
     nrow = int(np.floor((top[0] - origin[0]) / g)) + 1
-    # each cylinder's (up to 4) cells
+    # each cylinder's (up to 4) cells, without duplicates, as lists of cylinders per cell
     cyl_cells = []
     for du in (-r, r):
         for dv in (-r, r):
             cc = np.floor((c_uv + [du, dv] - origin) / g).astype(np.int64)
             cyl_cells.append(cc[:, 0] * ncol + cc[:, 1])
-    cyl_cells = np.stack(cyl_cells, axis=1)  # (n_cyl, 4)
-    touched = np.zeros(nrow * ncol + 1, bool)  # last entry: outside the grid
-    touched[cyl_cells.ravel()] = True
-    # points in the height band of some cylinder (the table itself is mostly below every
-    # band: test it first, on all points), then those in touched grid cells
-    h_all = scene_points_world @ support_plane[:3] + support_plane[3]
-    in_band = (h_all >= lo.min()) & (h_all <= hi.max())
-    if in_band.all():  # (a low facet's band reaches the table: skip the copy)
-        sel, pts = None, scene_points_world
-    else:
-        sel = np.flatnonzero(in_band)
-        pts = scene_points_world[sel]
-    uv = pts @ _plane_basis(support_plane[:3]).T
-    t = uv - origin
-    t *= 1.0 / g
-    t0, t1 = t[:, 0], t[:, 1]
-    # floor(t) lies in [0, n) exactly when t does; there truncation is the floor
-    inside = (t0 >= 0) & (t0 < nrow) & (t1 >= 0) & (t1 < ncol)
-    pcell = t0.astype(np.int64) * ncol + t1.astype(np.int64)
-    pcell[~inside] = nrow * ncol
-    keep = np.flatnonzero(touched[pcell])
-    sel = keep if sel is None else sel[keep]
-    uv, pcell = uv[keep], pcell[keep]
-    h = h_all[sel]
-    # bucket them by cell (sorted cell ids, one range per cell)
-    order = np.argsort(pcell, kind="stable")
-    pcell = pcell[order]
-    # each cylinder's cells without duplicates
-    cyl_cells = np.sort(cyl_cells, axis=1)
+    cyl_cells = np.sort(np.stack(cyl_cells, axis=1), axis=1)  # (n_cyl, 4)
     first = np.ones_like(cyl_cells, dtype=bool)
     first[:, 1:] = cyl_cells[:, 1:] != cyl_cells[:, :-1]
     cyl_id = np.broadcast_to(np.arange(len(c_uv))[:, None], cyl_cells.shape)[first]
     cells = cyl_cells[first]
-    start = np.searchsorted(pcell, cells, side="left")
-    count = np.searchsorted(pcell, cells, side="right") - start
-    # every (cylinder, point in one of its cells) pair, then the exact cylinder test
-    pair_cyl = np.repeat(cyl_id, count)
-    offs = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-    pair_pt = order[np.repeat(start, count) + offs]
-    d2 = ((uv[pair_pt] - c_uv[pair_cyl]) ** 2).sum(axis=1)
-    hp = h[pair_pt]
-    ok = (d2 <= r * r) & (hp >= lo[pair_cyl]) & (hp <= hi[pair_cyl])
-    counts = np.bincount(pair_cyl[ok], minlength=len(c_uv)).astype(np.float64)
+    order = np.argsort(cells, kind="stable")
+    cell_start = np.zeros(nrow * ncol + 1, np.int64)
+    np.cumsum(np.bincount(cells, minlength=nrow * ncol), out=cell_start[1:])
+    # one compiled pass over the points: height band, cell, then the cylinders of the cell
+    counts = cylinder_counts(
+        np.ascontiguousarray(scene_points_world, dtype=np.float64),
+        np.ascontiguousarray(support_plane[:3], dtype=np.float64), float(support_plane[3]),
+        _plane_basis(np.asarray(support_plane[:3], dtype=np.float64)), origin, g, nrow, ncol,
+        cell_start, np.ascontiguousarray(cyl_id[order]), np.ascontiguousarray(c_uv), lo, hi,
+        r * r, float(lo.min()), float(hi.max()))
     return counts.reshape(N, 4 * C)
 
 
@@ -313,11 +272,14 @@ def facet_area(points_world: np.ndarray, support_plane: np.ndarray) -> float:
     """Area (m^2) of the convex hull of the points projected onto the support plane.
 
     The hull over-counts a non-convex facet (an L shape) but is exact for the flat,
-    convex tops that dominate a pile and costs well under a millisecond.
+    convex tops that dominate a pile. Only the points that may be its corners go to
+    ``cv2.convexHull`` (``kernels.hull_candidates``: about a twentieth of them), which
+    gives the hull of all the points at a third of the cost.
     """
     if len(points_world) < 3:
         return 0.0
-    uv = (points_world @ _plane_basis(support_plane[:3]).T).astype(np.float32)
+    uv = hull_candidates(np.ascontiguousarray(points_world, dtype=np.float64),
+                         _plane_basis(np.asarray(support_plane[:3], dtype=np.float64)))
     hull = cv2.convexHull(uv)
     return float(cv2.contourArea(hull)) if len(hull) >= 3 else 0.0
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from pile_task.perception.kernels import colour_border, label_sums, regrow_labels
+
 __all__ = ["any_in_cells", "colour_regions", "residual_regions", "upsample_labels",
            "label_planes", "regrow"]
 
@@ -32,12 +34,8 @@ def colour_regions(
     Regions under ``min_area`` pixels (slivers along creases) are unlabelled so that their
     neighbours can grow into them.
     """
-    f = filtered.astype(np.int16)
-    border = blocked.copy()
-    dh = np.abs(f[:, 1:] - f[:, :-1]).max(axis=-1) > edge_levels
-    dv = np.abs(f[1:] - f[:-1]).max(axis=-1) > edge_levels
-    border[:, :-1] |= dh
-    border[:-1] |= dv
+    border = colour_border(np.ascontiguousarray(filtered), np.ascontiguousarray(blocked, dtype=bool),
+                           int(edge_levels))
     _, labels, stats, _ = cv2.connectedComponentsWithStats(
         (~border).astype(np.uint8), connectivity=4, ltype=cv2.CV_32S
     )
@@ -58,9 +56,8 @@ def residual_regions(labels: np.ndarray, free: np.ndarray, min_pixels: int, max_
     nxt = int(labels.max()) + 1
     kernel = np.ones((3, 3), np.uint8)
     H, W = labels.shape
-    for k in range(1, n):
-        if stats[k, cv2.CC_STAT_AREA] < min_pixels:
-            continue
+    # thousands of specks: keep the loop over the large components only
+    for k in np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_pixels) + 1:
         x, y, w, h = (int(stats[k, i]) for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
                                                  cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
         y0, y1, x0, x1 = max(0, y - 1), min(H, y + h + 1), max(0, x - 1), min(W, x + w + 1)
@@ -89,13 +86,10 @@ def label_planes(labels_lo, points_lo, normals_lo, normals_valid, n_labels):
     -------
     (n_labels + 1, 4) float64; row 0 (no label) is zero.
     """
-    ok = (labels_lo > 0) & normals_valid
-    lab = labels_lo[ok]
-    cnt = np.maximum(np.bincount(lab, minlength=n_labels + 1), 1)
-    c = np.stack([np.bincount(lab, points_lo[ok][:, k], n_labels + 1) for k in range(3)], 1)
-    c = c.astype(np.float64)
-    n = np.stack([np.bincount(lab, normals_lo[ok][:, k], n_labels + 1) for k in range(3)], 1)
-    n = n.astype(np.float64)
+    cnt, c, n = label_sums(np.ascontiguousarray(labels_lo), np.ascontiguousarray(normals_valid),
+                           np.ascontiguousarray(points_lo, dtype=np.float64),
+                           np.ascontiguousarray(normals_lo, dtype=np.float64), int(n_labels))
+    cnt = np.maximum(cnt, 1)
     c /= cnt[:, None]
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
     planes = np.hstack([n, -np.einsum("ij,ij->i", n, c)[:, None]])
@@ -119,31 +113,7 @@ def regrow(labels, fillable, steps, planes, depth, ray_x, ray_y, tol_m):
         return labels
     z = depth[rr, cc].astype(np.float64)
     P = np.stack([z * ray_x[cc], z * ray_y[rr], z], axis=1)
-    lab = np.pad(labels, 1)  # zero border: no bounds checks below
-    r1, c1 = rr + 1, cc + 1
-    offsets = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
-    big = np.iinfo(np.int32).max
-    for _ in range(steps):
-        nb = np.stack([lab[r1 + dr, c1 + dc] for dr, dc in offsets])
-        a = nb.max(axis=0)
-        todo = np.flatnonzero(a > 0)  # every pixel here is still unlabelled
-        if len(todo) == 0:
-            break
-        nb, a = nb[:, todo], a[todo]
-        b = np.where(nb > 0, nb, big).min(axis=0)
-        b = np.where(b == big, a, b)
-        Pt = P[todo]
-        da = np.abs(np.einsum("ij,ij->i", Pt, planes[a, :3]) + planes[a, 3])
-        db = np.abs(np.einsum("ij,ij->i", Pt, planes[b, :3]) + planes[b, 3])
-        best = np.where(db < da, b, a)
-        take = np.minimum(da, db) < tol_m
-        if not take.any():
-            break
-        lab[r1[todo[take]], c1[todo[take]]] = best[take]
-        # only the pixels still unlabelled take part in the next step
-        rest = np.ones(len(r1), bool)
-        rest[todo[take]] = False
-        r1, c1, P = r1[rest], c1[rest], P[rest]
-        if len(r1) == 0:
-            break
+    lab = np.pad(labels, 1)  # zero border: no bounds checks in the kernel
+    lab = regrow_labels(lab, rr + 1, cc + 1, P, np.ascontiguousarray(planes, dtype=np.float64),
+                        int(steps), float(tol_m))
     return lab[1:-1, 1:-1]

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pile_task.perception.kernels import plane_inlier_counts
+
 __all__ = ["fit_plane_ransac", "support_plane_candidates", "choose_support_plane", "find_support_plane"]
 
 
@@ -42,7 +44,9 @@ def fit_plane_ransac(
     d = -np.einsum("ij,ij->i", n, tri[keep, 0])
     if len(n) == 0:
         raise ValueError("expected points spanning a plane, got collinear points")
-    counts = (np.abs(score_pts @ n.T + d) < threshold_m).sum(axis=0)
+    # (one pass over the sample, no (sample, iterations) temporary)
+    counts = plane_inlier_counts(np.ascontiguousarray(score_pts.T, dtype=np.float64),
+                                 np.ascontiguousarray(n), np.ascontiguousarray(d), float(threshold_m))
     best = int(np.argmax(counts))
     plane = np.append(n[best], d[best])
     # refine twice: least squares on the inliers of the current plane

@@ -143,6 +143,7 @@ def estimate_normals(
     min_fraction: float = 0.5,
     exclude: np.ndarray | None = None,
     where: np.ndarray | None = None,
+    cells: tuple[np.ndarray, np.ndarray] | None = None,
 ):
     """Per-pixel least-squares plane normals, camera frame, oriented toward the camera.
 
@@ -165,6 +166,9 @@ def estimate_normals(
         does not straddle an edge).
     where : (h, w) bool or None
         Only these working-resolution pixels get a normal (the rest are invalid); None: all.
+    cells : (points (h, w, 3), ok (h, w)) or None
+        The working-resolution cell points of the valid, not excluded pixels, when the
+        caller has them already (``_cell_points``); None: computed here.
 
     Returns
     -------
@@ -172,10 +176,12 @@ def estimate_normals(
         Unit normals, zero where invalid.
     valid : (h, w) bool
     """
-    valid = depth_m > 0
-    if exclude is not None:
-        valid = valid & ~exclude
-    P, ok = _cell_points(depth_m, K, valid, scale)
+    if cells is None:
+        valid = depth_m > 0
+        if exclude is not None:
+            valid = valid & ~exclude
+        cells = _cell_points(depth_m, K, valid, scale)
+    P, ok = cells
     w8 = ok.astype(np.float64)
     x, y, z = P[..., 0], P[..., 1], P[..., 2]
     box = (window_px, window_px)
@@ -229,8 +235,9 @@ def normals_to_image(
     -------
     (h, w, 3) uint8
     """
-    ang = np.arccos(np.clip(normals_cam, -1.0, 1.0))
-    img = np.round(ang * (255.0 / np.pi)).astype(np.uint8)
-    off = ~valid if blocked is None else (~valid | blocked)
-    img[off] = 0
+    on = valid if blocked is None else (valid & ~blocked)
+    img = np.zeros(normals_cam.shape, np.uint8)
+    # the angles of the lit pixels only (a pile covers a small part of the frame)
+    ang = np.arccos(np.clip(normals_cam[on], -1.0, 1.0))
+    img[on] = np.round(ang * (255.0 / np.pi)).astype(np.uint8)
     return img
