@@ -5,6 +5,13 @@ One core: ``OMP/OPENBLAS/MKL_NUM_THREADS=1`` and ``cv2.setNumThreads(1)``. The f
 with the Kinect v1 noise model applied. Usage::
 
     .venv/bin/python bench/bench_perception.py [--frames 20] [--given-plane]
+    .venv/bin/python bench/bench_perception.py --sim-piles 6 [--frames 20]
+
+``--sim-piles N`` times the robot's own path instead: the first frames of N simulated piles
+(``paper10``, seeds 0.., Kinect noise; rendered once, before the timing), perceived as the
+session perceives them: RGB for the colour edges, the support plane given, the scene cloud at
+stride 2. The compiled kernels are loaded (or compiled, once per checkout) by the first,
+uncounted frame.
 """
 
 from __future__ import annotations
@@ -38,8 +45,12 @@ def main() -> None:
     ap.add_argument("--stride", type=int, default=1,
                     help="back-projection stride of the scene cloud for freeSpace (the robot's "
                          "session uses 2)")
+    ap.add_argument("--sim-piles", type=int, default=0,
+                    help="time the robot's path on the first frames of this many simulated piles")
     args = ap.parse_args()
     cv2.setNumThreads(1)
+    if args.sim_piles > 0:
+        return sim_path(args.sim_piles, args.frames)
     K, T = KINECT_K, top_down_camera(1.0, np.deg2rad(25))
     shapes = cluttered_scene(np.random.default_rng(0), n_boxes=14, n_cylinders=8)
     depth, _, _ = render_depth(shapes, K, T)
@@ -73,6 +84,36 @@ def main() -> None:
     # CPU time of this process: close to the wall time on an idle machine, and not
     # inflated when other processes compete for the cores
     print(f"total CPU time  median {1e3 * np.median(t_cpu):6.1f} ms/frame")
+
+
+def sim_path(piles: int, frames: int) -> None:
+    """Median time per frame of the session's perception on simulated first frames."""
+    from pile_task.interaction import SessionConfig, SimSession
+
+    sess = SimSession(SessionConfig(objects="paper10", depth_noise=True))
+    shots = []
+    for seed in range(piles):
+        sess.reset(seed)
+        f = sess.observe().extra["frame"]
+        depth = f.depth_m.copy()
+        if f.robot_mask is not None:
+            depth[f.robot_mask] = 0.0  # the robot self-filter, as frame_facets does
+        shots.append((depth, f.rgb, f.K, f.cam2world, f.support_plane,
+                      np.asarray(sess.u.layout.robot_base_m, float)))
+    sess.close()
+    times, n_facets = [], []
+    for i in range(frames + 1):  # the first frame warms caches and is not counted
+        depth, rgb, K, T, plane, base = shots[i % len(shots)]
+        t0 = time.perf_counter()
+        facets = detect_facets(depth, K, T, rgb=rgb, support_plane=plane, frame_id=i)
+        F = facet_features(facets, scene_points_from_depth(depth, K, T, stride=2), base, plane)
+        if i:
+            times.append(time.perf_counter() - t0)
+            n_facets.append(len(F))
+    print(f"robot's path: {piles} simulated first frames (paper10, Kinect noise), RGB, plane "
+          f"given, cloud stride 2, {frames} frames, {np.mean(n_facets):.1f} facets a frame")
+    print(f"total           median {1e3 * np.median(times):6.1f} ms/frame "
+          f"(min {1e3 * np.min(times):.1f})")
 
 
 if __name__ == "__main__":

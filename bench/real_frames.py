@@ -83,7 +83,10 @@ def main(args: RealFramesArgs) -> dict:
     out = Path(args.out) if args.out else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
-    for name, depth, rgb, K in load_frames(args.frames):
+    frames = list(load_frames(args.frames))
+    if frames:  # warm-up, not timed: the first call loads (or compiles) the compiled kernels
+        segment_scene(frames[0][1], frames[0][3], np.eye(4), rgb=frames[0][2], config=cfg)
+    for name, depth, rgb, K in frames:
         t0 = time.perf_counter()
         seg = segment_scene(depth, K, np.eye(4), rgb=rgb, config=cfg)
         dt = time.perf_counter() - t0

@@ -85,12 +85,13 @@ def check_plane(plane, name: str = "support_plane") -> np.ndarray:
     return p / norm
 
 
-def check_points(points, name: str) -> np.ndarray:
-    """Return an (M, 3) float64 point array with non-finite rows removed."""
+def check_points(points, name: str, drop_nonfinite: bool = True) -> np.ndarray:
+    """Return an (M, 3) float64 point array with non-finite rows removed (kept when
+    ``drop_nonfinite`` is False: for a consumer that skips them itself)."""
     p = np.asarray(points) if not isinstance(points, np.ndarray) else points
     if p.ndim != 2 or p.shape[1] != 3 or not np.issubdtype(p.dtype, np.number):
         raise ValueError(f"expected {name} as an (M, 3) numeric array, got {_describe(p)}")
     p = p.astype(np.float64, copy=False)
-    if np.isfinite(p).all():
+    if not drop_nonfinite or np.isfinite(p).all():
         return p
     return p[np.all(np.isfinite(p), axis=1)]

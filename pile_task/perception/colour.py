@@ -12,6 +12,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from pile_task.perception.kernels import colour_steps
+
 __all__ = ["colour_edges"]
 
 
@@ -44,16 +46,8 @@ def colour_edges(rgb: np.ndarray, delta_e: float = 20.0, min_pixels: int = 60,
                          f"got {delta_e}, {lightness_weight}, {median_px}")
     img = cv2.medianBlur(rgb, int(median_px)) if median_px > 1 else rgb
     lab = cv2.cvtColor(img.astype(np.float32) * np.float32(1.0 / 255.0), cv2.COLOR_RGB2Lab)
-    lab[..., 0] *= np.float32(lightness_weight)
-    H, W = rgb.shape[:2]
-    d2 = np.zeros((H, W), np.float32)
-    if W > 2:
-        dx = lab[:, 2:] - lab[:, :-2]
-        d2[:, 1:-1] = np.einsum("ijk,ijk->ij", dx, dx)
-    if H > 2:
-        dy = lab[2:] - lab[:-2]
-        d2[1:-1] = np.maximum(d2[1:-1], np.einsum("ijk,ijk->ij", dy, dy))
-    edges = (d2 > np.float32(delta_e) ** 2).astype(np.uint8)
+    # the differences two pixels apart, both directions, in one compiled pass (float32)
+    edges = colour_steps(lab, np.float32(lightness_weight), np.float32(delta_e) ** 2)
     if min_pixels > 1 and edges.any():
         n, comp, stats, _ = cv2.connectedComponentsWithStats(edges, connectivity=8, ltype=cv2.CV_32S)
         keep = stats[:, cv2.CC_STAT_AREA] >= int(min_pixels)

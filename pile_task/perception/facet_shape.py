@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pile_task.perception.kernels import row_mean
+
 from pile_task.types import Facet
 
 __all__ = ["axis_lengths", "make_facet"]
@@ -72,11 +74,12 @@ def axis_lengths(points: np.ndarray, cog: np.ndarray, axes: np.ndarray, toleranc
 
 
 def make_facet(points_world, normals_world, mask, config, frame_id, index, cam_center):
-    cog = points_world.mean(axis=0)
+    cog = row_mean(np.ascontiguousarray(points_world, dtype=np.float64))
     q = points_world - cog
     w, v = np.linalg.eigh(q.T @ q)
     normal = v[:, 0]
-    mean_normal = normals_world.mean(axis=0) if len(normals_world) else np.zeros(3)
+    mean_normal = (row_mean(np.ascontiguousarray(normals_world, dtype=np.float64))
+                   if len(normals_world) else np.zeros(3))
     # a clearly planar facet: the PCA normal (immune to blurred normals at its creases);
     # a curved one: the mean pixel normal, its average facing direction
     if w[0] > config.planarity_ratio * w[1] and np.linalg.norm(mean_normal) > 1e-6:

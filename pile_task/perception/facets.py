@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from pile_task.perception.checks import check_cam2world, check_depth, check_K, check_plane
 from pile_task.perception.surface import (  # noqa: F401  (re-exported: the pipeline's steps)
@@ -36,6 +35,7 @@ from pile_task.perception.surface import (  # noqa: F401  (re-exported: the pipe
 )
 from pile_task.perception.colour import colour_edges
 from pile_task.perception.facet_shape import axis_lengths, make_facet  # noqa: F401  (re-exported)
+from pile_task.perception.kernels import backproject_world, facet_masks, label_pixels, support_split
 from pile_task.perception.regions import (
     any_in_cells,
     colour_regions,
@@ -220,8 +220,11 @@ def _ransac_support(depth, K, use, T, config: FacetConfig) -> np.ndarray:
     sub = use[::stride, ::stride]
     if sub.sum() < 3:  # too few near points: fall back to every valid pixel
         sub = depth[::stride, ::stride] > 0
-    pts = backproject(depth[::stride, ::stride], _stride_K(K, stride))
-    cand = pts[sub] @ T[:3, :3].T + T[:3, 3]
+    d = np.where(sub, depth[::stride, ::stride], np.float32(0.0))
+    h, w = d.shape
+    cand = backproject_world(d, 1, (np.arange(w) * stride - K[0, 2]) / K[0, 0],
+                             (np.arange(h) * stride - K[1, 2]) / K[1, 1],
+                             np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
     if len(cand) < 3:
         raise ValueError(f"expected at least 3 valid depth pixels for a plane, got {len(cand)}")
     return find_support_plane(
@@ -278,10 +281,8 @@ def segment_scene(
         plane = -plane
     # height above the plane straight from camera coordinates: n . (R p + t) + d
     m = R.T @ plane[:3]
-    height = depth * (m[0] * ray_x[None, :] + m[1] * ray_y[:, None] + m[2]) + (
-        plane[:3] @ t + plane[3]
-    )
-    support = valid & (height < config.support_distance_m)
+    support = support_split(depth, ray_x, ray_y, m, float(plane[:3] @ t + plane[3]),
+                            float(config.support_distance_m))
 
     blocked = ~valid | disc | support
     if rgb is not None and config.use_colour_edges:
@@ -326,28 +327,24 @@ def segment_scene(
     normals_world_lo = normals_cam @ R.T
     cam_center = t
     facets: list[Facet] = []
-    out_labels = np.zeros((H, W), np.int32)
-    slices = ndimage.find_objects(labels)
-    for lab, sl in enumerate(slices, start=1):
-        if sl is None:
-            continue
-        sub = labels[sl] == lab
-        if sub.sum() < config.min_pixels:
-            continue
-        rr, cc = np.nonzero(sub)
-        rr += sl[0].start
-        cc += sl[1].start
-        z = depth[rr, cc].astype(np.float64)
-        pts = np.stack([z * ray_x[cc], z * ray_y[rr], z], axis=1) @ R.T + t
+    start, rows, cols = label_pixels(labels, int(labels.max()))
+    count = np.diff(start)[1:]  # pixels of labels 1..n
+    keep = np.flatnonzero((count > 0) & (count >= config.min_pixels)) + 1
+    masks = facet_masks(labels, keep)
+    remap = np.zeros(len(start) - 1, np.int32)  # label -> facet number (1-based), 0 = none
+    remap[keep] = np.arange(1, len(keep) + 1, dtype=np.int32)
+    out_labels = remap[labels]
+    # the world points of every labelled pixel at once, then one slice per facet
+    z_all = depth[rows, cols].astype(np.float64)
+    pts_all = np.stack([z_all * ray_x[cols], z_all * ray_y[rows], z_all], axis=1) @ R.T + t
+    for lab, mask in zip(keep, masks):
+        rr, cc = rows[start[lab]:start[lab + 1]], cols[start[lab]:start[lab + 1]]
+        pts = pts_all[start[lab]:start[lab + 1]]
         r_lo = np.minimum(rr // s, normals_cam.shape[0] - 1)
         c_lo = np.minimum(cc // s, normals_cam.shape[1] - 1)
         nv = normals_valid[r_lo, c_lo]
         nrm = normals_world_lo[r_lo[nv], c_lo[nv]]
-        mask = np.zeros((H, W), bool)
-        mask[rr, cc] = True
-        facet = make_facet(pts, nrm, mask, config, frame_id, len(facets), cam_center)
-        facets.append(facet)
-        out_labels[rr, cc] = len(facets)
+        facets.append(make_facet(pts, nrm, mask, config, frame_id, len(facets), cam_center))
 
     return FacetSegmentation(
         discontinuity=disc,

@@ -135,21 +135,26 @@ def cylinder_layout(facets: list, support_plane: np.ndarray, config: FeatureConf
     n_s, d_s = support_plane[:3], support_plane[3]
     B = _plane_basis(n_s)
     N, C = len(facets), config.n_cylinders
-    centres = np.zeros((N, 4, C, 2))
-    h_end = np.zeros((N, 4))
     steps = config.cylinder_spacing_m * np.arange(1, C + 1)
-    for i, f in enumerate(facets):
-        for k in range(2):
-            a = np.asarray(f.axes[k], dtype=np.float64)
-            a_uv = B @ a
-            if np.linalg.norm(a_uv) < 1e-6:  # axis along the support normal
-                a_uv = B @ np.asarray(f.normal, dtype=np.float64)
-            norm = np.linalg.norm(a_uv)
-            a_uv = a_uv / norm if norm > 1e-9 else np.zeros(2)
-            for j, sgn in enumerate((1.0, -1.0)):
-                end = np.asarray(f.cog) + sgn * 0.5 * float(f.lengths[k]) * a
-                centres[i, 2 * k + j] = (B @ end)[None, :] + sgn * steps[:, None] * a_uv
-                h_end[i, 2 * k + j] = n_s @ end + d_s
+    cog = np.array([f.cog for f in facets], dtype=np.float64).reshape(N, 3)
+    axes = np.array([f.axes for f in facets], dtype=np.float64).reshape(N, 2, 3)
+    lengths = np.array([f.lengths for f in facets], dtype=np.float64).reshape(N, 2)
+    normal = np.array([f.normal for f in facets], dtype=np.float64).reshape(N, 3)
+    # all facets at once; the ends in the order principal +, principal -, secondary +, -
+    a = np.repeat(axes, 2, axis=1)  # (N, 4, 3)
+    a_uv = a @ B.T
+    # an axis along the support normal: the in-plane direction of the facet normal instead
+    along_n = np.linalg.norm(a_uv, axis=-1) < 1e-6
+    if along_n.any():
+        n_uv = np.repeat((normal @ B.T)[:, None, :], 4, axis=1)
+        a_uv = np.where(along_n[..., None], n_uv, a_uv)
+    norm = np.linalg.norm(a_uv, axis=-1, keepdims=True)
+    a_uv = np.where(norm > 1e-9, a_uv / np.where(norm > 1e-9, norm, 1.0), 0.0)
+    sgn = np.array([1.0, -1.0, 1.0, -1.0])
+    half = 0.5 * np.repeat(lengths, 2, axis=1)  # (N, 4)
+    end = cog[:, None, :] + (sgn * half)[..., None] * a  # (N, 4, 3)
+    centres = (end @ B.T)[:, :, None, :] + (sgn[:, None, None] * steps[None, :, None]) * a_uv[:, :, None, :]
+    h_end = end @ n_s + d_s
     return centres, h_end - config.cylinder_below_m, h_end + config.cylinder_above_m
 
 
@@ -160,8 +165,9 @@ def free_space_counts(
     """Scene points inside each freeSpace cylinder.
 
     The support plane is cut into square cells one cylinder diameter wide, so a cylinder
-    touches at most 4; each point outside every cylinder's height band is dropped at once,
-    the rest are tested exactly against the cylinders of their cell (one compiled pass).
+    touches at most 4; a point is tested exactly against the cylinders of its cell, and
+    dropped at once in a cell without any or below or above all their heights (one
+    compiled pass over the points).
 
     Parameters
     ----------
@@ -202,13 +208,13 @@ def free_space_counts(
     order = np.argsort(cells, kind="stable")
     cell_start = np.zeros(nrow * ncol + 1, np.int64)
     np.cumsum(np.bincount(cells, minlength=nrow * ncol), out=cell_start[1:])
-    # one compiled pass over the points: height band, cell, then the cylinders of the cell
+    # one compiled pass over the points: cell, height band, then the cylinders of the cell
     counts = cylinder_counts(
         np.ascontiguousarray(scene_points_world, dtype=np.float64),
         np.ascontiguousarray(support_plane[:3], dtype=np.float64), float(support_plane[3]),
         _plane_basis(np.asarray(support_plane[:3], dtype=np.float64)), origin, g, nrow, ncol,
         cell_start, np.ascontiguousarray(cyl_id[order]), np.ascontiguousarray(c_uv), lo, hi,
-        r * r, float(lo.min()), float(hi.max()))
+        r * r)
     return counts.reshape(N, 4 * C)
 
 
@@ -268,7 +274,8 @@ def move_match(current: list, previous: list | None, config: FeatureConfig = Fea
     return out
 
 
-def facet_area(points_world: np.ndarray, support_plane: np.ndarray) -> float:
+def facet_area(points_world: np.ndarray, support_plane: np.ndarray,
+               basis: np.ndarray | None = None) -> float:
     """Area (m^2) of the convex hull of the points projected onto the support plane.
 
     The hull over-counts a non-convex facet (an L shape) but is exact for the flat,
@@ -278,8 +285,9 @@ def facet_area(points_world: np.ndarray, support_plane: np.ndarray) -> float:
     """
     if len(points_world) < 3:
         return 0.0
-    uv = hull_candidates(np.ascontiguousarray(points_world, dtype=np.float64),
-                         _plane_basis(np.asarray(support_plane[:3], dtype=np.float64)))
+    if basis is None:  # (the in-plane directions; the caller may pass them, one per plane)
+        basis = _plane_basis(np.asarray(support_plane[:3], dtype=np.float64))
+    uv = hull_candidates(np.ascontiguousarray(points_world, dtype=np.float64), basis)
     hull = cv2.convexHull(uv)
     return float(cv2.contourArea(hull)) if len(hull) >= 3 else 0.0
 
@@ -314,7 +322,8 @@ def facet_features(
     (N, 41) float64 in :data:`FEATURE_NAMES` order.
     """
     facets = _check_facets(facets)
-    pts = check_points(scene_points_world, "scene_points_world")
+    # non-finite rows need no copy without them: freeSpace's pass never counts them
+    pts = check_points(scene_points_world, "scene_points_world", drop_nonfinite=False)
     base = np.asarray(robot_base_world, dtype=np.float64)
     if base.shape != (3,) or not np.all(np.isfinite(base)):
         raise ValueError(f"expected robot_base_world as a finite (3,) array, got {base!r}")
@@ -326,11 +335,12 @@ def facet_features(
     if N == 0:
         return F
     n_s = plane[:3]
+    basis = _plane_basis(n_s)
     for i, f in enumerate(facets):
         cog = np.asarray(f.cog, dtype=np.float64)
         length, width = float(f.lengths[0]), float(f.lengths[1])
         F[i, 0] = len(f.points_world)
-        F[i, 1] = facet_area(np.asarray(f.points_world, dtype=np.float64), plane)
+        F[i, 1] = facet_area(np.asarray(f.points_world, dtype=np.float64), plane, basis)
         F[i, 2] = np.linalg.norm(cog - base)
         F[i, 3] = n_s @ cog + plane[3]
         F[i, 4] = length

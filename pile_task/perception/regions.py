@@ -7,7 +7,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from pile_task.perception.kernels import colour_border, label_sums, regrow_labels
+from pile_task.perception.kernels import colour_border, label_sums, regrow_candidates, regrow_labels
 
 __all__ = ["any_in_cells", "colour_regions", "residual_regions", "upsample_labels",
            "label_planes", "regrow"]
@@ -74,6 +74,9 @@ def upsample_labels(labels: np.ndarray, shape: tuple[int, int], scale: int) -> n
     if scale == 1:
         return labels.copy()
     H, W = shape
+    h, w = labels.shape
+    if (H, W) == (h * scale, w * scale):  # the usual exact factor: a block copy per cell
+        return np.repeat(np.repeat(labels, scale, axis=0), scale, axis=1)
     rows = np.minimum(np.arange(H) // scale, labels.shape[0] - 1)
     cols = np.minimum(np.arange(W) // scale, labels.shape[1] - 1)
     return labels[rows[:, None], cols[None, :]]
@@ -108,12 +111,13 @@ def regrow(labels, fillable, steps, planes, depth, ray_x, ray_y, tol_m):
     H, W = labels.shape
     size = 2 * steps + 1
     near = cv2.dilate((labels > 0).astype(np.uint8), np.ones((size, size), np.uint8)) > 0
-    rr, cc = np.nonzero(fillable & (labels == 0) & near)
+    rr, cc, P = regrow_candidates(np.ascontiguousarray(labels), np.ascontiguousarray(fillable),
+                                  near, np.ascontiguousarray(depth), np.asarray(ray_x, np.float64),
+                                  np.asarray(ray_y, np.float64))
     if len(rr) == 0:
         return labels
-    z = depth[rr, cc].astype(np.float64)
-    P = np.stack([z * ray_x[cc], z * ray_y[rr], z], axis=1)
-    lab = np.pad(labels, 1)  # zero border: no bounds checks in the kernel
-    lab = regrow_labels(lab, rr + 1, cc + 1, P, np.ascontiguousarray(planes, dtype=np.float64),
+    lab = np.zeros((H + 2, W + 2), labels.dtype)  # zero border: no bounds checks in the kernel
+    lab[1:-1, 1:-1] = labels
+    lab = regrow_labels(lab, rr, cc, P, np.ascontiguousarray(planes, dtype=np.float64),
                         int(steps), float(tol_m))
     return lab[1:-1, 1:-1]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pile_task.perception.kernels import plane_inlier_counts
+from pile_task.perception.kernels import plane_inlier_counts, plane_inlier_scatter
 
 __all__ = ["fit_plane_ransac", "support_plane_candidates", "choose_support_plane", "find_support_plane"]
 
@@ -49,17 +49,17 @@ def fit_plane_ransac(
                                  np.ascontiguousarray(n), np.ascontiguousarray(d), float(threshold_m))
     best = int(np.argmax(counts))
     plane = np.append(n[best], d[best])
-    # refine twice: least squares on the inliers of the current plane
+    # refine twice: least squares on the inliers of the current plane (compiled passes over
+    # the points, one coordinate per row)
+    pts_t = np.ascontiguousarray(points.T, dtype=np.float64)
     for _ in range(2):
-        inl = points[np.abs(points @ plane[:3] + plane[3]) < threshold_m]
-        if len(inl) < 3:
+        n_in, c, scatter = plane_inlier_scatter(pts_t, plane, float(threshold_m))
+        if n_in < 3:
             break
-        c = inl.mean(axis=0)
-        q = inl - c
-        _, v = np.linalg.eigh(q.T @ q)
+        _, v = np.linalg.eigh(scatter)
         plane = np.append(v[:, 0], -v[:, 0] @ c)
-    frac = float(np.mean(np.abs(points @ plane[:3] + plane[3]) < threshold_m))
-    return plane, frac
+    n_in = plane_inlier_counts(pts_t, plane[None, :3].copy(), plane[3:].copy(), float(threshold_m))[0]
+    return plane, float(n_in) / M
 
 
 def support_plane_candidates(points: np.ndarray, rng: np.random.Generator, max_planes: int,

@@ -6,6 +6,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from pile_task.perception.kernels import (cell_points_2x2, discontinuity_masks, neighbourhood_cubic,
+                                         neighbourhood_normals)
+
 __all__ = ["backproject", "compute_discontinuities", "discontinuity_sides", "estimate_normals",
            "normals_to_image"]
 
@@ -32,7 +35,7 @@ def backproject(depth_m: np.ndarray, K: np.ndarray) -> np.ndarray:
 def compute_discontinuities(depth_m: np.ndarray, threshold_m: float = 0.02) -> np.ndarray:
     """Pixels whose depth differs from one of their 8 neighbours by more than ``threshold_m``.
 
-    Max and min filters over the 3x3 neighbourhood (``cv2.dilate`` / ``cv2.erode``); missing
+    Max and min over the 3x3 neighbourhood (``kernels.discontinuity_masks``); missing
     neighbours (depth 0) are ignored, missing pixels are never discontinuities.
 
     Parameters
@@ -58,56 +61,11 @@ def discontinuity_sides(depth_m: np.ndarray, threshold_m: float = 0.02):
     far : (H, W) bool
         Pixels with a neighbour closer by more than ``threshold_m``: the background side.
     """
-    d = depth_m.astype(np.float32, copy=False)
-    valid = d > 0
-    kernel = np.ones((3, 3), np.uint8)
-    d_max = cv2.dilate(d, kernel)  # missing = 0 never wins a max
-    d_min = cv2.erode(np.where(valid, d, np.float32(1e6)), kernel)
-    far = valid & (d - d_min > threshold_m)
-    near = valid & ~far & (d_max - d > threshold_m)
-    return near, far
-
-
-def _smallest_eigenvectors(a, b, c, d, e, f):
-    """Unit eigenvector of the smallest eigenvalue of many symmetric 3x3 matrices.
-
-    The matrices are ``[[a, d, f], [d, b, e], [f, e, c]]`` given entry by entry (arrays of
-    one shape). Closed form: the eigenvalue by the trigonometric solution of the
-    characteristic cubic, the eigenvector as the longest cross product of two rows of
-    ``C - lambda I``. Elementwise arithmetic only, so it costs a few passes over the image.
-
-    Returns
-    -------
-    (..., 3) float64, zero where degenerate
-    """
-    q = (a + b + c) / 3.0
-    p1 = d * d + e * e + f * f
-    aq, bq, cq = a - q, b - q, c - q
-    p = np.sqrt((aq * aq + bq * bq + cq * cq + 2.0 * p1) / 6.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ip = np.where(p > 0, 1.0 / p, 0.0)
-    aq, bq, cq, dd, ee, ff = aq * ip, bq * ip, cq * ip, d * ip, e * ip, f * ip
-    det_b = aq * (bq * cq - ee * ee) - dd * (dd * cq - ee * ff) + ff * (dd * ee - bq * ff)
-    phi = np.arccos(np.clip(det_b / 2.0, -1.0, 1.0)) / 3.0
-    lam = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
-    al, bl, cl = a - lam, b - lam, c - lam
-    # cross products of the row pairs (0, 1), (0, 2), (1, 2)
-    v01 = (d * e - f * bl, f * d - al * e, al * bl - d * d)
-    v02 = (d * cl - f * e, f * f - al * cl, al * e - d * f)
-    v12 = (bl * cl - e * e, e * f - d * cl, d * e - bl * f)
-    n01 = v01[0] ** 2 + v01[1] ** 2 + v01[2] ** 2
-    n02 = v02[0] ** 2 + v02[1] ** 2 + v02[2] ** 2
-    n12 = v12[0] ** 2 + v12[1] ** 2 + v12[2] ** 2
-    use02 = n02 > n01
-    best = np.where(use02, n02, n01)
-    use12 = n12 > best
-    best = np.where(use12, n12, best)
-    v = np.stack(
-        [np.where(use12, v12[k], np.where(use02, v02[k], v01[k])) for k in range(3)], axis=-1
-    )
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = np.where(best > 0, 1.0 / np.sqrt(best), 0.0)
-    return v * inv[..., None]
+    d = np.ascontiguousarray(depth_m, dtype=np.float32)
+    if not np.isfinite(d).all():  # NaN / inf readings are missing
+        d = np.where(np.isfinite(d), d, np.float32(0.0))
+    # (a compiled separable pass: the max and min filters and the comparisons at once)
+    return discontinuity_masks(d, np.float32(threshold_m))
 
 
 def _cell_points(depth_m: np.ndarray, K: np.ndarray, valid: np.ndarray, scale: int):
@@ -122,6 +80,11 @@ def _cell_points(depth_m: np.ndarray, K: np.ndarray, valid: np.ndarray, scale: i
     """
     H, W = depth_m.shape
     h, w = H // scale, W // scale
+    off = 0.5 * (scale - 1)  # centre of the cell in full-resolution pixels
+    xr = (np.arange(w) * scale + off - K[0, 2]) / K[0, 0]
+    yr = (np.arange(h) * scale + off - K[1, 2]) / K[1, 1]
+    if scale == 2 and depth_m.dtype == np.float32:  # the pipeline's case: one compiled pass
+        return cell_points_2x2(np.ascontiguousarray(depth_m), np.ascontiguousarray(valid), xr, yr)
     v = valid[: h * scale, : w * scale].astype(np.float32)
     z = depth_m[: h * scale, : w * scale] * v
     if scale > 1:  # INTER_AREA over an exact integer factor is the cell mean
@@ -129,9 +92,6 @@ def _cell_points(depth_m: np.ndarray, K: np.ndarray, valid: np.ndarray, scale: i
         z = cv2.resize(z, (w, h), interpolation=cv2.INTER_AREA)
     ok = v > 0
     zc = np.where(ok, z / np.where(ok, v, 1.0), 0.0).astype(np.float64)
-    off = 0.5 * (scale - 1)  # centre of the cell in full-resolution pixels
-    xr = (np.arange(w) * scale + off - K[0, 2]) / K[0, 0]
-    yr = (np.arange(h) * scale + off - K[1, 2]) / K[1, 1]
     return np.stack([zc * xr[None, :], zc * yr[:, None], zc], axis=-1), ok
 
 
@@ -149,7 +109,8 @@ def estimate_normals(
 
     The plane through each neighbourhood minimises the squared point-to-plane distances;
     its normal is the smallest eigenvector of the neighbourhood covariance, whose terms are
-    box filters of the point moments (one pass over the image, no per-pixel loop).
+    box filters of the point moments (one pass over the image), solved in closed form at
+    the pixels that get a normal (``kernels.neighbourhood_cubic`` and ``_normals``).
 
     Parameters
     ----------
@@ -193,26 +154,14 @@ def estimate_normals(
     good = ok & (n >= max(3.0, min_fraction * window_px * window_px))
     if where is not None:
         good &= where
-    sx, sy, sz = S(x)[good], S(y)[good], S(z)[good]
-    sxx, sxy, sxz = S(x * x)[good], S(x * y)[good], S(x * z)[good]
-    syy, syz, szz = S(y * y)[good], S(y * z)[good], S(z * z)[good]
-    inv = 1.0 / n[good]
-    mx, my, mz = sx * inv, sy * inv, sz * inv
-    # covariance = E[p p^T] - E[p] E[p]^T
-    nrm = _smallest_eigenvectors(
-        sxx * inv - mx * mx,
-        syy * inv - my * my,
-        szz * inv - mz * mz,
-        sxy * inv - mx * my,
-        syz * inv - my * mz,
-        sxz * inv - mx * mz,
-    )
-    # toward the camera (at the origin): n . p < 0
-    flip = np.einsum("ij,ij->i", nrm, P[good]) > 0
-    nrm[flip] *= -1.0
-    normals = np.zeros(P.shape)
-    normals[good] = nrm
-    good[good] = np.einsum("ij,ij->i", nrm, nrm) > 0.25
+    # covariance = E[p p^T] - E[p] E[p]^T at the good pixels and its smallest eigenvector in
+    # closed form (the trigonometric solution of the characteristic cubic; two compiled
+    # passes, numpy's arccos between them), turned toward the camera at the origin
+    # (n . p < 0)
+    cov, q, p, arg = neighbourhood_cubic(good, n, S(x), S(y), S(z), S(x * x), S(y * y), S(z * z),
+                                         S(x * y), S(y * z), S(x * z))
+    phi = np.arccos(arg) / 3.0
+    normals = neighbourhood_normals(good, P, cov, q, p, phi, 2.0 * np.pi / 3.0)
     return normals, good
 
 
