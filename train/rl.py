@@ -264,6 +264,15 @@ class _EnvFactory:
         return self.build(self.args_dict, self.index, self.stride)
 
 
+def _quiet_logger(ppo) -> None:
+    """A logger with no output: without one, every ``learn()`` call makes SB3 create an empty
+    ``SB3-<date>`` folder in the temporary directory (one per PPO update here). The learning
+    curves are this module's own episode log."""
+    from stable_baselines3.common.logger import Logger
+
+    ppo.set_logger(Logger(folder=None, output_formats=[]))
+
+
 def warm_start(ppo, warm_logit: float) -> None:
     """Bias the last layer towards row 0 (the ranker's first choice); see the docstring."""
     import torch
@@ -398,6 +407,7 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
             warm_start(ppo, args.warm_logit)
             updates_done = 0
 
+        _quiet_logger(ppo)
         total_updates = -(-int(args.timesteps) // per_update)
         t0 = time.perf_counter()
 
@@ -479,6 +489,7 @@ def train_offline(args: TrainRLArgs) -> dict:
     ppo = MaskablePPO("MlpPolicy", env, n_steps=256, batch_size=64, learning_rate=3e-4, gamma=0.9,
                       seed=args.seed, verbose=0, device="cpu", policy_kwargs=dict(net_arch=[64, 64]))
     warm_start(ppo, args.warm_logit)
+    _quiet_logger(ppo)
     ppo.learn(total_timesteps=args.timesteps, progress_bar=args.progress)
     wall = time.perf_counter() - t0
     out_tmp = export_policy(ppo, Path(args.out), args.k, model_path,

@@ -92,10 +92,16 @@ def _sim_args(tmp_path, name, **kw):
     return TrainRLArgs(**base)
 
 
-def test_sim_training_resumed_equals_uninterrupted(tmp_path):
+def test_sim_training_resumed_equals_uninterrupted(tmp_path, monkeypatch):
+    import tempfile
+
     from train.rl import train_sim
 
+    scratch = tmp_path / "tmpdir"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     full = train_sim(_sim_args(tmp_path, "full"), build=_fake_build)
+    assert not list(scratch.glob("SB3-*")), "SB3's default logger left folders in the temp dir"
     assert full["finished"] and full["updates"] == 3
     cut = train_sim(_sim_args(tmp_path, "cut", stop_after_updates=1), build=_fake_build)
     assert not cut["finished"] and not (tmp_path / "cut.json").exists()
