@@ -435,3 +435,10 @@ def test_support_split_masks_row_mean_and_inlier_scatter_match_numpy():
     assert n_in == len(inl)
     np.testing.assert_allclose(c, inl.mean(axis=0), rtol=0, atol=1e-12)
     np.testing.assert_allclose(S, (inl - c).T @ (inl - c), rtol=1e-9, atol=1e-12)
+
+
+def test_warm_up_loads_every_kernel():
+    from pile_task.perception import warm_up
+
+    warm_up()
+    assert all(getattr(kn, name).signatures for name in kn.__all__)
