@@ -67,7 +67,7 @@ class LearnArgs:
     trials: int = 30
     """piles in the sequence"""
     seed: int = 2000
-    """seed of the first pile (keep it apart from the labelled scenes, 1000-1039)"""
+    """seed of the first pile (keep it apart from the labelled scenes, 1000-1079)"""
     objects: str = "paper10"
     num_objects: int | None = None
     layout: str = "paper"

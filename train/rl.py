@@ -51,7 +51,7 @@ from pile_task.types import ACTIONS, AFFORDANCES, GRASPS, CandidateSet, Facet
 __all__ = ["TrainRLArgs", "main", "LabelledSceneEnv", "SeedSchedule", "warm_start"]
 
 #: First training pile seed: evaluation seeds in this project stay below it (Table III 0-9,
-#: labelled scenes 1000-1039, issue-11 evaluations 2000-2999).
+#: labelled scenes 1000-1079, issue-11 evaluations 2000-2029 and 3000-3059).
 TRAIN_SEED = 100_000
 
 
