@@ -2,9 +2,13 @@
 
 Each kernel is one pass over the pixels or points where the numpy form made several passes
 and full-size temporaries (a 640x480 frame is 300 000 points). The arithmetic is the numpy
-form's, in the same order, so the results match it (the tests compare both); the callers
-check every argument first, the kernels trust them. Compiled once per machine and cached
-next to this file (``cache=True``).
+form's, in the same order, so the results match it to the bit (the tests compare both); two
+exceptions, where numpy's BLAS products were replaced, differ in the last bits at most:
+the RANSAC refit (``plane_inlier_scatter``, used only when no support plane is given) and the
+in-plane coordinates of freeSpace and the hull, whose decisions (inside a cylinder, a hull
+corner in float32) came out the same on every frame tried. The callers check every argument
+first, the kernels trust them. Compiled once per machine and cached next to this file
+(``cache=True``); ``pile_task.perception.warm_up`` loads them all.
 """
 
 from __future__ import annotations
