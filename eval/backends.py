@@ -112,8 +112,24 @@ def _warn_if_blas_threads_differ() -> None:
                     "in the last bits from worker processes, which start with one", max(n))
 
 
-def _worker_init() -> None:
+def _pin_workers(n: int) -> bool:
+    """Whether a pool of ``n`` workers pins each to a core of its own: when there are no
+    more workers than cores this process may use (and ``PILE_PIN_WORKERS`` is not ``0``).
+    Measured on 2 cores: two workers side by side lost 12-13 % of their speed unpinned,
+    7-9 % pinned; 1.61x -> 1.67x over one worker (``bench/bench_workers.py --repeat``)."""
+    if os.environ.get("PILE_PIN_WORKERS", "1") == "0" or not hasattr(os, "sched_setaffinity"):
+        return False
+    return n <= len(os.sched_getaffinity(0))
+
+
+def _worker_init(counter=None) -> None:
     limit_threads(1)
+    if counter is not None:  # the next free core, in the order the workers start
+        with counter.get_lock():
+            index = counter.value
+            counter.value += 1
+        cores = sorted(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cores[index % len(cores)]})
 
 
 def run_units(fn: Callable[..., Any], units: Sequence[tuple], *, workers: int = 1,
@@ -140,7 +156,9 @@ def run_units(fn: Callable[..., Any], units: Sequence[tuple], *, workers: int = 
     else:
         ctx = multiprocessing.get_context("spawn")
         n = min(int(workers), len(units))
-        with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init) as pool:
+        counter = ctx.Value("i", 0) if _pin_workers(n) else None
+        with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init,
+                                    initargs=(counter,)) as pool:
             futures = {pool.submit(fn, *unit): i for i, unit in enumerate(units)}
             for fut in cf.as_completed(futures):
                 try:

@@ -51,6 +51,13 @@ def _square(x):
     return x * x
 
 
+def _affinity(x):
+    import time
+
+    time.sleep(0.3)  # long enough that both workers take units
+    return os.getpid(), tuple(sorted(os.sched_getaffinity(0)))
+
+
 def _fail_on_two(x):
     if x == 2:
         raise ValueError("two")
@@ -66,6 +73,17 @@ def test_process_pool_matches_in_process(tmp_path):
     # trials.jsonl ends sorted by (agent in --agents order, trial), whatever finished first
     keys = [(r["agent"], r["trial"]) for r in one["trials.jsonl"]]
     assert keys == [(a, t) for a in AGENTS.split(",") for t in range(3)]
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+                    reason="needs 2 cores this process may use")
+def test_pool_workers_get_a_core_each_unless_turned_off(monkeypatch):
+    got = {pid: cores for _, (pid, cores), _ in run_units(_affinity, [(i,) for i in range(6)], workers=2)}
+    assert len(got) == 2 and all(len(c) == 1 for c in got.values())
+    assert len(set(got.values())) == 2  # not the same core
+    monkeypatch.setenv("PILE_PIN_WORKERS", "0")
+    got = {pid: cores for _, (pid, cores), _ in run_units(_affinity, [(i,) for i in range(6)], workers=2)}
+    assert all(len(c) == len(os.sched_getaffinity(0)) for c in got.values())
 
 
 def test_run_units_yields_errors_without_stopping():
