@@ -21,8 +21,9 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _orient_axes(normal: np.ndarray, q: np.ndarray):
     """Principal and secondary axes by PCA of the points within the facet's tangent plane.
 
-    ``q``: the points relative to their COG. Signs are fixed so results repeat: the principal axis has a non-negative world x
-    component (y if x is ~0) and (principal, secondary, normal) is right-handed.
+    ``q``: the points relative to their COG. Signs are fixed so results repeat: the
+    principal axis has a non-negative world x component (y if x is ~0) and (principal,
+    secondary, normal) is right-handed.
     """
     helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     e1 = _cross(normal, helper)

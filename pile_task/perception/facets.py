@@ -206,13 +206,6 @@ class FacetSegmentation:
     facets: list = field(default_factory=list)
 
 
-def _stride_K(K: np.ndarray, stride: int) -> np.ndarray:
-    """Intrinsics of the image ``img[::stride, ::stride]``."""
-    Ks = K.copy()
-    Ks[:2] /= stride
-    return Ks
-
-
 def _ransac_support(depth, K, use, T, config: FacetConfig) -> np.ndarray:
     """The support plane (world frame, normal toward the camera) from a regular subsample of
     the ``use`` pixels: the large RANSAC plane the objects stand on."""

@@ -153,7 +153,8 @@ def cylinder_layout(facets: list, support_plane: np.ndarray, config: FeatureConf
     sgn = np.array([1.0, -1.0, 1.0, -1.0])
     half = 0.5 * np.repeat(lengths, 2, axis=1)  # (N, 4)
     end = cog[:, None, :] + (sgn * half)[..., None] * a  # (N, 4, 3)
-    centres = (end @ B.T)[:, :, None, :] + (sgn[:, None, None] * steps[None, :, None]) * a_uv[:, :, None, :]
+    offsets = (sgn[:, None, None] * steps[None, :, None]) * a_uv[:, :, None, :]  # (N, 4, C, 2)
+    centres = (end @ B.T)[:, :, None, :] + offsets
     h_end = end @ n_s + d_s
     return centres, h_end - config.cylinder_below_m, h_end + config.cylinder_above_m
 
