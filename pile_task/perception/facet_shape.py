@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 
 from pile_task.perception.kernels import row_mean
-
 from pile_task.types import Facet
 
 __all__ = ["axis_lengths", "make_facet"]
