@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pile_task.robot import description as desc
+from pile_task.robot.kinematics import MAX_WRIST_REACH_M, wrist_distance_m
 
 log = logging.getLogger(__name__)
 
@@ -250,6 +251,12 @@ class MotionPlanner:
         T = np.asarray(tcp_pose_world, float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ValueError(f"expected a finite (4, 4) TCP pose, got {T.shape}")
+        T_base = np.linalg.inv(self.base_pose_world) @ T
+        # Out of reach, every start would run the IK's 1000 iterations for nothing (3 ms
+        # each, a third of an interaction's planning); the bound is exact, so no solution
+        # is lost (a millimetre of margin for the IK's tolerance).
+        if wrist_distance_m(T_base) > MAX_WRIST_REACH_M + 1e-3:
+            return None, "no IK solution: beyond the arm's reach"
         goal = self._goal_base(T)
         pl = self._planner
         pl.planning_world.set_use_point_cloud(bool(use_obstacles and self._has_cloud))

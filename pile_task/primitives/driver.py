@@ -170,7 +170,7 @@ class ArmDriver:
 
     def wrist_force_world(self, wrench: np.ndarray) -> np.ndarray:
         """The force of a sensor-frame wrench (6,) in world axes (3,), N."""
-        R = self.agent.ft_link.pose.sp.to_transformation_matrix()[:3, :3]
+        R = self.agent.ft_pose().to_transformation_matrix()[:3, :3]
         return R @ np.asarray(wrench[:3], float)
 
     # ---- motions ------------------------------------------------------------------------

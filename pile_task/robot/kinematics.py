@@ -16,6 +16,19 @@ from pile_task.robot import description as desc
 
 #: Tool plate (frame 7) to TCP: the F/T disc then the palm.
 FLANGE_TO_TCP_M = desc.FT_DISC_THICK_M + desc.PALM_HEIGHT_M
+#: Wrist centre (where the axes of J5-J7 meet, DH frame 6) to TCP, along the TCP's z axis.
+WRIST_TO_TCP_M = desc.WAM_DH[6][2] + FLANGE_TO_TCP_M
+#: No wrist centre lies farther than this from the shoulder (where J1 and J2 meet): the
+#: upper arm (0.55 m, 4.5 cm elbow offset) and the forearm (0.30 m, 4.5 cm) laid end to end.
+MAX_WRIST_REACH_M = math.hypot(desc.WAM_DH[2][0], desc.WAM_DH[2][2]) + math.hypot(desc.WAM_DH[3][0], desc.WAM_DH[4][2])
+
+
+def wrist_distance_m(T_tcp_base: np.ndarray) -> float:
+    """Distance from the shoulder to the wrist centre of a TCP pose (4, 4) in the frame of
+    ``wam_base``: above :data:`MAX_WRIST_REACH_M`, no arm configuration reaches the pose."""
+    T = np.asarray(T_tcp_base, float)
+    w = T[:3, 3] - T[:3, 2] * WRIST_TO_TCP_M
+    return float(math.sqrt(w[0] ** 2 + w[1] ** 2 + (w[2] - desc.SHOULDER_HEIGHT_M) ** 2))
 
 
 def tcp_pose_in_shoulder(q: np.ndarray) -> np.ndarray:

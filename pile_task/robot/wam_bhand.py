@@ -231,7 +231,7 @@ class WamBHand(BaseAgent):
         if not pos:
             return np.zeros(3), np.zeros(3), finger
         f = np.asarray(imp, dtype=float) / dt
-        r = np.asarray(pos, dtype=float) - self.ft_link.pose.sp.p
+        r = np.asarray(pos, dtype=float) - self.ft_pose().p
         fn = np.linalg.norm(f, axis=1)
         for name, mag in zip(owner, fn):
             if name is not None:
@@ -250,7 +250,7 @@ class WamBHand(BaseAgent):
         space reads zero. Only the last physics substep's contacts count (impulse / dt).
         """
         force_w, torque_w, _ = self._contact_wrench_world()
-        R = self.ft_link.pose.sp.to_transformation_matrix()[:3, :3]
+        R = self.ft_pose().to_transformation_matrix()[:3, :3]
         f = R.T @ force_w
         t = R.T @ torque_w
         spec = getattr(self, "_ft_arrays", None)
@@ -271,4 +271,11 @@ class WamBHand(BaseAgent):
 
     def tcp_pose_matrix(self) -> np.ndarray:
         """World pose of ``bh_tcp`` as a (4, 4) matrix."""
-        return self.tcp.pose.sp.to_transformation_matrix()
+        return self.tcp._objs[0].entity_pose.to_transformation_matrix()
+
+    def ft_pose(self):
+        """World pose of the sensor frame ``bh_ft`` (a ``sapien.Pose``).
+
+        The SAPIEN entity's own pose: ``link.pose.sp`` gives the same float32 values after a
+        round trip through a torch tensor, at 40 us a call, several times a control step."""
+        return self.ft_link._objs[0].entity_pose

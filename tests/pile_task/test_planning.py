@@ -84,3 +84,63 @@ def test_the_same_attempt_gives_the_same_outcome_whatever_ran_before():
         assert first_attempt(502) == a
     finally:
         s.close()
+
+
+def _standalone_planner() -> MotionPlanner:
+    """A planner over the URDF's own link and joint order (no simulator), base at the origin."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(desc.robot_files()[0]).getroot()
+    links = [e.get("name") for e in root.findall("link")]
+    joints = [e.get("name") for e in root.findall("joint") if e.get("type") != "fixed"]
+    return MotionPlanner(links, joints, np.eye(4))
+
+
+def _tcp_base(planner: MotionPlanner, q_arm: np.ndarray) -> np.ndarray:
+    pl = planner._planner
+    q = np.zeros(len(pl.user_joint_names))
+    q[:7] = q_arm
+    pl.pinocchio_model.compute_forward_kinematics(q)
+    pose = np.asarray(pl.pinocchio_model.get_link_pose(pl.link_name_2_idx[pl.move_group]), float)
+    T = np.eye(4)
+    T[:3, :3] = quat_wxyz_to_rotation(pose[3:])
+    T[:3, 3] = pose[:3]
+    return T
+
+
+def test_no_arm_configuration_reaches_past_the_wrist_bound():
+    """The bound the IK uses to refuse a pose at once is a true bound of the simulated
+    arm's kinematics (mplib's model of the URDF), and a tight one: J4 sweeps it out."""
+    from pile_task.robot.kinematics import MAX_WRIST_REACH_M, wrist_distance_m
+
+    planner = _standalone_planner()
+    lo = np.array([a for a, _ in desc.WAM_LIMITS])
+    hi = np.array([b for _, b in desc.WAM_LIMITS])
+    rng = np.random.default_rng(3)
+    qs = list(rng.uniform(lo, hi, size=(300, 7)))
+    for q4 in np.linspace(lo[3], hi[3], 401):
+        q = rng.uniform(lo, hi)
+        q[3] = q4
+        qs.append(q)
+    d = np.array([wrist_distance_m(_tcp_base(planner, q)) for q in qs])
+    assert d.max() <= MAX_WRIST_REACH_M + 1e-9
+    assert d.max() > MAX_WRIST_REACH_M - 1e-4
+
+
+def test_ik_refuses_a_pose_beyond_reach_and_solves_one_just_within():
+    from pile_task.robot.kinematics import MAX_WRIST_REACH_M, wrist_distance_m
+
+    planner = _standalone_planner()
+    q_arm = np.array([0.3, 0.9, 0.0, 0.25, 0.0, 0.8, 0.0])  # nearly stretched
+    T = _tcp_base(planner, q_arm)
+    assert wrist_distance_m(T) > MAX_WRIST_REACH_M - 0.02
+    q0 = np.zeros(len(planner._planner.user_joint_names))
+    q, why = planner.ik(T, q0, use_obstacles=False)
+    assert q is not None, why
+    far = T.copy()
+    shoulder = np.array([0.0, 0.0, desc.SHOULDER_HEIGHT_M])
+    out = (T[:3, 3] - shoulder) / np.linalg.norm(T[:3, 3] - shoulder)
+    far[:3, 3] += 0.03 * out
+    assert wrist_distance_m(far) > MAX_WRIST_REACH_M
+    q, why = planner.ik(far, q0, use_obstacles=False)
+    assert q is None and "beyond the arm's reach" in why

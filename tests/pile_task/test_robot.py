@@ -90,6 +90,18 @@ def test_tcp_matches_analytic_kinematics(pile_env) -> None:
         np.testing.assert_allclose(rel, tcp_pose_in_shoulder(q), atol=1e-5)
 
 
+
+def test_direct_link_poses_equal_maniskills(pile_env) -> None:
+    """The control loop reads the sensor and TCP poses from SAPIEN directly: the same bits
+    as ManiSkill's ``link.pose.sp``."""
+    agent = pile_env.unwrapped.agent
+    rng = np.random.default_rng(8)
+    for _ in range(5):
+        _set_qpos(pile_env, rng.uniform(LO, HI))
+        mine, theirs = agent.ft_pose(), agent.ft_link.pose.sp
+        assert np.array_equal(mine.p, theirs.p) and np.array_equal(mine.q, theirs.q)
+        assert np.array_equal(agent.tcp_pose_matrix(), agent.tcp.pose.sp.to_transformation_matrix())
+
 # ---- the hand -------------------------------------------------------------------------------
 @pytest.mark.parametrize("keyframe", ["perceive", "home"])
 @pytest.mark.parametrize("spread", [0.0, math.pi / 2])
