@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pile_task.perception.checks import check_depth, check_K
+from pile_task.sensor_kernels import kinect_depth, view_cosines
 
 
 #: Depth steps between neighbours steeper than a surface at this view angle are taken as
@@ -107,27 +108,12 @@ def view_angles_from_depth(depth_m: np.ndarray, K: np.ndarray,
     xr = ((np.arange(W) - K[0, 2]) / K[0, 0]).astype(np.float32)[None, :]
     yr = ((np.arange(H) - K[1, 2]) / K[1, 1]).astype(np.float32)[:, None]
     if normals_cam is None:
-        # central differences of the points, component by component (float32, few passes)
-        zc = z[1:-1, 1:-1]
-        zl, zr, zu, zd = z[1:-1, :-2], z[1:-1, 2:], z[:-2, 1:-1], z[2:, 1:-1]
-        x_in, y_in = xr[:, 1:-1], yr[1:-1]
-        du = (zr * xr[:, 2:] - zl * xr[:, :-2], (zr - zl) * y_in, zr - zl)
-        dv = ((zd - zu) * x_in, zd * yr[2:] - zu * yr[:-2], zd - zu)
-        nx = du[1] * dv[2] - du[2] * dv[1]
-        ny = du[2] * dv[0] - du[0] * dv[2]
-        nz = du[0] * dv[1] - du[1] * dv[0]
-        # all four neighbours valid, and no depth jump (a jump is not a surface)
-        ok = (np.minimum(np.minimum(zl, zr), np.minimum(zu, zd)) > 0) & (zc > 0)
+        # central differences of the points, their cross product and the ray, per pixel;
         # a 2-px depth step steeper than a surface at JUMP_ANGLE is an occlusion edge
-        jump_x = (2.0 * np.tan(JUMP_ANGLE_RAD) / K[0, 0]) * zc * zc
-        jump_y = (2.0 * np.tan(JUMP_ANGLE_RAD) / K[1, 1]) * zc * zc
-        ok &= (np.abs(du[2]) < jump_x) & (np.abs(dv[2]) < jump_y)
-        dot = nx * x_in + ny * y_in + nz
-        nn2 = (nx * nx + ny * ny + nz * nz) * (x_in * x_in + y_in * y_in + 1.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cos_in = np.where(ok & (nn2 > 0), np.abs(dot) / np.sqrt(nn2), 1.0)
-        cos = np.ones((H, W), np.float32)
-        cos[1:-1, 1:-1] = cos_in
+        # (the coefficients in float32, as numpy applied them to the float32 depth)
+        jump_x = np.float32((2.0 * np.tan(JUMP_ANGLE_RAD) / K[0, 0]))
+        jump_y = np.float32((2.0 * np.tan(JUMP_ANGLE_RAD) / K[1, 1]))
+        cos = view_cosines(np.ascontiguousarray(z), xr[0], yr[:, 0], jump_x, jump_y)
     else:
         n = normals_cam.astype(np.float32)
         dot = n[..., 0] * xr + n[..., 1] * yr + n[..., 2]
@@ -203,28 +189,14 @@ def apply_kinect_noise(
             "expected positive focal_px, baseline_m and disparity_subpixel, got "
             f"{f}, {config.baseline_m}, {config.disparity_subpixel}"
         )
-    valid = depth > 0
-    z = depth.astype(np.float64)
     need_angle = config.grazing_dropout or config.axial_noise
-    theta = view_angles_from_depth(depth, K, normals_cam) if need_angle else np.zeros(z.shape)
-
-    missing = ~valid
-    if config.shadow:
-        missing |= projector_shadow(depth, f, config.baseline_m)
-    if config.grazing_dropout:
-        missing |= theta > config.grazing_cutoff_rad
-    if config.axial_noise:
-        sigma = axial_sigma_m(z, theta, config.grazing_noise_onset_rad)
-        z = z + sigma * rng.standard_normal(z.shape)
-    if config.quantise:
-        # quantise the disparity f b / z to 1/8 px, then back to depth
-        fb = f * config.baseline_m
-        step = config.disparity_subpixel
-        with np.errstate(divide="ignore"):
-            disp = np.round(fb / np.where(z > 0, z, np.inf) / step) * step
-        with np.errstate(divide="ignore"):
-            z = np.where(disp > 0, fb / disp, 0.0)
-    if config.range_limits:
-        missing |= (z < config.min_range_m) | (z > config.max_range_m)
-    missing |= z <= 0
-    return np.where(missing, 0.0, z).astype(np.float32)
+    theta = view_angles_from_depth(depth, K, normals_cam) if need_angle else np.zeros(depth.shape)
+    # one compiled pass (the numpy form is kept in the tests, which compare it bit for bit):
+    # shadow, grazing dropout, axial noise, disparity quantisation, range limits
+    normal = rng.standard_normal(depth.shape) if config.axial_noise else np.zeros((1, 1))
+    fb = f * config.baseline_m
+    return kinect_depth(depth, theta, normal, np.float32(fb), fb,
+                        bool(config.shadow), bool(config.grazing_dropout), float(config.grazing_cutoff_rad),
+                        bool(config.axial_noise), float(config.grazing_noise_onset_rad),
+                        bool(config.quantise), float(config.disparity_subpixel),
+                        bool(config.range_limits), float(config.min_range_m), float(config.max_range_m))
