@@ -247,14 +247,15 @@ class MotionPlanner:
         """A collision-free joint configuration (full qpos, hand joints kept) reaching
         ``tcp_pose_world``: closed-loop IK from deterministic starts, the valid solution
         nearest ``reference_qpos`` (default: the current configuration ``qpos_full``; the
-        reference is also tried as a start)."""
+        reference is also tried as a start). A pose whose wrist centre lies beyond the arm's
+        reach (:data:`~pile_task.robot.kinematics.MAX_WRIST_REACH_M`) is refused at once."""
         T = np.asarray(tcp_pose_world, float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ValueError(f"expected a finite (4, 4) TCP pose, got {T.shape}")
         T_base = np.linalg.inv(self.base_pose_world) @ T
         # Out of reach, every start would run the IK's 1000 iterations for nothing (3 ms
-        # each, a third of an interaction's planning); the bound is exact, so no solution
-        # is lost (a millimetre of margin for the IK's tolerance).
+        # each; three quarters of the IK time in bench_interaction went there). The bound
+        # is exact, so no solution is lost (a millimetre of margin for the IK's tolerance).
         if wrist_distance_m(T_base) > MAX_WRIST_REACH_M + 1e-3:
             return None, "no IK solution: beyond the arm's reach"
         goal = self._goal_base(T)

@@ -20,7 +20,8 @@ FLANGE_TO_TCP_M = desc.FT_DISC_THICK_M + desc.PALM_HEIGHT_M
 WRIST_TO_TCP_M = desc.WAM_DH[6][2] + FLANGE_TO_TCP_M
 #: No wrist centre lies farther than this from the shoulder (where J1 and J2 meet): the
 #: upper arm (0.55 m, 4.5 cm elbow offset) and the forearm (0.30 m, 4.5 cm) laid end to end.
-MAX_WRIST_REACH_M = math.hypot(desc.WAM_DH[2][0], desc.WAM_DH[2][2]) + math.hypot(desc.WAM_DH[3][0], desc.WAM_DH[4][2])
+MAX_WRIST_REACH_M = (math.hypot(desc.WAM_DH[2][0], desc.WAM_DH[2][2])
+                     + math.hypot(desc.WAM_DH[3][0], desc.WAM_DH[4][2]))
 
 
 def wrist_distance_m(T_tcp_base: np.ndarray) -> float:
