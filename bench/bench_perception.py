@@ -2,7 +2,7 @@
 
 One core: ``OMP/OPENBLAS/MKL_NUM_THREADS=1`` and ``cv2.setNumThreads(1)``. The frame is a
 640x480 Kinect-like view (1 m, 25 deg tilt) of 14 boxes and 8 lying cylinders on a table,
-with the Kinect v1 noise model applied. Usage::
+with the Kinect v1 noise model applied (its own time printed apart). Usage::
 
     .venv/bin/python bench/bench_perception.py [--frames 20] [--given-plane]
     .venv/bin/python bench/bench_perception.py --sim-piles 6 [--frames 20]
@@ -53,8 +53,13 @@ def main() -> None:
         return sim_path(args.sim_piles, args.frames)
     K, T = KINECT_K, top_down_camera(1.0, np.deg2rad(25))
     shapes = cluttered_scene(np.random.default_rng(0), n_boxes=14, n_cylinders=8)
-    depth, _, _ = render_depth(shapes, K, T)
-    depth = apply_kinect_noise(depth, K, np.random.default_rng(0))
+    ideal, _, _ = render_depth(shapes, K, T)
+    t_noise = []
+    for i in range(args.frames + 1):  # the sensor model, timed apart (the first run uncounted)
+        t0 = time.perf_counter()
+        depth = apply_kinect_noise(ideal, K, np.random.default_rng(0))
+        if i:
+            t_noise.append(time.perf_counter() - t0)
     table = np.array([0.0, 0.0, 1.0, 0.0])
     base = np.array([0.0, -0.6, 0.0])
     plane = table if args.given_plane else None
@@ -84,6 +89,7 @@ def main() -> None:
     # CPU time of this process: close to the wall time on an idle machine, and not
     # inflated when other processes compete for the cores
     print(f"total CPU time  median {1e3 * np.median(t_cpu):6.1f} ms/frame")
+    print(f"Kinect noise    median {1e3 * np.median(t_noise):6.1f} ms/frame (rendering's side, not in the total)")
 
 
 def sim_path(piles: int, frames: int) -> None:
