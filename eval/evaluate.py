@@ -57,11 +57,12 @@ RECORDED_AGENTS: tuple[str, ...] = ("human",)
 
 #: EvalArgs fields that change results; a resumed run must match them.
 _RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "layout", "action_cap",
-                                   "stall_limit", "model")
+                                   "stall_limit", "model", "policy")
 
 #: Values of result fields missing from a config.json written before the field existed:
-#: runs made before pile layouts placed their piles as the "far" layout does now.
-_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far"}
+#: runs made before pile layouts placed their piles as the "far" layout does now, and runs
+#: made before ``policy`` existed used the shipped RL policy.
+_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None}
 
 
 @dataclass
@@ -103,6 +104,9 @@ class EvalArgs:
         None: no such rule, as in the paper's own runs (use it to compare with Table III).
     model : Path or None
         Model file for the learning agents; must exist when given.
+    policy : Path or None
+        RL policy file (JSON, as ``pile train-rl --out`` writes it) for the ``rl`` agent;
+        None: the shipped ``assets/models/rl_policy.json``. Must exist when given.
     video : bool
         Ask the session factory to record videos (the simulator side writes them).
     progress : bool
@@ -122,6 +126,7 @@ class EvalArgs:
     action_cap: int = 50
     stall_limit: int | None = 10
     model: Path | None = None
+    policy: Path | None = None
     video: bool = False
     progress: bool = True
 
@@ -133,6 +138,7 @@ class EvalArgs:
         """The settings that determine results, as plain JSON values."""
         d = {k: getattr(self, k) for k in _RESULT_FIELDS}
         d["model"] = None if self.model is None else str(self.model)
+        d["policy"] = None if self.policy is None else str(self.policy)
         return d
 
 
@@ -144,12 +150,16 @@ def default_session_factory(args: EvalArgs) -> Any:
 
 
 def default_agent_factory(name: str, args: EvalArgs) -> Any:
-    """``agents.make(name)``, with ``model_path=args.model`` when a model is given."""
+    """``agents.make(name)``, with ``model_path=args.model`` when a model is given and, for
+    ``rl``, ``policy_path=args.policy`` when a policy is given."""
     import agents
 
+    kwargs = {}
     if args.model is not None:
-        return agents.make(name, model_path=args.model)
-    return agents.make(name)
+        kwargs["model_path"] = args.model
+    if name == "rl" and args.policy is not None:
+        kwargs["policy_path"] = args.policy
+    return agents.make(name, **kwargs)
 
 
 def _known_agents() -> tuple[str, ...]:
@@ -189,6 +199,11 @@ def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
     EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)  # checks both
     if args.model is not None and not Path(args.model).is_file():
         raise FileNotFoundError(f"model file not found: {args.model}")
+    if args.policy is not None:
+        if "rl" not in names:
+            raise ValueError(f"--policy is for the rl agent, which is not in --agents ({args.agents!r})")
+        if not Path(args.policy).is_file():
+            raise FileNotFoundError(f"policy file not found: {args.policy}")
     return names
 
 

@@ -244,6 +244,8 @@ def test_session_with_another_layout_is_refused(tmp_path: Path) -> None:
     (dict(num_objects=0), ValueError, "num-objects"),
     (dict(layout="nowhere"), ValueError, "pile layout in .*'paper'"),
     (dict(model=Path("/nonexistent/model.json")), FileNotFoundError, "model.json"),
+    (dict(agents="heuristic,rl", policy=Path("/nonexistent/policy.json")), FileNotFoundError, "policy.json"),
+    (dict(agents="heuristic", policy=Path(__file__)), ValueError, "--policy is for the rl agent"),
 ])
 def test_bad_input_fails_before_any_work(tmp_path: Path, kw, exc, match) -> None:
     out = tmp_path / "bad"
@@ -263,3 +265,39 @@ def test_known_agents_argument_and_model(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="unknown agent"):
         main(replace(args, out=tmp_path / "k2"), session_factory=make_fake_session,
              agent_factory=make_agent)
+
+
+def test_policy_is_recorded_and_guards_resume(tmp_path: Path) -> None:
+    """``--policy`` is a setting that changes results: config.json records it, a resumed run
+    with another policy is refused, and a folder from before the setting (no "policy" in its
+    config) resumes as the shipped policy (None)."""
+    pol = tmp_path / "p.json"
+    pol.write_text("{}")
+    args = _args(tmp_path / "r", agents="mine,rl", trials=1, policy=pol, stall_limit=None)
+    main(args, session_factory=make_fake_session, agent_factory=make_agent,
+         known_agents=("mine", "rl"))
+    cfg_path = tmp_path / "r" / "config.json"
+    assert json.loads(cfg_path.read_text())["policy"] == str(pol)
+    with pytest.raises(ValueError, match="other settings.*'policy'"):
+        main(replace(args, policy=None), session_factory=make_fake_session, agent_factory=make_agent,
+             known_agents=("mine", "rl"))
+    cfg = json.loads(cfg_path.read_text())
+    del cfg["policy"]
+    cfg_path.write_text(json.dumps(cfg))
+    summary = main(replace(args, policy=None), session_factory=make_fake_session,
+                   agent_factory=make_agent, known_agents=("mine", "rl"))
+    assert summary["rl"]["n_trials"] == 1
+
+
+def test_the_default_agent_factory_gives_rl_the_policy(tmp_path: Path) -> None:
+    from agents.rl import DEFAULT_POLICY_PATH
+    from eval.evaluate import default_agent_factory
+
+    pol = json.loads(Path(DEFAULT_POLICY_PATH).read_text())
+    pol["training"] = {**pol.get("training", {}), "marker": "copied for the test"}
+    path = tmp_path / "policy.json"
+    path.write_text(json.dumps(pol))
+    agent = default_agent_factory("rl", _args(tmp_path / "f", agents="rl", policy=path))
+    assert agent.policy["training"]["marker"] == "copied for the test"
+    shipped = default_agent_factory("rl", _args(tmp_path / "f", agents="rl"))
+    assert "marker" not in shipped.policy.get("training", {})
