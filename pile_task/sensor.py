@@ -200,3 +200,12 @@ def apply_kinect_noise(
                         bool(config.axial_noise), float(config.grazing_noise_onset_rad),
                         bool(config.quantise), float(config.disparity_subpixel),
                         bool(config.range_limits), float(config.min_range_m), float(config.max_range_m))
+
+
+def warm_up() -> None:
+    """Load (or, once per checkout, compile) the noise model's kernels on a tiny frame; the
+    env calls it with :func:`pile_task.perception.warm_up`, before freezing the gc."""
+    depth = np.full((8, 8), 1.0, np.float32)
+    depth[2:6, 2:6] = 0.9
+    apply_kinect_noise(depth, np.array([[10.0, 0.0, 4.0], [0.0, 10.0, 4.0], [0.0, 0.0, 1.0]]),
+                       np.random.default_rng(0))

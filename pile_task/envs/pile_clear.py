@@ -137,10 +137,12 @@ class PileClearEnv(BaseEnv):
         # keep alive it took 0.15-0.24 s, growing. Collected once and frozen now, those
         # long-lived objects are left out of later collections, which then scan only what
         # was made since (a restore 0.19 -> 0.03 s); scenes dropped later are still freed.
-        # The perception's compiled kernels first, so numba's ~80 000 objects are among them.
-        from pile_task.perception import warm_up
+        # The compiled kernels (perception, Kinect noise) first, so numba's ~80 000 objects
+        # are among them.
+        from pile_task import perception, sensor
 
-        warm_up()
+        perception.warm_up()
+        sensor.warm_up()
         gc.collect()
         gc.freeze()
 

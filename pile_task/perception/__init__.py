@@ -27,8 +27,7 @@ from pile_task.perception.features import (
 
 def warm_up() -> None:
     """Load (or, once per checkout, compile) the compiled kernels by running the pipeline on
-    a tiny synthetic frame, both with and without a given support plane, and the Kinect
-    noise model's (``pile_task.sensor_kernels``) on the same frame.
+    a tiny synthetic frame, both with and without a given support plane.
 
     A long-lived process calls it before freezing its objects out of the garbage collector
     (``PileClearEnv``): numba's own objects and the loaded kernels then stay out of every
@@ -45,9 +44,6 @@ def warm_up() -> None:
     for given in (plane, None):
         facets = detect_facets(depth, K, T, rgb=rgb, support_plane=given)
         facet_features(facets, scene_points_from_depth(depth, K, T, stride=2), np.zeros(3), plane)
-    from pile_task.sensor import apply_kinect_noise  # (the sensor imports perception.checks)
-
-    apply_kinect_noise(depth, K, np.random.default_rng(0))
 
 
 __all__ = [

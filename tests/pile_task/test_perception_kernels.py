@@ -440,8 +440,5 @@ def test_support_split_masks_row_mean_and_inlier_scatter_match_numpy():
 def test_warm_up_loads_every_kernel():
     from pile_task.perception import warm_up
 
-    from pile_task import sensor_kernels as sk
-
     warm_up()
     assert all(getattr(kn, name).signatures for name in kn.__all__)
-    assert all(getattr(sk, name).signatures for name in sk.__all__)

@@ -118,3 +118,11 @@ def test_rounding_ties_go_to_even_as_numpy_does():
     d = np.full((3, 3), np.float32(fb / (2.5 * cfg.disparity_subpixel)))
     got = apply_kinect_noise(d, K, np.random.default_rng(0), cfg)
     assert np.array_equal(got, _kinect_numpy(d, K, np.random.default_rng(0), cfg))
+
+
+def test_warm_up_loads_every_kernel():
+    from pile_task import sensor_kernels as sk
+    from pile_task.sensor import warm_up
+
+    warm_up()
+    assert all(getattr(sk, name).signatures for name in sk.__all__)
