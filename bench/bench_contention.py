@@ -57,7 +57,8 @@ def main() -> None:
         print(_probe(args.probe))
         return
     if not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2:
-        raise SystemExit("expected at least 2 cores to compare alone with side by side")
+        print("bench_contention: needs at least 2 cores (alone against side by side); skipped")
+        return
     c0, c1 = sorted(os.sched_getaffinity(0))[:2]
     print("| probe | round | alone (s) | side by side (s) | slow-down |")
     print("|---|---:|---:|---:|---:|")
