@@ -1,6 +1,6 @@
 """Train the RL ordering agent (``pile train-rl``): sb3-contrib MaskablePPO.
 
-Two environments, same observation and action (:mod:`pile_task.decision_env`):
+Two environments (:mod:`train.rl_envs`), same observation and action (:mod:`pile_task.decision_env`):
 
 - ``sim`` (default): ``PileDecisionEnv`` on the simulator itself, whole pile-clearing
   episodes on *training* pile seeds (``train_seed``, ``train_seed + 1``, ...: episode ``j``
@@ -38,15 +38,15 @@ import json
 import os
 import random
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
-from pile_task.types import ACTIONS, AFFORDANCES, GRASPS, CandidateSet, Facet
+from pile_task.types import ACTIONS, GRASPS
+
+from .rl_envs import LabelledSceneEnv, SeedSchedule, _make_sim_env, _vec_env
 
 __all__ = ["TrainRLArgs", "main", "LabelledSceneEnv", "SeedSchedule", "warm_start"]
 
@@ -100,170 +100,6 @@ class TrainRLArgs:
     """stop after this many PPO updates in this call (to test resuming)"""
 
 
-def _dummy_facet(i: int, features: np.ndarray) -> Facet:
-    return Facet(mask=np.zeros((1, 1), bool), points_world=np.zeros((1, 3)), cog=np.zeros(3),
-                 axes=np.eye(3)[:2], lengths=np.asarray(features[4:6], float), normal=np.array([0, 0, 1.0]),
-                 index=i)
-
-
-def _ranker(model_path):
-    if model_path is None:
-        from agents.baselines import HeuristicAgent
-
-        return HeuristicAgent()
-    from agents.decision import default_ranker
-
-    return default_ranker(model_path)
-
-
-class LabelledSceneEnv(gym.Env):
-    """One decision per episode over a labelled scene (see the module docstring)."""
-
-    metadata = {"render_modes": []}
-
-    def __init__(self, data_path, model_path=None, k: int = 8, action_cost: float = 0.05,
-                 grasp_r_max_m: float | None = None, move_reward: float = 0.2):
-        from pile_task.decision_env import OBS_BOUND, ROW_DIM
-        from train.dataset import load_dataset
-
-        X, Y, meta = load_dataset(data_path)
-        if len(X) == 0:
-            raise ValueError(f"dataset {data_path} has no facets")
-        if grasp_r_max_m is None:
-            from pile_task.robot.kinematics import graspable_radii_cached
-
-            grasp_r_max_m = graspable_radii_cached()[1]
-        self.scenes = []
-        by_seed: dict[int, list[int]] = {}
-        for j, m in enumerate(meta):
-            by_seed.setdefault(int(m["scene_seed"]), []).append(j)
-        for seed in sorted(by_seed):
-            rows = by_seed[seed]
-            feats = X[rows]
-            # success of each (facet, action) in ACTIONS order, from the labels
-            succ = np.stack([Y[rows, AFFORDANCES.index(a)] == 1 for a in ACTIONS], axis=1)
-            # distance (feature 2) from the base stands in for the zone flag (COG near the table)
-            zone = feats[:, 2] <= grasp_r_max_m
-            cands = CandidateSet(facets=[_dummy_facet(i, f) for i, f in enumerate(feats)],
-                                 features=feats, in_graspable_zone=zone)
-            self.scenes.append((cands, succ))
-        self.ranker = _ranker(model_path)
-        self.k = int(k)
-        self.action_cost = float(action_cost)
-        self.move_reward = float(move_reward)
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(self.k * ROW_DIM + self.k,),
-                                            dtype=np.float32)
-        self.action_space = spaces.Discrete(self.k)
-
-    def table(self, cands: CandidateSet):
-        from pile_task.decision_env import candidate_table, ranked_rows, scaled_features
-
-        return candidate_table(cands, ranked_rows(cands, self.ranker),
-                               scaled_features(self.ranker, cands.features), self.k)
-
-    def reset(self, *, seed=None, options=None):
-        from pile_task.decision_env import flat_observation
-
-        super().reset(seed=seed)
-        self._scene = self.scenes[int(self.np_random.integers(len(self.scenes)))]
-        table, self._mask, self._pairs = self.table(self._scene[0])
-        return flat_observation(table, self._mask), {}
-
-    def action_masks(self) -> np.ndarray:
-        m = np.asarray(self._mask, bool)
-        return m if m.any() else np.ones_like(m)
-
-    def step(self, action):
-        a = int(action)
-        if not self._pairs:
-            return self.reset()[0], 0.0, False, True, {}
-        if a >= len(self._pairs):
-            a = 0
-        i, act = self._pairs[a]
-        ok = bool(self._scene[1][i, ACTIONS.index(act)])
-        gain = (1.0 if act in GRASPS else self.move_reward) if ok else 0.0
-        obs, _ = self.reset()
-        return obs, gain - self.action_cost, True, False, {"success": ok}
-
-
-class SeedSchedule(gym.Wrapper):
-    """Gives episode ``j`` of env ``index`` the pile seed ``first + j * stride + index``
-    (whatever seed the vector env passes), sums each episode's return and reports the
-    finished episode in ``info["pile_episode"]``. Its state (episode count, actions of the
-    episode in progress) is what a checkpoint needs to replay the env."""
-
-    def __init__(self, env: gym.Env, first: int, stride: int, index: int) -> None:
-        super().__init__(env)
-        self.first, self.stride, self.index = int(first), int(stride), int(index)
-        self.episode = -1
-        self.actions: list[int] = []
-        self._return = 0.0
-
-    def seed_of(self, episode: int) -> int:
-        return self.first + int(episode) * self.stride + self.index
-
-    def reset(self, *, seed=None, options=None):
-        self.episode += 1
-        self.actions, self._return = [], 0.0
-        return self.env.reset(seed=self.seed_of(self.episode), options=options)
-
-    def step(self, action):
-        obs, r, term, trunc, info = self.env.step(action)
-        self.actions.append(int(np.asarray(action).reshape(-1)[0]))
-        self._return += float(r)
-        if term or trunc:
-            counts = info.get("counts", {})
-            info = {**info, "pile_episode": {
-                "env": self.index, "episode": self.episode, "seed": self.seed_of(self.episode),
-                "return": self._return, "actions": len(self.actions),
-                "objects_in_bin": int(counts.get("in_bin", 0)),
-                "cleared": bool(term)}}
-        return obs, r, term, trunc, info
-
-    def action_masks(self) -> np.ndarray:
-        return self.env.unwrapped.action_masks()
-
-    def replay(self, episode: int, actions: list[int]):
-        """Reset to ``episode`` and take ``actions``: the env as a checkpoint left it."""
-        self.episode = int(episode) - 1
-        obs, _ = self.reset()
-        for a in actions:
-            obs, _, term, trunc, _ = self.step(a)
-            if term or trunc:
-                raise RuntimeError(f"replay of env {self.index} episode {episode} ended early: "
-                                   "the simulator gave another result than when it was logged")
-        return obs
-
-    def state(self) -> dict:
-        return {"episode": self.episode, "actions": list(self.actions)}
-
-
-def _make_sim_env(args_dict: dict, index: int, stride: int):
-    from pile_task.decision_env import PileDecisionEnv
-    from pile_task.interaction import SessionConfig, SimSession
-
-    session = SimSession(SessionConfig(objects=args_dict["objects"],
-                                       num_objects=args_dict["num_objects"],
-                                       layout=args_dict["layout"]))
-    env = PileDecisionEnv(ranker=_ranker(args_dict["model"]), session=session, k=args_dict["k"],
-                          action_cap=args_dict["action_cap"], action_cost=args_dict["action_cost"])
-    return SeedSchedule(env, args_dict["train_seed"], stride, index)
-
-
-class _EnvFactory:
-    """Picklable env constructor for SubprocVecEnv (and the tests' fake sessions)."""
-
-    def __init__(self, build, args_dict: dict, index: int, stride: int) -> None:
-        self.build, self.args_dict, self.index, self.stride = build, args_dict, index, stride
-
-    def __call__(self):
-        if os.environ.get("LP_NUM_THREADS") != "1":
-            from eval.backends import limit_threads
-
-            limit_threads(1)
-        return self.build(self.args_dict, self.index, self.stride)
-
-
 def _quiet_logger(ppo) -> None:
     """A logger with no output: without one, every ``learn()`` call makes SB3 create an empty
     ``SB3-<date>`` folder in the temporary directory (one per PPO update here). The learning
@@ -280,15 +116,6 @@ def warm_start(ppo, warm_logit: float) -> None:
     with torch.no_grad():
         ppo.policy.action_net.bias.zero_()
         ppo.policy.action_net.bias[0] = float(warm_logit)
-
-
-def _vec_env(args: TrainRLArgs, build) -> Any:
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
-    d = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(args).items()}
-    n = int(args.workers)
-    fns = [_EnvFactory(build, d, i, n) for i in range(n)]
-    return SubprocVecEnv(fns, start_method="spawn") if n > 1 else DummyVecEnv(fns)
 
 
 def _rng_state() -> dict:

@@ -1,0 +1,198 @@
+"""Sessions: :class:`SimSession` implements :class:`eval.session.PileSession` on the
+simulator (observe a frame into candidates, execute one of them), with the privileged
+``try_candidate`` lookahead used by the oracle and the labeller."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pile_task.planning import PlannerConfig
+from pile_task.primitives import PrimitiveConfig
+from pile_task.types import PLANNING_FAILURE, CandidateSet, Facet, Frame, Outcome, check_action
+
+from .execution import execute, make_context
+from .frames import frame_facets, scene_cloud
+from .state import restore, snapshot
+
+
+@dataclass
+class SessionConfig:
+    """How a :class:`SimSession` builds its env and perceives."""
+
+    objects: str = "paper10"
+    num_objects: int | None = None
+    object_seed: int = 0
+    depth_noise: bool = True
+    #: pile layout name (``pile_task.envs.layout.PILE_LAYOUTS``)
+    layout: str = "paper"
+    #: back-projection stride for the scene cloud (freeSpace and planning obstacles), px
+    cloud_stride: int = 2
+    #: facets whose COG is outside the table top (grown by this margin) are not candidates:
+    #: the robot knows its table; the bin and its own mount are not to be manipulated
+    workspace_margin_m: float = 0.0
+    #: facets with more than this share of pixels on the robot are dropped
+    max_robot_share: float = 0.3
+    video_dir: str | None = None
+    #: render one video frame every this many control steps (CPU rendering is slow)
+    video_every: int = 4
+    primitive_config: PrimitiveConfig = field(default_factory=PrimitiveConfig)
+    planner_config: PlannerConfig = field(default_factory=PlannerConfig)
+
+
+class SimSession:
+    """A :class:`eval.session.PileSession` on ``PileClear-v1``.
+
+    ``observe`` renders a frame, self-filters the robot, detects facets on the table top and
+    computes their Table I features (moveMatch against the previous frame's facets);
+    ``execute`` runs one (facet, action) of the last observation. ``try_candidate`` is the
+    privileged lookahead (exact snapshot, execute, exact restore) for the oracle and the
+    labeller.
+    """
+
+    def __init__(self, config: SessionConfig = SessionConfig(), env=None):
+        import gymnasium as gym
+
+        import pile_task  # noqa: F401  (registers the env)
+
+        self.config = config
+        if env is None:
+            env = gym.make("PileClear-v1", obs_mode="none", objects=config.objects,
+                           num_objects=config.num_objects, object_seed=config.object_seed,
+                           depth_noise=config.depth_noise, layout=config.layout,
+                           render_mode="rgb_array" if config.video_dir else None)
+            if config.video_dir:
+                from mani_skill.utils.wrappers import RecordEpisode
+
+                k = max(1, int(config.video_every))
+                env = RecordEpisode(env, config.video_dir, save_trajectory=False, save_video=True,
+                                    video_fps=max(1, env.unwrapped.control_freq // k),
+                                    save_video_trigger=lambda n: n % k == 0)
+        self.env = env
+        self.u = env.unwrapped
+        self.ctx = make_context(env, config.planner_config, config.primitive_config)
+        self._candidates: CandidateSet | None = None
+        self._frame: Frame | None = None
+        self._points: np.ndarray | None = None
+        self._previous: list | None = None
+        self.timings: dict[str, list[float]] = {"render": [], "perceive": [], "execute": []}
+
+    # ---- PileSession ------------------------------------------------------------------------
+    def _flush_video(self) -> None:
+        # RecordEpisode only flushes on reset/close when its frame trigger happens to fire on
+        # that step; flush whatever was recorded ourselves.
+        rec = self.env
+        while rec is not None and not hasattr(rec, "flush_video"):
+            rec = getattr(rec, "env", None)
+        if rec is not None and getattr(rec, "render_images", None):
+            rec.flush_video()
+
+    def reset(self, seed: int) -> None:
+        self._flush_video()
+        # Rebuild the scene every episode: PhysX caches then never carry over from an earlier
+        # episode, so a seed gives the same run whatever ran before it in this process.
+        self.env.reset(seed=int(seed), options=dict(reconfigure=True))
+        self._candidates = self._frame = self._points = None
+        self._previous = None
+
+    def observe(self) -> CandidateSet:
+        from pile_task.perception import facet_features
+
+        t0 = time.perf_counter()
+        frame = self.u.capture_frame()
+        t1 = time.perf_counter()
+        facets, depth = frame_facets(frame)
+        x0, x1, y0, y1 = self.u.layout.table_xy_m
+        m = self.config.workspace_margin_m
+        keep = []
+        for f in facets:
+            cx, cy = float(f.cog[0]), float(f.cog[1])
+            if not (x0 - m <= cx <= x1 + m and y0 - m <= cy <= y1 + m):
+                continue
+            keep.append(f)
+        for i, f in enumerate(keep):
+            f.index = i
+        points = scene_cloud(self.u, depth, frame, stride=self.config.cloud_stride)
+        base = np.asarray(self.u.layout.robot_base_m, float)
+        if keep:
+            feats = facet_features(keep, points, base, frame.support_plane, previous=self._previous)
+            zone = self.u.in_graspable_zone(np.stack([f.cog for f in keep]))
+        else:
+            feats = np.zeros((0, 41))
+            zone = np.zeros(0, dtype=bool)
+        t2 = time.perf_counter()
+        self.timings["render"].append(t1 - t0)
+        self.timings["perceive"].append(t2 - t1)
+        self._frame, self._points, self._previous = frame, points, keep
+        self._candidates = CandidateSet(facets=keep, features=feats, in_graspable_zone=zone,
+                                        frame_id=frame.frame_id, extra={"frame": frame})
+        return self._candidates
+
+    def _facet(self, facet_index: int) -> Facet:
+        if self._candidates is None:
+            raise RuntimeError("observe() must be called before execute()")
+        n = len(self._candidates)
+        if not isinstance(facet_index, (int, np.integer)) or not 0 <= facet_index < n:
+            raise ValueError(f"expected a facet index in [0, {n}), got {facet_index!r}")
+        return self._candidates.facets[int(facet_index)]
+
+    def execute(self, facet_index: int, action: str) -> Outcome:
+        check_action(action)
+        facet = self._facet(facet_index)
+        t0 = time.perf_counter()
+        out = execute(self.env, facet, action, self._frame, self.ctx, scene_points_world=self._points)
+        self.timings["execute"].append(time.perf_counter() - t0)
+        return out
+
+    def pile_fingerprint(self) -> str:
+        """Fingerprint of the settled pile (:meth:`PileClearEnv.pile_fingerprint`)."""
+        return self.u.pile_fingerprint()
+
+    def frame_fingerprint(self) -> str | None:
+        """Fingerprint of the last perceived depth frame (mm), None before the first."""
+        from pile_task.types import depth_fingerprint
+
+        return None if self._frame is None else depth_fingerprint(self._frame.depth_m)
+
+    def counts(self) -> dict:
+        c = self.u.counts()
+        return {k: int(c[k]) for k in ("in_bin", "on_table", "on_floor", "total")}
+
+    def close(self) -> None:
+        self._flush_video()
+        self.env.close()
+
+    # ---- privileged ---------------------------------------------------------------------
+    def try_candidate(self, facet_index: int, action: str) -> bool:
+        """Would ``execute(facet_index, action)`` succeed now? Runs it, then restores exactly."""
+        return self.lookahead(facet_index, action).success
+
+    def lookahead(self, facet_index: int, action: str) -> Outcome:
+        facet = self._facet(facet_index)
+        check_action(action)
+        snap = snapshot(self.env)
+        out = None
+        try:
+            # Step the bare env so a video recorder does not film the lookahead.
+            out = execute(self.u, facet, action, self._frame, self.ctx, scene_points_world=self._points,
+                          stop_when_decided=True)
+            return out
+        finally:
+            # A planning failure never touched the scene: no rebuild needed.
+            if out is None or out.status != PLANNING_FAILURE:
+                restore(self.env, snap)
+
+
+def make_session(args) -> SimSession:
+    """Session factory for ``eval.evaluate`` (reads ``objects``, ``num_objects``, ``layout``,
+    ``video``, ``out``)."""
+    video_dir = None
+    if getattr(args, "video", False):
+        from pathlib import Path
+
+        video_dir = str(Path(args.out) / "videos")
+    return SimSession(SessionConfig(objects=str(args.objects), num_objects=args.num_objects,
+                                    layout=str(getattr(args, "layout", "paper")),
+                                    video_dir=video_dir))
