@@ -45,8 +45,7 @@ from typing import Any
 import numpy as np
 
 from pile_task.types import ACTIONS, GRASPS
-
-from .rl_envs import LabelledSceneEnv, SeedSchedule, _make_sim_env, _vec_env
+from train.rl_envs import LabelledSceneEnv, SeedSchedule, _make_sim_env, _vec_env
 
 __all__ = ["TrainRLArgs", "main", "LabelledSceneEnv", "SeedSchedule", "warm_start"]
 

@@ -36,7 +36,7 @@ def _ranker(model_path):
 
 
 class LabelledSceneEnv(gym.Env):
-    """One decision per episode over a labelled scene (see the module docstring)."""
+    """One decision per episode over a labelled scene (offline mode: see :mod:`train.rl`)."""
 
     metadata = {"render_modes": []}
 

@@ -223,6 +223,8 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
     check_action(action)
     if not isinstance(facet, Facet):
         raise ValueError(f"expected a Facet, got {type(facet).__name__}")
+    if not isinstance(frame, Frame):
+        raise ValueError(f"expected a Frame, got {type(frame).__name__}")
     if facet.frame_id != frame.frame_id:
         raise ValueError(f"facet is from frame {facet.frame_id}, not from the given frame {frame.frame_id}")
     u = env.unwrapped

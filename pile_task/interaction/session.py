@@ -58,21 +58,27 @@ class SimSession:
         import pile_task  # noqa: F401  (registers the env)
 
         self.config = config
-        if env is None:
+        own = env is None
+        if own:
             env = gym.make("PileClear-v1", obs_mode="none", objects=config.objects,
                            num_objects=config.num_objects, object_seed=config.object_seed,
                            depth_noise=config.depth_noise, layout=config.layout,
                            render_mode="rgb_array" if config.video_dir else None)
-            if config.video_dir:
+        try:
+            if own and config.video_dir:
                 from mani_skill.utils.wrappers import RecordEpisode
 
                 k = max(1, int(config.video_every))
                 env = RecordEpisode(env, config.video_dir, save_trajectory=False, save_video=True,
                                     video_fps=max(1, env.unwrapped.control_freq // k),
                                     save_video_trigger=lambda n: n % k == 0)
+            self.ctx = make_context(env, config.planner_config, config.primitive_config)
+        except BaseException:
+            if own:  # an env this session built is not left open behind the error
+                env.close()
+            raise
         self.env = env
         self.u = env.unwrapped
-        self.ctx = make_context(env, config.planner_config, config.primitive_config)
         self._candidates: CandidateSet | None = None
         self._frame: Frame | None = None
         self._points: np.ndarray | None = None
@@ -132,7 +138,8 @@ class SimSession:
 
     def _facet(self, facet_index: int) -> Facet:
         if self._candidates is None:
-            raise RuntimeError("observe() must be called before execute()")
+            raise RuntimeError("execute() needs a current observation: call observe() first, and again "
+                               "after every executed attempt (the scene has changed)")
         n = len(self._candidates)
         if not isinstance(facet_index, (int, np.integer)) or not 0 <= facet_index < n:
             raise ValueError(f"expected a facet index in [0, {n}), got {facet_index!r}")
@@ -144,6 +151,10 @@ class SimSession:
         t0 = time.perf_counter()
         out = execute(self.env, facet, action, self._frame, self.ctx, scene_points_world=self._points)
         self.timings["execute"].append(time.perf_counter() - t0)
+        if out.status != PLANNING_FAILURE:
+            # executed: the scene changed, so the facets of the last frame are stale (moveMatch
+            # still compares the next frame's facets with them)
+            self._candidates = None
         return out
 
     def pile_fingerprint(self) -> str:
@@ -161,8 +172,10 @@ class SimSession:
         return {k: int(c[k]) for k in ("in_bin", "on_table", "on_floor", "total")}
 
     def close(self) -> None:
-        self._flush_video()
-        self.env.close()
+        try:
+            self._flush_video()
+        finally:
+            self.env.close()
 
     # ---- privileged ---------------------------------------------------------------------
     def try_candidate(self, facet_index: int, action: str) -> bool:

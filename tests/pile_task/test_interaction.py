@@ -62,6 +62,8 @@ def test_facet_from_another_frame_is_refused(block_runner):
         execute(block_runner.u, facet, "grasp_p", other, block_runner.ctx)
     with pytest.raises(ValueError, match="action"):
         execute(block_runner.u, facet, "lift", frame, block_runner.ctx)
+    with pytest.raises(ValueError, match="expected a Frame, got NoneType"):
+        execute(block_runner.u, facet, "grasp_p", None, block_runner.ctx)
 
 
 def test_planning_failure_leaves_the_scene_untouched(block_runner):
@@ -155,9 +157,12 @@ def test_restore_keeps_a_resting_can_at_rest(make_pile_env):
     assert np.linalg.norm(u.object_positions()[can] - start) < 1e-4
 
 
-def test_session_observe_gives_41_features():
+def test_session_observe_gives_41_features_that_go_stale_once_executed():
+    """observe() gives the Table I features; an executed attempt changes the scene, so the
+    session refuses another execute() on the same observation (as FakeSession does) until the
+    next observe(); a planning failure leaves the scene and the observation as they were."""
     from pile_task.interaction import SessionConfig, SimSession
-    from pile_task.types import FEATURE_NAMES, CandidateSet
+    from pile_task.types import FEATURE_NAMES, PLANNING_FAILURE, CandidateSet
 
     s = SimSession(SessionConfig(num_objects=3, depth_noise=False))
     try:
@@ -169,6 +174,14 @@ def test_session_observe_gives_41_features():
         assert np.all(np.isfinite(c.features))
         assert c.in_graspable_zone.shape == (len(c),)
         assert all(f.frame_id == c.frame_id for f in c.facets)
+        for i in range(len(c)):
+            if s.execute(i, "push").status != PLANNING_FAILURE:
+                break
+        else:
+            pytest.fail("no facet of the pile could be pushed")
+        with pytest.raises(RuntimeError, match="again after every executed attempt"):
+            s.execute(0, "push")
+        assert len(s.observe()) > 0
     finally:
         s.close()
 
