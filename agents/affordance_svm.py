@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import copy
+import math
+import numbers
+from contextlib import contextmanager
+
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.svm import LinearSVC
@@ -10,6 +15,24 @@ from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 from pile_task.types import ACTIONS, AFFORDANCES, FEATURE_NAMES
 
 from .scaler import PaperScaler
+
+
+@contextmanager
+def _unchanged_on_error(estimator):
+    """A fit or update that raises leaves the estimator as it was (a failed re-fit must not
+    leave a fitted model with half of its attributes reset, nor an unfitted one that looks
+    fitted)."""
+    saved = copy.deepcopy(estimator.__dict__)
+    try:
+        yield
+    except BaseException:
+        estimator.__dict__.clear()
+        estimator.__dict__.update(saved)
+        raise
+
+
+def _positive_number(v) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) and v > 0
 
 __all__ = ["AffordanceSVM", "ACTION_COLUMNS", "ACTIONABLE"]
 
@@ -134,14 +157,14 @@ class AffordanceSVM(ClassifierMixin, BaseEstimator):
         return tags
 
     def _check_params(self) -> None:
-        if not (isinstance(self.C, (int, float)) and self.C > 0):
-            raise ValueError(f"expected C > 0, got {self.C!r}")
+        if not _positive_number(self.C):
+            raise ValueError(f"expected a finite C > 0, got {self.C!r}")
         if self.class_weight not in ("balanced", None):
             raise ValueError(f"expected class_weight 'balanced' or None, got {self.class_weight!r}")
-        if not self.learning_rate > 0:
-            raise ValueError(f"expected learning_rate > 0, got {self.learning_rate!r}")
-        if not self.alpha >= 0:
-            raise ValueError(f"expected alpha >= 0, got {self.alpha!r}")
+        if not _positive_number(self.learning_rate):
+            raise ValueError(f"expected a finite learning_rate > 0, got {self.learning_rate!r}")
+        if not (self.alpha == 0 or _positive_number(self.alpha)):
+            raise ValueError(f"expected a finite alpha >= 0, got {self.alpha!r}")
         if not (isinstance(self.online_epochs, int) and self.online_epochs >= 1):
             raise ValueError(f"expected online_epochs >= 1, got {self.online_epochs!r}")
 
@@ -190,6 +213,10 @@ class AffordanceSVM(ClassifierMixin, BaseEstimator):
         self
         """
         self._check_params()
+        with _unchanged_on_error(self):
+            return self._fit(X, Y)
+
+    def _fit(self, X, Y):
         if hasattr(self, "feature_names_in_"):
             del self.feature_names_in_
         X = validate_data(self, X, dtype=np.float64, reset=True)
@@ -279,6 +306,10 @@ class AffordanceSVM(ClassifierMixin, BaseEstimator):
         self
         """
         self._check_params()
+        with _unchanged_on_error(self):
+            return self._partial_fit(X, Y)
+
+    def _partial_fit(self, X, Y):
         if not hasattr(self, "coef_"):
             # First call on an unfitted model: scale from this batch, start from zero.
             X0 = validate_data(self, X, dtype=np.float64, reset=True)

@@ -204,7 +204,10 @@ def load_model(
     model.feature_names_in_ = np.asarray(expected, dtype=object)
     model.classes_ = np.asarray(AFFORDANCES, dtype=object)
     model.notes_ = notes
-    model.n_updates_ = int(doc.get("n_updates", 0))
+    n_updates = doc.get("n_updates", 0)
+    if isinstance(n_updates, bool) or not isinstance(n_updates, int) or n_updates < 0:
+        raise ValueError(f"model file {path}: expected n_updates to be a count >= 0, got {n_updates!r:.40}")
+    model.n_updates_ = n_updates
     model.training_summary_ = doc.get("training", {})
     model.package_version_ = str(doc.get("package_version", "unknown"))
     return model

@@ -76,8 +76,16 @@ def load_policy(path) -> dict:
         raise ValueError(f"{path}: expected a positive int k, got {k!r}")
     layers = []
     n_in = k * ROW_DIM + k
-    for j, L in enumerate(doc.get("layers", [])):
-        W, b = np.asarray(L.get("W"), float), np.asarray(L.get("b"), float)
+    raw_layers = doc.get("layers", [])
+    if not isinstance(raw_layers, list):
+        raise ValueError(f"{path}: expected a list of layers, got {type(raw_layers).__name__}")
+    for j, L in enumerate(raw_layers):
+        if not isinstance(L, dict):
+            raise ValueError(f"{path}: layer {j}: expected an object with W, b and act, got {type(L).__name__}")
+        try:
+            W, b = np.asarray(L.get("W"), float), np.asarray(L.get("b"), float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{path}: layer {j}: expected numeric W (rows of equal length) and b") from None
         if W.ndim != 2 or W.shape[1] != n_in or b.shape != (W.shape[0],):
             raise ValueError(f"{path}: layer {j} has shape {W.shape}/{b.shape}, expected (*, {n_in})")
         if not (np.isfinite(W).all() and np.isfinite(b).all()):

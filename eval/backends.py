@@ -160,11 +160,16 @@ def run_units(fn: Callable[..., Any], units: Sequence[tuple], *, workers: int = 
         with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init,
                                     initargs=(counter,)) as pool:
             futures = {pool.submit(fn, *unit): i for i, unit in enumerate(units)}
-            for fut in cf.as_completed(futures):
-                try:
-                    yield futures[fut], fut.result(), None
-                except Exception as err:
-                    yield futures[fut], None, err
+            try:
+                for fut in cf.as_completed(futures):
+                    try:
+                        yield futures[fut], fut.result(), None
+                    except Exception as err:
+                        yield futures[fut], None, err
+            finally:
+                # Closed early (Ctrl-C, a failed write in the caller): drop the queued units
+                # instead of running them all for results nobody reads; a resume redoes them.
+                pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _ray_unit(fn: Callable[..., Any], unit: tuple) -> Any:

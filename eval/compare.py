@@ -66,7 +66,8 @@ def load_run(run: Path) -> tuple[dict, list[dict]]:
     if not trials:
         raise ValueError(f"{trials_path}: no finished trial")
     for n, t in enumerate(trials, 1):
-        for k in ("agent", "seed", "trial", "actions", "cleared", "objects_in_bin"):
+        for k in ("agent", "seed", "trial", "actions", "cleared", "objects_in_bin", "grasp_attempts",
+                  "grasp_successes"):
             if k not in t:
                 raise ValueError(f"{trials_path}: record {n} has no {k!r}")
     return config, with_repeats(trials, run / "attempts")
@@ -115,22 +116,36 @@ def main(args: CompareArgs) -> dict:
         raise ValueError(f"expected runs with one action cap, got caps {sorted(caps)}: "
                          "uncleared piles would count differently")
     cap = caps.pop()
+    # The same seed is the same pile only for the same objects and layout, and the same
+    # protocol only for the same stall rule (keys an older config lacks are not compared).
+    for key in ("objects", "num_objects", "layout", "stall_limit"):
+        values = {str(r): c[key] for r, c, _ in loaded if key in c}
+        if len({json.dumps(v) for v in values.values()}) > 1:
+            raise ValueError(f"expected runs with one {key}, got {values}: the same seed would "
+                             "not be the same pile or protocol")
     seed_sets = {str(r): sorted({int(t["seed"]) for t in ts}) for r, _, ts in loaded}
-    common = set.intersection(*(set(s) for s in seed_sets.values()))
-    if not args.common_only and len({tuple(s) for s in seed_sets.values()}) > 1:
-        raise ValueError(f"expected runs over the same pile seeds, got {seed_sets}; pass "
-                         "--common-only to pair the seeds they share")
+    # Checked per agent: one run folder can hold agents over different seeds.
+    agent_sets = {f"{r} {a}": sorted({int(t["seed"]) for t in ts if t["agent"] == a})
+                  for r, _, ts in loaded for a in sorted({t["agent"] for t in ts})}
+    common = set.intersection(*(set(s) for s in agent_sets.values()))
+    if not args.common_only and len({tuple(s) for s in agent_sets.values()}) > 1:
+        raise ValueError(f"expected every agent of every run over the same pile seeds, got {agent_sets}; "
+                         "pass --common-only to pair the seeds they share")
     if not common:
-        raise ValueError(f"the runs share no pile seed: {seed_sets}")
+        raise ValueError(f"the runs share no pile seed: {agent_sets}")
     names: dict[str, int] = {}
     for _, _, ts in loaded:
         for a in {t["agent"] for t in ts}:
             names[a] = names.get(a, 0) + 1
+    # An agent in several runs is labelled by its run: the folder's name, or its whole path
+    # where two runs share a name (``A/online`` and ``B/online``), never merged.
+    run_names = [run.name for run, _, _ in loaded]
     trials = []
     for run, _, ts in loaded:
+        run_id = run.name if run_names.count(run.name) == 1 else str(run)
         for t in ts:
             if int(t["seed"]) in common:
-                label = t["agent"] if names[t["agent"]] == 1 else f"{run.name}/{t['agent']}"
+                label = t["agent"] if names[t["agent"]] == 1 else f"{run_id}/{t['agent']}"
                 trials.append({**t, "agent": label})
     if len({t["agent"] for t in trials}) < 2:
         raise ValueError("expected at least two agents over the runs to compare, got "

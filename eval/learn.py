@@ -166,6 +166,9 @@ def run_chain(args: LearnArgs, session_factory: Callable[[Any], Any] | None = No
                 "stall_limit": args.stall_limit, "model": str(args.start_model),
                 "learner": args.agent}
     _write_json_atomic(online / "config.json", eval_cfg)
+    # trials.jsonl is derived from the checkpoint: rewritten from it, a crash between the
+    # two writes of the last pile leaves no pile out of it
+    _write_trials(online / "trials.jsonl", state["trials"])
     total = int(args.trials) if stop_after is None else min(int(args.trials), int(stop_after))
     if state["next_trial"] >= total:
         return list(state["trials"])

@@ -272,7 +272,8 @@ class DatasetWriter:
                 "facet_index": int(rec["facet_index"]) if "facet_index" in rec else None,
                 "features": [float(v) for v in np.asarray(rec.get("features", []), dtype=float).reshape(-1)],
                 "labels": {
-                    name: (None if v is None else int(v))
+                    # checked before the cast: int() would store 0.9 as 0 and True as 1
+                    name: (None if v is None else _label_value(v, f"scene {scene_seed} record {k} ({name})"))
                     for name, v in dict(rec.get("labels", {})).items()
                 },
                 "outcomes": rec.get("outcomes", {}),

@@ -169,6 +169,9 @@ def split_indices(
     if train_size is not None and train_size < 1:
         raise ValueError(f"expected train_size >= 1 or None, got {train_size!r}")
     fraction = test_size < 1
+    if not fraction and train_size is None and test_size >= n:
+        # "everything not held out trains" would leave nothing (or one facet) to train on
+        raise ValueError(f"expected a test count below the {n} labelled facets, got test_size={test_size!r}")
     n_test = int(round(test_size * n)) if fraction else int(test_size)
     n_test = min(max(n_test, 1), n - 1)
     rng = np.random.default_rng(seed)

@@ -54,6 +54,9 @@ def test_rank_puts_the_highest_logit_row_first(tmp_path):
     (lambda d: d["layers"][0].update(act="gelu"), "unknown activation"),
     (lambda d: d["layers"][0]["W"][0].__setitem__(0, float("nan")), "non-finite"),
     (lambda d: d["layers"].pop(), "ending in"),
+    (lambda d: d.update(layers={"a": 1}), "expected a list of layers"),
+    (lambda d: d["layers"].__setitem__(0, [1, 2]), "layer 0: expected an object"),
+    (lambda d: d["layers"][0]["W"].__setitem__(0, [1.0]), "layer 0: expected numeric W"),
 ])
 def test_bad_policy_files_are_refused(tmp_path, mutate, match):
     p = _policy(tmp_path / "p.json")

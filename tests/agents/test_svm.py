@@ -209,8 +209,14 @@ def test_bad_labels_are_refused(Y, match):
 
 def test_bad_params_are_refused():
     X, Y = separable_data(20)
-    with pytest.raises(ValueError, match="expected C > 0"):
+    with pytest.raises(ValueError, match="expected a finite C > 0"):
         AffordanceSVM(C=0).fit(X, Y)
+    for bad in (float("inf"), float("nan"), "0.1", True):
+        with pytest.raises(ValueError, match="expected a finite learning_rate > 0"):
+            AffordanceSVM(learning_rate=bad).partial_fit(X, Y)
+    with pytest.raises(ValueError, match="expected a finite alpha >= 0"):
+        AffordanceSVM(alpha=float("inf")).fit(X, Y)
+    AffordanceSVM(learning_rate=np.float32(0.01), alpha=0)._check_params()  # numpy numbers are numbers
     with pytest.raises(ValueError, match="class_weight"):
         AffordanceSVM(class_weight="weird").fit(X, Y)
 
@@ -500,6 +506,8 @@ def test_model_file_refusals(fitted, tmp_path):
         (lambda d: d["classifiers"]["pull"].__setitem__("intercept", "x"), "expected numbers"),
         (lambda d: d.pop("scaler"), "missing key 'scaler'"),
         (lambda d: d["params"].__setitem__("C", -1), "bad params"),
+        (lambda d: d.update(n_updates="x"), "expected n_updates to be a count"),
+        (lambda d: d.update(n_updates=-3), "expected n_updates to be a count"),
     ],
 )
 def test_model_file_content_refusals(fitted, tmp_path, edit, match):
@@ -569,3 +577,36 @@ def test_svm_agents_try_a_failed_pair_on_an_unmoved_facet_last():
     before = online.model.decision_function(X)
     online.observe(c, 2, "grasp_s", Outcome(status="execution_failure", action="grasp_s"))
     assert online.model.decision_function(X)[2, 4] < before[2, 4]
+
+
+def test_model_file_with_an_overflowing_learning_rate_is_refused(fitted, tmp_path):
+    # JSON's 1e400 parses to infinity without any "Infinity" token: one update would make
+    # every decision NaN
+    model, _, _ = fitted
+    doc = _doc(model, tmp_path)
+    doc["params"]["learning_rate"] = 12345.5
+    p = _write(tmp_path / "bad.json", json.dumps(doc).replace("12345.5", "1e400"))
+    with pytest.raises(ValueError, match="bad params.*finite learning_rate"):
+        load_model(p)
+
+
+def test_a_failed_fit_or_update_leaves_the_model_as_it_was(fitted, tmp_path):
+    model0, X, Y = fitted
+    model = clone(model0).fit(X, Y)
+    before = model.decision_function(X)
+    X_nan = X.copy()
+    X_nan[0, 0] = np.nan
+    with pytest.raises(ValueError):
+        model.fit(X_nan, Y)
+    with pytest.raises(ValueError):
+        model.fit(X[:, :10], np.full((len(X), 5), 3))  # other width and bad labels
+    with pytest.raises(ValueError):
+        model.partial_fit(X[:2], np.full((2, 5), 2))
+    np.testing.assert_array_equal(model.decision_function(X), before)
+    assert model.n_features_in_ == N_FEATURES and len(model.feature_names_in_) == N_FEATURES
+    save_model(model, tmp_path / "still.json")  # still complete
+    fresh = AffordanceSVM()
+    with pytest.raises(ValueError):
+        fresh.partial_fit(X, np.full((len(X), 5), 2))
+    with pytest.raises(NotFittedError):
+        fresh.predict(X)  # not left looking fitted

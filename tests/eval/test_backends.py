@@ -58,6 +58,14 @@ def _affinity(x):
     return os.getpid(), tuple(sorted(os.sched_getaffinity(0)))
 
 
+def _sleep_and_mark(i, folder):
+    import time
+
+    time.sleep(0.3)
+    Path(folder, str(i)).touch()
+    return i
+
+
 def _fail_on_two(x):
     if x == 2:
         raise ValueError("two")
@@ -84,6 +92,15 @@ def test_pool_workers_get_a_core_each_unless_turned_off(monkeypatch):
     monkeypatch.setenv("PILE_PIN_WORKERS", "0")
     got = {pid: cores for _, (pid, cores), _ in run_units(_affinity, [(i,) for i in range(6)], workers=2)}
     assert all(len(c) == len(os.sched_getaffinity(0)) for c in got.values())
+
+
+def test_closing_the_pool_early_drops_the_units_still_queued(tmp_path):
+    # Ctrl-C in the driver, or a failed write there, closes the generator: the queued units
+    # must not all run on for results nobody reads (a resume redoes them)
+    gen = run_units(_sleep_and_mark, [(i, str(tmp_path)) for i in range(16)], workers=2)
+    next(gen)
+    gen.close()  # returns once the units already running have finished
+    assert len(list(tmp_path.iterdir())) < 16
 
 
 def test_run_units_yields_errors_without_stopping():

@@ -55,6 +55,18 @@ def test_a_half_written_pile_is_rerun_and_settings_are_checked(tmp_path):
         run_chain(_args(tmp_path), make_fake_session)
 
 
+def test_trials_file_is_rebuilt_from_the_checkpoint(tmp_path):
+    # killed between the checkpoint and the trials file of the last pile: the finished
+    # chain's resume must not leave that pile out of trials.jsonl
+    full = run_chain(_args(tmp_path), make_fake_session)
+    trials_path = tmp_path / "online/trials.jsonl"
+    lines = trials_path.read_text().splitlines()
+    trials_path.write_text("\n".join(lines[:-1]) + "\n")
+    again = run_chain(_args(tmp_path), make_fake_session)
+    assert _strip(again) == _strip(full)
+    assert trials_path.read_text().splitlines() == lines
+
+
 def test_main_writes_the_paired_report_and_figure(tmp_path):
     res = main(_args(tmp_path, trials=3), make_fake_session)
     metrics = {(r["a"], r["b"], r["metric"]) for r in res["paired"]}

@@ -107,9 +107,9 @@ def test_repeated_failures_on_an_unmoved_facet():
     assert repeated_failures(recs) == 1
 
 
-def _run(folder: Path, agent: str, seeds, actions, cap=50):
+def _run(folder: Path, agent: str, seeds, actions, cap=50, **config):
     (folder / "attempts").mkdir(parents=True)
-    (folder / "config.json").write_text(json.dumps({"action_cap": cap, "seed": seeds[0]}))
+    (folder / "config.json").write_text(json.dumps({"action_cap": cap, "seed": seeds[0], **config}))
     with open(folder / "trials.jsonl", "w") as f:
         for k, (s, a) in enumerate(zip(seeds, actions)):
             f.write(json.dumps(_trial(agent, s, actions=a, trial=k)) + "\n")
@@ -140,3 +140,41 @@ def test_compare_refuses_other_seeds_or_caps(tmp_path):
         compare(CompareArgs(runs=[tmp_path / "nothing"]))
     with pytest.raises(ValueError, match="pairs as A:B"):
         compare(CompareArgs(runs=[r1, _run(tmp_path / "d", "rl", [0, 1], [9, 9])], pairs="svm"))
+
+
+def test_compare_keeps_same_named_runs_apart(tmp_path):
+    # pile learn writes A/online and B/online: the same agent in two folders of one name
+    a = _run(tmp_path / "A" / "online", "svm", [0, 1, 2], [10, 10, 10])
+    b = _run(tmp_path / "B" / "online", "svm", [0, 1, 2], [40, 40, 40])
+    res = compare(CompareArgs(runs=[a, b]))
+    assert sorted(res["intervals"]) == sorted([f"{a}/svm", f"{b}/svm"])
+    row = next(r for r in res["paired"] if r["metric"] == "actions_to_clear")
+    assert row["diff_mean"] == -30.0
+
+
+def test_compare_refuses_other_piles_protocols_and_uneven_agents(tmp_path):
+    a = _run(tmp_path / "a", "svm", [0, 1], [10, 10], objects="paper10", stall_limit=10)
+    b = _run(tmp_path / "b", "rl", [0, 1], [9, 9], objects="/tmp/meshes", stall_limit=10)
+    with pytest.raises(ValueError, match="one objects"):
+        compare(CompareArgs(runs=[a, b]))
+    c = _run(tmp_path / "c", "rl", [0, 1], [9, 9], objects="paper10", stall_limit=None)
+    with pytest.raises(ValueError, match="one stall_limit"):
+        compare(CompareArgs(runs=[a, c]))
+    old = _run(tmp_path / "old", "rl", [0, 1], [9, 9])  # an older config without the keys
+    assert compare(CompareArgs(runs=[a, old]))["seeds"] == [0, 1]
+    # one folder whose agents ran over different seeds (a reused folder)
+    mixed = _run(tmp_path / "mixed", "heuristic", [0, 1], [20, 20])
+    with open(mixed / "trials.jsonl", "a") as f:
+        f.write(json.dumps(_trial("svm", 0, actions=10, trial=0)) + "\n")
+    with pytest.raises(ValueError, match="every agent of every run over the same pile seeds"):
+        compare(CompareArgs(runs=[mixed]))
+    assert compare(CompareArgs(runs=[mixed], common_only=True))["seeds"] == [0]
+
+
+def test_compare_refuses_a_trial_without_grasp_counts(tmp_path):
+    a = _run(tmp_path / "a", "svm", [0], [10])
+    rec = json.loads((a / "trials.jsonl").read_text())
+    del rec["grasp_attempts"]
+    (a / "trials.jsonl").write_text(json.dumps(rec) + "\n")
+    with pytest.raises(ValueError, match="record 1 has no 'grasp_attempts'"):
+        compare(CompareArgs(runs=[a, _run(tmp_path / "b", "rl", [0], [9])]))

@@ -230,3 +230,12 @@ def test_nan_token_in_file_is_corrupt(tmp_path):
     p.write_text("\n".join(text) + "\n")
     with pytest.raises(ValueError, match=r":2: corrupt line \(non-finite number NaN\)"):
         load_dataset(p)
+
+
+@pytest.mark.parametrize("value", [0.9, True, 2, "1"])
+def test_a_label_that_is_not_0_1_or_null_is_refused_not_rounded(tmp_path, value):
+    labels = {"actionable": value, "push": 0, "pull": 0, "grasp_p": None, "grasp_s": 1}
+    with DatasetWriter(tmp_path / "d.jsonl") as w:
+        with pytest.raises(ValueError, match="expected a label 0, 1 or null"):
+            w.write_scene(0, [record(0, 0, labels)])
+        assert w.done_seeds() == set()

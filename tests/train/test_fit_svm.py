@@ -119,6 +119,8 @@ def test_paper_split_when_data_allow():
     np.testing.assert_array_equal(again[0], train)
     train, test, desc = split_indices(Y, 100, None, seed=1)
     assert len(train) == 500 and "500 train / 100 test" in desc
+    with pytest.raises(ValueError, match="expected a test count below the 50 labelled facets"):
+        split_indices(Y[:50], 100, None)  # would have trained on one facet
 
 
 def test_small_data_stratified_split():
