@@ -425,10 +425,9 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
     plot_fig7(summary, out / "fig7.png")
     (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
     # grasps.md / grasps.json: where the grasps went (planning failures, kinds, objects)
-    from .grasp_report import GraspReportArgs
-    from .grasp_report import main as grasp_report
+    from .grasp_report import write_report
 
-    grasp_report(GraspReportArgs(out))
+    write_report(out, [attempt_log_path(out, a, t) for a, t in units])
     return summary
 
 

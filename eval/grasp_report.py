@@ -118,14 +118,22 @@ def breakdown_markdown(b: dict) -> str:
 
 
 def main(args: GraspReportArgs) -> dict:
-    from eval.logs import read_jsonl
-
+    """The report over every attempt log of the folder (``grasps.md``, ``grasps.json``)."""
     run_dir = Path(args.run_dir)
     att_dir = run_dir / "attempts"
     if not att_dir.is_dir():
         raise FileNotFoundError(f"expected a pile eval folder with attempts/, got {run_dir}")
+    return write_report(run_dir, sorted(att_dir.glob("*.jsonl")))
+
+
+def write_report(run_dir: Path, log_paths: list[Path]) -> dict:
+    """The report over the given attempt logs (``pile eval`` passes those of its own units,
+    so a log left in the folder by another run's settings is not counted)."""
+    from eval.logs import read_jsonl
+
+    run_dir = Path(run_dir)
     records: list[dict] = []
-    for p in sorted(att_dir.glob("*.jsonl")):
+    for p in log_paths:
         records.extend(read_jsonl(p, repair=False))
     b = grasp_breakdown(records, _object_names(run_dir))
     md = breakdown_markdown(b)

@@ -301,3 +301,17 @@ def test_the_default_agent_factory_gives_rl_the_policy(tmp_path: Path) -> None:
     assert agent.policy["training"]["marker"] == "copied for the test"
     shipped = default_agent_factory("rl", _args(tmp_path / "f", agents="rl"))
     assert "marker" not in shipped.policy.get("training", {})
+
+
+def test_grasp_report_counts_only_the_units_of_the_run(tmp_path):
+    # a log left in the folder by a unit outside this run (a run cut short and resumed with
+    # fewer trials, or another agent) is not part of its grasp report
+    out = tmp_path / "run"
+    _run(out, agents="random_grasp", trials=2)
+    alone = json.loads((out / "grasps.json").read_text())
+    stale = attempt_log_path(out, "random_grasp", 7)
+    shutil.copy(attempt_log_path(out, "random_grasp", 0), stale)
+    (out / "trials.jsonl").unlink()
+    _run(out, agents="random_grasp", trials=2)
+    assert stale.exists()
+    assert json.loads((out / "grasps.json").read_text()) == alone
