@@ -26,6 +26,7 @@ run is repaired first); a unit with an attempt log but no trial line is rerun fr
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
@@ -139,7 +140,26 @@ class EvalArgs:
         d = {k: getattr(self, k) for k in _RESULT_FIELDS}
         d["model"] = None if self.model is None else str(self.model)
         d["policy"] = None if self.policy is None else str(self.policy)
+        # A path names a file, not its content: a model retrained into the same path must
+        # not resume a run begun with the old one.
+        d["model_sha256"] = file_sha256(self.model)
+        d["policy_sha256"] = file_sha256(self.policy)
         return d
+
+
+def config_differences(have: dict, want: dict) -> dict:
+    """``{key: (stored, requested)}`` of the result settings that differ; a config written
+    before the file hashes were recorded is checked by path alone."""
+    return {k: (have.get(k), v) for k, v in want.items()
+            if have.get(k) != v and (k in have or not k.endswith("_sha256"))}
+
+
+def file_sha256(path: str | os.PathLike | None) -> str | None:
+    """SHA-256 of a file's bytes; None for no path or a missing file (which fails later with
+    its own error)."""
+    if path is None or not Path(path).is_file():
+        return None
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def default_session_factory(args: EvalArgs) -> Any:
@@ -261,7 +281,7 @@ def _check_resume_config(out: Path, args: EvalArgs) -> None:
     want = args.result_config()
     if cfg_path.exists():
         have = {**_LEGACY_RESULT_VALUES, **json.loads(cfg_path.read_text(encoding="utf-8"))}
-        diff = {k: (have.get(k), want[k]) for k in want if have.get(k) != want[k]}
+        diff = config_differences(have, want)
         if diff:
             raise ValueError(
                 f"{out} holds results of a run with other settings {diff} (stored, requested); "

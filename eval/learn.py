@@ -84,9 +84,12 @@ class LearnArgs:
 
 
 def _chain_config(args: LearnArgs) -> dict:
+    from .evaluate import file_sha256
+
     return {"learner": args.agent, "start_model": str(args.start_model), "seed": int(args.seed),
             "objects": args.objects, "num_objects": args.num_objects, "layout": args.layout,
-            "action_cap": int(args.action_cap), "stall_limit": args.stall_limit}
+            "action_cap": int(args.action_cap), "stall_limit": args.stall_limit,
+            "start_model_sha256": file_sha256(args.start_model)}
 
 
 def _write_json_atomic(path: Path, doc: Any) -> None:
@@ -116,7 +119,10 @@ def _load_state(online: Path, config: dict) -> dict:
     except json.JSONDecodeError as e:
         raise ValueError(f"{state_path}: corrupt checkpoint ({e}); delete the online/ folder "
                          "to start the sequence again") from None
-    if state.get("config") != config:
+    stored = dict(state.get("config") or {})
+    if "start_model_sha256" not in stored:  # a checkpoint from before the hash: by path alone
+        stored["start_model_sha256"] = config["start_model_sha256"]
+    if stored != config:
         raise ValueError(f"{online} holds a learning run with other settings "
                          f"{state.get('config')} (requested {config}); choose another --out")
     if len(state.get("trials", [])) != int(state.get("next_trial", -1)):

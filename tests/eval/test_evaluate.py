@@ -282,7 +282,7 @@ def test_policy_is_recorded_and_guards_resume(tmp_path: Path) -> None:
         main(replace(args, policy=None), session_factory=make_fake_session, agent_factory=make_agent,
              known_agents=("mine", "rl"))
     cfg = json.loads(cfg_path.read_text())
-    del cfg["policy"]
+    del cfg["policy"], cfg["policy_sha256"]  # as written before either was recorded
     cfg_path.write_text(json.dumps(cfg))
     summary = main(replace(args, policy=None), session_factory=make_fake_session,
                    agent_factory=make_agent, known_agents=("mine", "rl"))
@@ -315,3 +315,23 @@ def test_grasp_report_counts_only_the_units_of_the_run(tmp_path):
     _run(out, agents="random_grasp", trials=2)
     assert stale.exists()
     assert json.loads((out / "grasps.json").read_text()) == alone
+
+
+def test_a_model_file_rewritten_in_place_does_not_resume_the_run(tmp_path):
+    from agents.registry import DEFAULT_MODEL_PATH
+
+    model = tmp_path / "m.json"
+    shutil.copy(DEFAULT_MODEL_PATH, model)
+    out = tmp_path / "run"
+    _run(out, agents="heuristic", trials=1, model=model)
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["model_sha256"] and cfg["policy_sha256"] is None
+    _run(out, agents="heuristic", trials=2, model=model)  # the same file: resumes
+    shutil.copy(DEFAULT_MODEL_PATH.with_name("svm_weak4.json"), model)  # retrained into the same path
+    with pytest.raises(ValueError, match="model_sha256"):
+        _run(out, agents="heuristic", trials=3, model=model)
+    # a folder written before the hashes were recorded resumes by path
+    for k in ("model_sha256", "policy_sha256"):
+        cfg.pop(k)
+    (out / "config.json").write_text(json.dumps(cfg))
+    _run(out, agents="heuristic", trials=3, model=model)

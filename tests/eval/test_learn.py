@@ -50,6 +50,11 @@ def test_a_half_written_pile_is_rerun_and_settings_are_checked(tmp_path):
     assert all(json.loads(line) for line in partial.read_text().splitlines())
     with pytest.raises(ValueError, match="other settings"):
         run_chain(_args(tmp_path, seed=5), make_fake_session)
+    # a checkpoint written before the start model's hash was recorded resumes by path
+    state = json.loads((tmp_path / "online/state.json").read_text())
+    state["config"].pop("start_model_sha256")
+    (tmp_path / "online/state.json").write_text(json.dumps(state))
+    assert len(run_chain(_args(tmp_path), make_fake_session, stop_after=2)) == 2
     (tmp_path / "online/state.json").write_text("{not json")
     with pytest.raises(ValueError, match="corrupt checkpoint"):
         run_chain(_args(tmp_path), make_fake_session)
@@ -85,3 +90,14 @@ def test_running_band():
     assert lo[0] == hi[0] == 1.0 and lo[1] < 2.0 < hi[1]
     with pytest.raises(ValueError):
         running_band(np.ones((2, 2)), 2)
+
+
+def test_a_start_model_rewritten_in_place_does_not_resume_the_chain(tmp_path):
+    import shutil
+
+    start = tmp_path / "start.json"
+    shutil.copy(WEAK, start)
+    run_chain(_args(tmp_path / "out", start_model=start), make_fake_session, stop_after=1)
+    shutil.copy(SHIPPED, start)  # another model at the same path
+    with pytest.raises(ValueError, match="other settings"):
+        run_chain(_args(tmp_path / "out", start_model=start), make_fake_session)
