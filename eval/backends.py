@@ -6,7 +6,8 @@ its arguments (one (agent, trial) of ``pile eval``, one scene of ``pile label``)
 the run's files; so a backend never changes what a run writes, only how fast.
 
 - ``"process"``: ``workers`` spawned processes (``concurrent.futures``), or this process when
-  ``workers == 1``.
+  ``workers == 1``. A worker that dies breaks the pool: the units it failed run again in a
+  new one (at most ``RAY_MAX_RETRIES`` times each, as on Ray).
 - ``"ray"``: Ray tasks (``pip install -e .[ray]``) on the cluster at ``address``, or on a
   local cluster of ``workers`` CPUs started and stopped here. A task whose worker process
   dies (killed, out of memory, a lost node) is run again by Ray (``max_retries``), so a unit
@@ -27,6 +28,7 @@ import multiprocessing
 import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 __all__ = ["BACKENDS", "THREAD_ENV_VARS", "limit_threads", "cached_session", "close_cached_session",
@@ -154,22 +156,47 @@ def run_units(fn: Callable[..., Any], units: Sequence[tuple], *, workers: int = 
             except Exception as err:  # keep the other units; the caller reports
                 yield i, None, err
     else:
-        ctx = multiprocessing.get_context("spawn")
-        n = min(int(workers), len(units))
+        yield from _run_pool(fn, units, int(workers))
+
+
+def _run_pool(fn: Callable[..., Any], units: Sequence[tuple], workers: int
+              ) -> Iterator[tuple[int, Any, BaseException | None]]:
+    """The process pool. A worker that dies (killed, out of memory, a crash in the simulator)
+    breaks the whole pool and fails every unit still in it: those units run again in a new
+    pool, each at most :data:`RAY_MAX_RETRIES` times, as Ray retries a lost task."""
+    ctx = multiprocessing.get_context("spawn")
+    tries = dict.fromkeys(range(len(units)), 0)
+    todo = list(range(len(units)))
+    while todo:
+        n = min(workers, len(todo))
         counter = ctx.Value("i", 0) if _pin_workers(n) else None
+        again = []
         with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init,
                                     initargs=(counter,)) as pool:
-            futures = {pool.submit(fn, *unit): i for i, unit in enumerate(units)}
+            futures = {pool.submit(fn, *units[i]): i for i in todo}
             try:
                 for fut in cf.as_completed(futures):
+                    i = futures[fut]
                     try:
-                        yield futures[fut], fut.result(), None
+                        result = fut.result()
+                    except BrokenProcessPool as err:
+                        tries[i] += 1
+                        if tries[i] <= RAY_MAX_RETRIES:
+                            again.append(i)
+                        else:
+                            yield i, None, err
+                        continue
                     except Exception as err:
-                        yield futures[fut], None, err
+                        yield i, None, err
+                        continue
+                    yield i, result, None
             finally:
                 # Closed early (Ctrl-C, a failed write in the caller): drop the queued units
                 # instead of running them all for results nobody reads; a resume redoes them.
                 pool.shutdown(wait=False, cancel_futures=True)
+        if again:
+            log.warning("a worker process died: %d unit(s) run again in a new pool", len(again))
+        todo = sorted(again)
 
 
 def _ray_unit(fn: Callable[..., Any], unit: tuple) -> Any:

@@ -66,6 +66,18 @@ def _sleep_and_mark(i, folder):
     return i
 
 
+def _die_once(i, folder):
+    marker = Path(folder, f"died-{i}")
+    if i == 1 and not marker.exists():
+        marker.touch()
+        os._exit(1)  # the worker process dies, as when killed or out of memory
+    return i
+
+
+def _always_die(i):
+    os._exit(1)
+
+
 def _fail_on_two(x):
     if x == 2:
         raise ValueError("two")
@@ -101,6 +113,23 @@ def test_closing_the_pool_early_drops_the_units_still_queued(tmp_path):
     next(gen)
     gen.close()  # returns once the units already running have finished
     assert len(list(tmp_path.iterdir())) < 16
+
+
+def test_a_dead_pool_worker_is_replaced_and_its_units_run_again(tmp_path):
+    got = list(run_units(_die_once, [(i, str(tmp_path)) for i in range(6)], workers=2))
+    assert sorted((i, r, e) for i, r, e in got) == [(i, i, None) for i in range(6)]  # none lost or doubled
+    assert (tmp_path / "died-1").exists()
+
+
+def test_a_unit_that_always_kills_its_worker_fails_after_the_retries():
+    from concurrent.futures.process import BrokenProcessPool
+
+    from eval.backends import RAY_MAX_RETRIES
+
+    got = list(run_units(_always_die, [(0,), (1,)], workers=2))
+    assert sorted(i for i, _, _ in got) == [0, 1]
+    assert all(r is None and isinstance(e, BrokenProcessPool) for _, r, e in got)
+    assert RAY_MAX_RETRIES >= 1
 
 
 def test_run_units_yields_errors_without_stopping():
