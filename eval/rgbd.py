@@ -19,11 +19,21 @@ def load_frames(folder: Path) -> list[tuple[str, np.ndarray, np.ndarray, np.ndar
     params_path = folder / "camera_params.json"
     if not params_path.is_file():
         raise FileNotFoundError(f"expected camera intrinsics at {params_path}")
-    p = json.loads(params_path.read_text())
     try:
-        K = np.array([[p["fx"], 0.0, p["x_offset"]], [0.0, p["fy"], p["y_offset"]], [0.0, 0.0, 1.0]])
-    except KeyError as err:
-        raise ValueError(f"{params_path}: expected fx, fy, x_offset, y_offset, missing {err}") from None
+        p = json.loads(params_path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{params_path}: corrupt camera parameters (not JSON: {err})") from None
+    if not isinstance(p, dict):
+        raise ValueError(f"{params_path}: expected an object with fx, fy, x_offset, y_offset, got {type(p).__name__}")
+    keys = ("fx", "fy", "x_offset", "y_offset")
+    missing = [k for k in keys if k not in p]
+    if missing:
+        raise ValueError(f"{params_path}: expected fx, fy, x_offset, y_offset, missing {missing}")
+    bad = {k: p[k] for k in keys if isinstance(p[k], bool) or not isinstance(p[k], (int, float))
+           or not np.isfinite(p[k])}
+    if bad:
+        raise ValueError(f"{params_path}: expected finite numbers, got {bad}")
+    K = np.array([[p["fx"], 0.0, p["x_offset"]], [0.0, p["fy"], p["y_offset"]], [0.0, 0.0, 1.0]], dtype=float)
     out = []
     for dp in sorted(folder.glob("*-depth.png")):
         name = dp.name[: -len("-depth.png")]

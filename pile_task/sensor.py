@@ -184,7 +184,7 @@ def apply_kinect_noise(
     if not config.enabled:
         return depth
     f = float(config.focal_px) if config.focal_px is not None else float(K[0, 0])
-    if f <= 0 or config.baseline_m <= 0 or config.disparity_subpixel <= 0:
+    if not (f > 0 and config.baseline_m > 0 and config.disparity_subpixel > 0):  # NaN fails too
         raise ValueError(
             "expected positive focal_px, baseline_m and disparity_subpixel, got "
             f"{f}, {config.baseline_m}, {config.disparity_subpixel}"

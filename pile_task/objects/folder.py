@@ -86,8 +86,12 @@ _OPTION_KEYS = ("scale", "mass_kg", "density_kg_m3", "friction", "static_frictio
 
 def _number(where: str, key: str, value: Any, lo: float, hi: float, lo_open: bool = True) -> float:
     """Check ``value`` is a finite number in (lo, hi] (or [lo, hi] when not ``lo_open``)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{where}: expected {key!r} to be a number, got {value!r}")
+    try:  # an integer of 400 digits overflows math.isfinite
+        finite = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+    except OverflowError:
+        finite = False
+    if not finite:
+        raise ValueError(f"{where}: expected {key!r} to be a number, got {value!r:.40}")
     below = value <= lo if lo_open else value < lo
     if below or value > hi:
         bracket = "(" if lo_open else "["

@@ -66,6 +66,8 @@ def load_object_set(
     ValueError
         For a bad folder or a bad ``num_objects``.
     """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"expected the object seed as an integer >= 0, got {seed!r}")
     if objects in OBJECT_SETS:
         kinds = _take(list(OBJECT_SETS[objects]), num_objects)
         return [generate_object(k, np.random.default_rng([int(seed), i]), cache_dir, name=f"{k}_{i}")

@@ -46,6 +46,10 @@ def check_K(K) -> np.ndarray:
         raise ValueError(f"expected a finite K, got {K.tolist()}")
     if K[0, 0] <= 0 or K[1, 1] <= 0:
         raise ValueError(f"expected positive focal lengths K[0,0], K[1,1], got {K[0, 0]}, {K[1, 1]}")
+    # the back-projection uses fx, fy, cx, cy only: a skew or another last row would be
+    # silently ignored
+    if K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] != 1 or K[1, 0] != 0 or abs(K[0, 1]) > 1e-9 * K[0, 0]:
+        raise ValueError(f"expected a pinhole K [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], got {K.tolist()}")
     return K
 
 

@@ -256,6 +256,9 @@ def segment_scene(
         )
     H, W = depth.shape
     s = config.scale
+    if min(H, W) < 3 * s:
+        raise ValueError(f"expected a depth image of at least {3 * s}x{3 * s} pixels at scale {s}, "
+                         f"got shape {depth.shape}")
     valid = depth > 0
     R, t = T[:3, :3], T[:3, 3]
 

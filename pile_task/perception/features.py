@@ -119,6 +119,13 @@ def _plane_basis(n: np.ndarray) -> np.ndarray:
 def _check_facets(facets) -> list:
     if not isinstance(facets, (list, tuple)) or not all(isinstance(f, Facet) for f in facets):
         raise ValueError(f"expected a list of Facet, got {type(facets).__name__}")
+    for i, f in enumerate(facets):
+        # the geometry the features read: a NaN COG or a flat (2,) one fails deep inside
+        for name, shape in (("cog", (3,)), ("normal", (3,)), ("axes", (2, 3)), ("lengths", (2,))):
+            a = np.asarray(getattr(f, name))
+            if a.shape != shape or not np.issubdtype(a.dtype, np.number) or not np.isfinite(a).all():
+                raise ValueError(f"expected facet {i} with a finite {name} of shape {shape}, got "
+                                 f"shape {a.shape}")
     return list(facets)
 
 
@@ -249,6 +256,7 @@ def match_facets(current: list, previous: list, config: FeatureConfig = FeatureC
     score : (N_cur,) float
         Similarity of the match in [0, 1] (0 if none).
     """
+    current, previous = _check_facets(current), _check_facets(previous)
     match = np.full(len(current), -1, dtype=np.int64)
     score = np.zeros(len(current))
     if not current or not previous:

@@ -112,6 +112,16 @@ def test_singular_K_non_rigid_cam2world_tiny_and_large_frames(report):
     for K in (np.zeros((3, 3)), np.diag([0.0, 300.0, 1.0]), np.full((3, 3), np.nan)):
         with pytest.raises(ValueError, match="expected"):
             detect_facets(depth, K, _cam())
+    # a skewed K, or one whose last row is not 0 0 1 (singular), would be silently ignored
+    for r, c, v in ((0, 1, 5.0), (2, 2, 0.0), (2, 0, 1.0), (1, 0, 2.0)):
+        K = K_GOOD.astype(float).copy()
+        K[r, c] = v
+        with pytest.raises(ValueError, match="expected a pinhole K"):
+            detect_facets(depth, K, _cam())
+    from pile_task.perception import FacetConfig
+
+    with pytest.raises(ValueError, match="at least 12x12 pixels at scale 4"):
+        detect_facets(np.ones((9, 9), np.float32), K_GOOD, _cam(), config=FacetConfig(scale=4))
     skew = _cam()
     skew[0, 1] = 0.5
     for T in (skew, 2 * _cam(), np.zeros((4, 4))):

@@ -338,6 +338,7 @@ def test_absurd_sizes_suggest_a_scale(tmp_path: Path, cache: Path) -> None:
         ('{"box.obj": {"mass_kg": -0.2}}', r"objects.json \[box.obj\]: expected 'mass_kg' in \(0"),
         ('{"box.obj": {"scale": 0}}', r"expected 'scale' in \(0"),
         ('{"box.obj": {"scale": "big"}}', "expected 'scale' to be a number, got 'big'"),
+        ('{"box.obj": {"scale": 1' + "0" * 400 + '}}', "expected 'scale' to be a number"),
         ('{"box.obj": {"friction": 3}}', "expected 'friction' in"),
         ('{"box.obj": {"mass_kg": 0.1, "density_kg_m3": 500}}', "not both"),
         ('{"box.obj": 0.5}', "expected a table of options"),
@@ -432,3 +433,11 @@ def test_generation_is_fast(cache: Path) -> None:
     start = time.perf_counter()
     load_object_set("paper10", seed=9, cache_dir=cache)
     assert time.perf_counter() - start < 5.0
+
+
+def test_a_negative_or_non_integer_object_seed_is_refused() -> None:
+    from pile_task.objects import load_object_set
+
+    for seed in (-1, 1.5, "3", True):
+        with pytest.raises(ValueError, match="expected the object seed as an integer >= 0"):
+            load_object_set("paper10", seed=seed)

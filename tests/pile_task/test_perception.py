@@ -362,3 +362,18 @@ def test_figures_are_written(tmp_path):
     # the COG circle is pink (BGR 180, 105, 255) near the projected box top centre
     assert np.any(np.all(np.abs(img4.astype(int) - [180, 105, 255]) < 30, axis=-1))
     draw_figure3(None, depth, K, T, facets, tmp_path / "fig3_depth.png")
+
+
+def test_features_refuse_facets_with_bad_geometry():
+    from dataclasses import replace
+
+    from pile_task.perception import match_facets
+
+    depth, _, T = render([Plane(), Box((0.0, 0.0, 0.04), (0.1, 0.06, 0.08))])
+    f = detect_facets(depth, K, T)[0]
+    for bad in (replace(f, cog=np.array([np.nan, 0.0, 0.0])), replace(f, cog=np.zeros(2)),
+                replace(f, lengths=np.zeros(3))):
+        with pytest.raises(ValueError, match="expected facet 0 with a finite"):
+            facet_features([bad], np.zeros((0, 3)), BASE, TABLE)
+    with pytest.raises(ValueError, match="expected a list of Facet"):
+        match_facets([1, 2], [3])

@@ -157,3 +157,11 @@ def test_bad_inputs_raise(kw, match):
     args = dict(depth_m=flat(1.0, (8, 8)), K=K, rng=np.random.default_rng(0)) | kw
     with pytest.raises(ValueError, match=match):
         apply_kinect_noise(**args)
+
+
+def test_nan_sensor_parameters_are_refused() -> None:
+    depth = np.full((48, 64), 1.0, np.float32)
+    K = np.array([[60.0, 0, 32], [0, 60.0, 24], [0, 0, 1]])
+    for cfg in (KinectNoiseConfig(focal_px=float("nan")), KinectNoiseConfig(baseline_m=float("nan"))):
+        with pytest.raises(ValueError, match="expected positive focal_px, baseline_m"):
+            apply_kinect_noise(depth, K, np.random.default_rng(0), cfg)
