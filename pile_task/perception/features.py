@@ -343,6 +343,10 @@ def facet_features(
     F = np.zeros((N, N_FEATURES))
     if N == 0:
         return F
+    # The objects stand on the plane: orient its normal toward them (a plane given with the
+    # normal down would make every height negative and turn the freeSpace band upside down).
+    if np.median([plane[:3] @ np.asarray(f.cog, float) + plane[3] for f in facets]) < 0:
+        plane = -plane
     n_s = plane[:3]
     basis = _plane_basis(n_s)
     for i, f in enumerate(facets):

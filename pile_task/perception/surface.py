@@ -6,6 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from pile_task.perception.checks import check_K
 from pile_task.perception.kernels import (cell_points_2x2, discontinuity_masks, neighbourhood_cubic,
                                          neighbourhood_normals)
 
@@ -47,8 +48,21 @@ def compute_discontinuities(depth_m: np.ndarray, threshold_m: float = 0.02) -> n
     -------
     (H, W) bool
     """
+    _check_zero_filled(depth_m)
     near, far = discontinuity_sides(depth_m, threshold_m)
     return near | far
+
+
+def _check_zero_filled(depth_m) -> None:
+    """The surface functions take the pipeline's depth: (H, W) float metres, 0 for a missing
+    reading (``checks.check_depth`` makes one from a raw frame)."""
+    if not isinstance(depth_m, np.ndarray) or depth_m.ndim != 2 or depth_m.dtype.kind != "f":
+        got = (f"shape {depth_m.shape} dtype {depth_m.dtype}" if isinstance(depth_m, np.ndarray)
+               else type(depth_m).__name__)
+        raise ValueError(f"expected depth_m as an (H, W) float array in metres, got {got}")
+    if not np.isfinite(depth_m).all():
+        raise ValueError("expected depth_m with 0 for missing readings, got NaN or inf "
+                         "(checks.check_depth converts a raw frame)")
 
 
 def discontinuity_sides(depth_m: np.ndarray, threshold_m: float = 0.02):
@@ -137,6 +151,8 @@ def estimate_normals(
         Unit normals, zero where invalid.
     valid : (h, w) bool
     """
+    _check_zero_filled(depth_m)
+    K = check_K(K)
     if cells is None:
         valid = depth_m > 0
         if exclude is not None:

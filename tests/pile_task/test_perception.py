@@ -377,3 +377,24 @@ def test_features_refuse_facets_with_bad_geometry():
             facet_features([bad], np.zeros((0, 3)), BASE, TABLE)
     with pytest.raises(ValueError, match="expected a list of Facet"):
         match_facets([1, 2], [3])
+
+
+def test_a_support_plane_given_upside_down_gives_the_same_features():
+    depth, _, T = render([Plane(), Box((0.0, 0.0, 0.04), (0.1, 0.06, 0.08))])
+    facets = detect_facets(depth, K, T)
+    pts = np.zeros((0, 3))
+    np.testing.assert_array_equal(facet_features(facets, pts, BASE, -TABLE),
+                                  facet_features(facets, pts, BASE, TABLE))
+
+
+def test_surface_functions_refuse_raw_depth():
+    from pile_task.perception import compute_discontinuities, estimate_normals
+
+    d = np.ones((30, 30), np.float32)
+    d[11:21, 11:21] = np.nan  # a raw frame's holes: check_depth makes them 0 first
+    with pytest.raises(ValueError, match="expected depth_m with 0 for missing readings"):
+        estimate_normals(d, K)
+    with pytest.raises(ValueError, match="expected depth_m as an"):
+        compute_discontinuities(np.ones(10, np.float32))
+    with pytest.raises(ValueError, match=r"expected K as a \(3, 3\)"):
+        estimate_normals(np.ones((30, 30), np.float32), np.eye(2))
