@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import gc
 import math
 from pathlib import Path
@@ -20,6 +19,7 @@ from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
+from pile_task.envs.render import default_render_backend, skip_brdf_lut
 from pile_task.envs.rim import inner_rim_segments, rim_points, rim_segments
 from pile_task.objects import build_actor, load_object_set
 from pile_task.robot.kinematics import graspable_radii_cached
@@ -29,16 +29,6 @@ from pile_task.types import Frame
 
 #: Angular damping of the objects (1/s), standing in for rolling resistance.
 ANGULAR_DAMPING = 1.0
-
-
-@functools.lru_cache(maxsize=1)
-def default_render_backend() -> str:
-    """"gpu" when SAPIEN finds a CUDA device, else "cpu" (lavapipe or another Vulkan driver)."""
-    try:
-        sapien.Device("cuda")
-    except RuntimeError:
-        return "cpu"
-    return "gpu"
 
 
 class PileExplodedError(RuntimeError):
@@ -265,6 +255,12 @@ class PileClearEnv(BaseEnv):
     def _park_pose(self, i: int) -> sapien.Pose:
         # Objects not yet dropped wait on the floor far from the cell.
         return sapien.Pose(p=[-3.0 - 0.4 * (i % 5), -2.0 + 0.4 * (i // 5), -self.layout.table_height_m + 0.15])
+
+    def _after_reconfigure(self, options: dict):
+        super()._after_reconfigure(options)
+        # Every rebuild makes new camera components; a worker's first frame would otherwise
+        # wait seconds for a BRDF table that shades nothing here (envs/render.py).
+        skip_brdf_lut(self.scene, [*self._sensors.values(), *self._human_render_cameras.values()])
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         rng = np.random.default_rng(self.episode_seed)

@@ -1,0 +1,58 @@
+"""Rendering set-up of the cell: the render backend, and the BRDF table SAPIEN's shaders ask for."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import sapien
+from mani_skill.sensors.camera import Camera
+
+#: Name of the BRDF lookup table in SAPIEN's shaders (scene set, binding 8).
+BRDF_LUT_NAME = "BRDFLUT"
+
+
+@functools.lru_cache(maxsize=1)
+def default_render_backend() -> str:
+    """"gpu" when SAPIEN finds a CUDA device, else "cpu" (lavapipe or another Vulkan driver)."""
+    try:
+        sapien.Device("cuda")
+    except RuntimeError:
+        return "cpu"
+    return "gpu"
+
+
+@functools.lru_cache(maxsize=1)
+def _black_brdf_lut() -> sapien.render.RenderTexture:
+    return sapien.render.RenderTexture(np.zeros((1, 1, 4), np.float32), 2, "R32G32B32A32Sfloat")
+
+
+def skip_brdf_lut(scene, cameras) -> bool:
+    """Give the cameras a 1x1 stand-in for the BRDF lookup table where it cannot matter.
+
+    SAPIEN's shaders weight the environment cubemap's reflection by a BRDF lookup table,
+    which svulkan2 computes with a compute shader the first time any camera of a process
+    renders: 3.6 s on lavapipe, 6.8 s with one rasteriser thread, the largest part of a
+    worker's start. Without an environment map the cubemap svulkan2 binds is black, so the
+    term is 0 whatever the table holds and the frames are the same bit for bit (a test
+    checks); the stand-in is given only then. Returns whether it was given (never on a
+    scene without a renderer).
+
+    Parameters
+    ----------
+    scene : mani_skill.envs.scene.ManiSkillScene
+        The env's scene (one sub-scene on the CPU backend).
+    cameras : iterable of mani_skill.sensors.base_sensor.BaseSensor
+        Sensors and human render cameras; those that are not cameras are left alone.
+    """
+    if not scene.can_render():
+        return False
+    if any(sub.render_system.cubemap is not None for sub in scene.sub_scenes):
+        return False
+    for cam in cameras:
+        if isinstance(cam, Camera):
+            for component in cam.camera._render_cameras:
+                # made on first use: a texture made before any scene renders would start
+                # SAPIEN's renderer on a default device, which ManiSkill then cannot choose
+                component.set_texture(BRDF_LUT_NAME, _black_brdf_lut())
+    return True
