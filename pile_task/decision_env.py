@@ -26,6 +26,8 @@ failed row masked out.
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Sequence
 from typing import Any
 
@@ -129,8 +131,13 @@ class PileDecisionEnv(gym.Env):
             raise ValueError("expected a ranker with rank(candidates), got "
                              f"{type(ranker).__name__}: gym.make('PileClearDecision-v0') after "
                              "`import agents` builds one, or pass ranker=agents.make('svm')")
-        if k < 1:
-            raise ValueError(f"expected k >= 1, got {k}")
+        for name, v in (("k", k), ("action_cap", action_cap)):
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
+                raise ValueError(f"expected {name} an integer >= 1, got {v!r}")
+        for name, v in (("action_cost", action_cost), ("drop_penalty", drop_penalty),
+                        ("invalid_penalty", invalid_penalty)):
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+                raise ValueError(f"expected {name} a finite number, got {v!r}")
         if seed_range is not None:
             lo, hi = (int(v) for v in seed_range)
             if not 0 <= lo < hi:
@@ -155,6 +162,7 @@ class PileDecisionEnv(gym.Env):
         self.action_space = spaces.Discrete(self.k)
         self._pairs: list = []
         self._excluded: set = set()
+        self._ended = True  # until the first reset
 
     def _observe(self, fresh: bool) -> np.ndarray:
         if fresh:
@@ -186,20 +194,27 @@ class PileDecisionEnv(gym.Env):
         if callable(getattr(self.ranker, "reset", None)):
             self.ranker.reset(int(seed))
         self._actions = 0
+        self._ended = False
         self._counts = self.session.counts()
         obs = self._observe(True)
         return obs, {"counts": dict(self._counts), "n_candidates": len(self._pairs)}
 
     def step(self, action):
         arr = np.asarray(action)
-        if arr.size != 1 or not np.issubdtype(arr.dtype, np.number) or not np.isfinite(arr).all():
-            raise ValueError(f"expected an action in [0, {self.k}), got {action!r}")
+        # Discrete(k) holds integers: 1.7 or -0.5 truncated to a row is no action of it.
+        if (arr.size != 1 or not np.issubdtype(arr.dtype, np.number) or not np.isfinite(arr).all()
+                or arr.reshape(-1)[0] != np.floor(arr.reshape(-1)[0])):
+            raise ValueError(f"expected an integer action in [0, {self.k}), got {action!r}")
         a = int(arr.reshape(-1)[0])
         if not 0 <= a < self.k:
-            raise ValueError(f"expected an action in [0, {self.k}), got {action!r}")
+            raise ValueError(f"expected an integer action in [0, {self.k}), got {action!r}")
+        if self._ended:
+            raise RuntimeError("the episode has ended (or never began): call reset() first")
         reward = 0.0
         if not self._pairs:  # nothing to try: the episode cannot go on
-            return self._observe(False), 0.0, False, True, {"counts": dict(self._counts), "outcome": None}
+            self._ended = True
+            return self._observe(False), 0.0, False, True, {
+                "counts": dict(self._counts), "outcome": None, "facet_index": None, "action": None}
         if a >= len(self._pairs):
             reward -= self.invalid_penalty
             a = 0
@@ -221,6 +236,7 @@ class PileDecisionEnv(gym.Env):
             obs = self._observe(not terminated)  # an executed attempt: a new frame
         if not self._pairs and not terminated:
             truncated = True
+        self._ended = bool(terminated or truncated)
         out = outcome.to_dict()
         # The wall time is no part of what a seed and an action determine (gymnasium's env
         # checker compares the infos of two identical runs): kept apart in ``last_wall_s``.

@@ -19,16 +19,21 @@ import glob
 import io
 import logging
 import math
+import numbers
 import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from pile_task.config_checks import check_non_negative, check_positive
 from pile_task.robot import description as desc
 from pile_task.robot.kinematics import MAX_WRIST_REACH_M, wrist_distance_m
 
 log = logging.getLogger(__name__)
+
+#: A timed trajectory must end this close to its goal (each arm joint), rad.
+GOAL_TOLERANCE_RAD = 1e-3
 
 
 @dataclass(frozen=True)
@@ -55,6 +60,15 @@ class PlannerConfig:
     time_step_s: float = 0.05
     #: OMPL seed set before every RRT-Connect query (0: leave OMPL seeded from the clock)
     rrt_seed: int = 1
+
+    def __post_init__(self):
+        check_positive(self, ("joint_vel_rad_s", "joint_acc_rad_s2", "voxel_m", "point_radius_m",
+                              "planning_time_s", "straight_step_rad", "time_step_s"))
+        check_non_negative(self, ("base_filter_radius_m",))
+        for name in ("ik_restarts", "rrt_seed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
+                raise ValueError(f"expected PlannerConfig.{name} an integer >= 0, got {v!r}")
 
 
 @functools.lru_cache(maxsize=1)
@@ -330,9 +344,13 @@ class MotionPlanner:
         if straight is not None:
             if len(straight) < 3 or np.max(np.abs(straight[-1] - straight[0])) < 1e-4:
                 return PlanResult(True, positions=straight[-1:], plan_s=time.perf_counter() - t0)
-            with contextlib.redirect_stdout(io.StringIO()):
-                _t, pos, _v, _a, _dur = pl.TOPP(straight, step=self.config.time_step_s)
-            return PlanResult(True, positions=np.asarray(pos, float), plan_s=time.perf_counter() - t0)
+            try:
+                with contextlib.redirect_stdout(io.StringIO()):
+                    _t, pos, _v, _a, _dur = pl.TOPP(straight, step=self.config.time_step_s)
+            except (ValueError, RuntimeError) as err:  # toppra refuses the path or the limits
+                return PlanResult(False, reason=f"time parameterisation failed: {err}",
+                                  plan_s=time.perf_counter() - t0)
+            return self._checked(np.asarray(pos, float), straight[-1], time.perf_counter() - t0)
         seed_ompl(self.config.rrt_seed)
         with contextlib.redirect_stdout(io.StringIO()):
             out = pl.plan_qpos_to_qpos([np.asarray(goal_qpos_full, float)], np.array(qpos_full, float),
@@ -343,9 +361,20 @@ class MotionPlanner:
         if out.get("status") != "Success":
             return PlanResult(False, reason=f"no collision-free path: {out.get('status')}", plan_s=dt)
         pos = np.asarray(out["position"], float)
-        if pos.ndim != 2 or len(pos) == 0 or not np.all(np.isfinite(pos)):
+        if pos.ndim != 2 or len(pos) == 0:
             return PlanResult(False, reason="planner returned an empty or non-finite path", plan_s=dt)
-        return PlanResult(True, positions=pos[:, : self.n_arm], plan_s=dt)
+        return self._checked(pos[:, : self.n_arm], np.asarray(goal_qpos_full, float)[: self.n_arm], dt)
+
+    @staticmethod
+    def _checked(pos: np.ndarray, goal_arm: np.ndarray, plan_s: float) -> PlanResult:
+        """A trajectory that ends at its goal; one sampled too coarsely (a time step longer
+        than the move) stops short of it and would be followed to the wrong place."""
+        if pos.ndim != 2 or len(pos) == 0 or not np.all(np.isfinite(pos)):
+            return PlanResult(False, reason="planner returned an empty or non-finite path", plan_s=plan_s)
+        if np.max(np.abs(pos[-1] - goal_arm)) > GOAL_TOLERANCE_RAD:
+            return PlanResult(False, reason="the timed trajectory ends short of its goal "
+                              "(time_step_s longer than the move?)", plan_s=plan_s)
+        return PlanResult(True, positions=pos, plan_s=plan_s)
 
     def in_collision(self, qpos_full: np.ndarray, use_obstacles: bool = True) -> list[str]:
         """Names of colliding pairs at ``qpos_full`` (self and, optionally, the point cloud)."""

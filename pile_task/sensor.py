@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pile_task.config_checks import check_bool, check_non_negative, check_order, check_positive
 from pile_task.perception.checks import check_depth, check_K
 from pile_task.sensor_kernels import kinect_depth, view_cosines
 
@@ -69,6 +70,19 @@ class KinectNoiseConfig:
     range_limits: bool = True
     shadow: bool = True
     grazing_dropout: bool = True
+
+    def __post_init__(self):
+        check_positive(self, ("baseline_m", "disparity_subpixel", "min_range_m", "max_range_m"))
+        if self.focal_px is not None:
+            check_positive(self, ("focal_px",))
+        check_order(self, "min_range_m", "max_range_m")
+        for name in ("grazing_cutoff_rad", "grazing_noise_onset_rad"):
+            v = getattr(self, name)
+            check_non_negative(self, (name,))
+            if v > np.pi / 2:  # 80 given in degrees would switch the drop-out off
+                raise ValueError(f"expected KinectNoiseConfig.{name} in radians, at most pi/2, got {v!r}")
+        check_bool(self, ("enabled", "axial_noise", "quantise", "range_limits", "shadow",
+                          "grazing_dropout"))
 
 
 def axial_sigma_m(depth_m: np.ndarray, theta_rad: np.ndarray | float = 0.0,

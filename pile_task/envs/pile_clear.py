@@ -35,6 +35,11 @@ class PileExplodedError(RuntimeError):
     """The simulation produced non-finite or absurd object states."""
 
 
+def _exploded(positions_m: np.ndarray) -> bool:
+    """Non-finite object positions, or one farther than 50 m from the cell's origin."""
+    return bool(not np.all(np.isfinite(positions_m)) or np.abs(positions_m).max() > 50)
+
+
 drop_lazy_spec(ENV_ID)  # the light spec of pile_task.registration gives way to the real one
 
 
@@ -86,8 +91,17 @@ class PileClearEnv(BaseEnv):
         if not isinstance(objects, (str, Path)):
             raise ValueError(f"expected objects to be a set name or a folder path, got {objects!r}")
         for name, v in (("camera_eye", camera_eye), ("camera_target", camera_target)):
-            if v is not None and (np.shape(v) != (3,) or not np.all(np.isfinite(v))):
+            try:
+                ok = v is None or (np.shape(v) == (3,) and bool(np.all(np.isfinite(np.asarray(v, float)))))
+            except (TypeError, ValueError):  # not numbers
+                ok = False
+            if not ok:
                 raise ValueError(f"expected {name} as 3 finite numbers (m), got {v!r}")
+        if camera_eye is not None and float(camera_eye[2]) <= 0.0:
+            raise ValueError(f"expected camera_eye above the table top (z > 0 m), got {camera_eye!r}")
+        if (isinstance(settle_max_s, bool) or not isinstance(settle_max_s, (int, float, np.number))
+                or not math.isfinite(settle_max_s) or settle_max_s <= 0):
+            raise ValueError(f"expected settle_max_s a finite number of seconds > 0, got {settle_max_s!r}")
         cell = CellLayout()
         self.layout = CellLayout(
             camera_eye_m=tuple(camera_eye) if camera_eye is not None else cell.camera_eye_m,
@@ -277,7 +291,9 @@ class PileClearEnv(BaseEnv):
         # grasp bench); the others stay parked off the cell.
         in_play = options.get("objects_in_play") if options else None
         if in_play is not None:
-            ids = [int(i) for i in in_play]
+            ok = (not isinstance(in_play, (str, bytes)) and hasattr(in_play, "__iter__")
+                  and all(isinstance(i, (int, np.integer)) and not isinstance(i, bool) for i in in_play))
+            ids = [int(i) for i in in_play] if ok else []
             if not ids or any(not 0 <= i < len(self.objs) for i in ids):
                 raise ValueError(f"expected objects_in_play as object indices in [0, {len(self.objs)}), "
                                  f"got {in_play!r}")
@@ -446,7 +462,7 @@ class PileClearEnv(BaseEnv):
 
     def _check_sane(self):
         p = self.object_positions()
-        if not np.all(np.isfinite(p)) or np.abs(p).max() > 50:
+        if _exploded(p):
             raise PileExplodedError(f"object positions exploded: {p.tolist()}")
 
     # ---- state queries (privileged: judging and labelling only) --------------------------
@@ -468,12 +484,16 @@ class PileClearEnv(BaseEnv):
         return np.linalg.norm(v, axis=1)
 
     def object_status(self) -> list[str]:
-        """Per object: "bin", "table", "floor" or "other" (held, or on the robot)."""
+        """Per object: "bin", "table", "floor", "other" (held, or on the robot) or "parked"
+        (left out of play by the reset option ``objects_in_play``)."""
         p = self.object_positions()
         L = self.layout
+        in_play = set(self._in_play)
         out = []
-        for pi in p:
-            if L.in_bin(pi):
+        for i, pi in enumerate(p):
+            if i not in in_play:
+                out.append("parked")
+            elif L.in_bin(pi):
                 out.append("bin")
             elif L.on_floor(pi):
                 out.append("floor")
@@ -484,9 +504,10 @@ class PileClearEnv(BaseEnv):
         return out
 
     def counts(self) -> dict[str, int]:
+        """Objects in play by place (parked ones count nowhere, not even in ``total``)."""
         s = self.object_status()
         return dict(in_bin=s.count("bin"), on_table=s.count("table"), on_floor=s.count("floor"),
-                    other=s.count("other"), total=len(s))
+                    other=s.count("other"), total=len(s) - s.count("parked"))
 
     def object_distances_m(self) -> np.ndarray:
         """(n,) horizontal distances of the objects' frames from the robot base, m."""
@@ -510,9 +531,13 @@ class PileClearEnv(BaseEnv):
 
     def evaluate(self) -> dict[str, Any]:
         c = self.counts()
+        # A simulation that blew up fails the episode instead of stepping on unnoticed.
+        p = self.object_positions()
+        exploded = _exploded(p)
         return dict(
-            success=torch.tensor([c["in_bin"] == c["total"]]),
-            fail=torch.tensor([c["on_floor"] > 0]),
+            success=torch.tensor([c["in_bin"] == c["total"] and not exploded]),
+            fail=torch.tensor([c["on_floor"] > 0 or exploded]),
+            exploded=torch.tensor([exploded]),
             objects_in_bin=torch.tensor([c["in_bin"]]),
             objects_on_table=torch.tensor([c["on_table"]]),
             objects_on_floor=torch.tensor([c["on_floor"]]),

@@ -4,6 +4,7 @@ simulator (observe a frame into candidates, execute one of them), with the privi
 
 from __future__ import annotations
 
+import numbers
 import time
 from dataclasses import dataclass, field
 
@@ -96,6 +97,8 @@ class SimSession:
             rec.flush_video()
 
     def reset(self, seed: int) -> None:
+        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**32:
+            raise ValueError(f"expected a pile seed, an integer in [0, 2**32), got {seed!r}")
         self._flush_video()
         # Rebuild the scene every episode: PhysX caches then never carry over from an earlier
         # episode, so a seed gives the same run whatever ran before it in this process.

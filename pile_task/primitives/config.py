@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from pile_task.config_checks import check_bool, check_non_negative, check_order, check_positive
 from pile_task.robot import description as desc
 
 
@@ -113,11 +114,34 @@ class PrimitiveConfig:
     #: an object faster than this means the simulation blew up, m/s
     blowup_speed_m_s: float = 6.0
 
+    def __post_init__(self):
+        check_positive(self, _POSITIVE)
+        check_non_negative(self, (f for f in self.__dataclass_fields__
+                                  if f not in _POSITIVE and f not in _FLAGS))
+        check_bool(self, _FLAGS)
+        check_order(self, "preshape_min_rad", "preshape_max_rad")
+        check_order(self, "tip_clearance_min_m", "tip_clearance_m")
+        if self.pull_contact_far_frac > 1 or self.grasp_tip_max_frac > 1:
+            raise ValueError("expected pull_contact_far_frac and grasp_tip_max_frac in [0, 1], got "
+                             f"{self.pull_contact_far_frac!r}, {self.grasp_tip_max_frac!r}")
+
     @property
     def max_approach_m(self) -> float:
         """Longest guarded approach, m: the standoff, the allowed overshoot past the facet,
         and 5 cm for the error of a facet's COG."""
         return self.standoff_m + self.approach_overshoot_m + 0.05
+
+
+#: Speeds, distances moved, durations of closing and releasing, and force thresholds: a
+#: motion that moves by speed * dt never ends at a speed of 0, and a limit of 0 fires at once.
+_POSITIVE = (
+    "standoff_m", "approach_speed_m_s", "approach_slow_m_s", "contact_force_n", "finger_contact_n",
+    "hard_force_limit_n", "push_distance_m", "push_force_limit_n", "push_speed_m_s",
+    "pull_distance_m", "pull_force_limit_n", "pull_speed_m_s", "comply_gain_m_s_per_n",
+    "comply_speed_limit_m_s", "close_time_s", "tip_hold_speed_m_s", "grasp_tip_hold_max_force_n",
+    "lift_height_m", "lift_speed_m_s", "release_time_s", "rest_speed_m_s", "blowup_speed_m_s",
+)
+_FLAGS = ("tip_hold", "park_over_bin")
 
 
 class PhysicsBlowUp(RuntimeError):

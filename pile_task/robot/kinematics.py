@@ -104,17 +104,30 @@ def graspable_radii(z_low_m: float = 0.03, z_high_m: float = 0.25, tol_m: float 
     return round(bisect(mid, 0.05), 3), round(bisect(mid, 1.2), 3)
 
 
+#: Layout of the graspable-zone cache file; part of its key.
+_ZONE_CACHE_VERSION = 1
+
+
 def graspable_radii_cached() -> tuple[float, float]:
     """:func:`graspable_radii` with defaults, cached on disk beside the generated URDF."""
     import json
 
+    import inspect
+
     urdf_path = desc.robot_files()[0]
     cache = urdf_path.with_name(urdf_path.stem + "_zone.json")
+    # The file is named by the URDF's hash; what the search itself assumes (its heights and
+    # tolerances) goes inside, so that changing them computes the zone again.
+    key = {"version": _ZONE_CACHE_VERSION, **{
+        f"{fn.__name__}.{name}": repr(p.default)
+        for fn in (graspable_radii, solve_topdown_ik)
+        for name, p in inspect.signature(fn).parameters.items() if p.default is not inspect.Parameter.empty}}
     try:
         data = json.loads(cache.read_text())
-        return float(data["r_min_m"]), float(data["r_max_m"])
-    except (OSError, ValueError, KeyError):
+        if data.get("key") == key:
+            return float(data["r_min_m"]), float(data["r_max_m"])
+    except (OSError, ValueError, KeyError, AttributeError):
         pass
     r_min, r_max = graspable_radii()
-    desc._write_atomic(cache, json.dumps({"r_min_m": r_min, "r_max_m": r_max}))
+    desc._write_atomic(cache, json.dumps({"r_min_m": r_min, "r_max_m": r_max, "key": key}))
     return r_min, r_max

@@ -15,6 +15,7 @@ from mani_skill.agents.controllers import (
 )
 from mani_skill.agents.registration import register_agent
 
+from pile_task.config_checks import check_triples
 from pile_task.robot import description as desc
 
 _URDF, _SRDF, PLANNER_SRDF = desc.robot_files()
@@ -28,6 +29,11 @@ class FTSensorSpec:
     torque_range_nm: tuple[float, float, float] = (2.75, 2.75, 2.75)
     force_resolution_n: tuple[float, float, float] = (0.05, 0.05, 0.08)
     torque_resolution_nm: tuple[float, float, float] = (0.0015, 0.0015, 0.0015)
+
+    def __post_init__(self):
+        # a resolution of 0 would make every reading NaN, and no contact would ever be felt
+        check_triples(self, ("force_range_n", "torque_range_nm", "force_resolution_n",
+                             "torque_resolution_nm"))
 
 
 #: Hand links whose contacts load the sensor (the disc itself and the arm do not).

@@ -56,7 +56,7 @@ def test_invalid_row_is_penalised_and_bad_action_refused():
     assert n < 50
     _, r, *_ = env.step(49)
     assert r <= -0.1 - 0.05 + 1.0 + 1e-9  # at most one object gained, minus both costs
-    with pytest.raises(ValueError, match="expected an action"):
+    with pytest.raises(ValueError, match="expected an integer action"):
         env.step(50)
 
 
@@ -115,7 +115,7 @@ def test_action_masks_match_the_valid_rows_and_nan_is_refused():
     env.reset(seed=3)
     m = env.action_masks()
     assert m.dtype == bool and m.sum() == len(env._pairs) < 50
-    with pytest.raises(ValueError, match="expected an action"):
+    with pytest.raises(ValueError, match="expected an integer action"):
         env.step(np.nan)
 
 
@@ -127,3 +127,35 @@ def test_seed_range_keeps_training_piles_apart():
         assert 100_000 <= env.pile_seed < 100_010
     with pytest.raises(ValueError, match="seed_range"):
         make(seed_range=(5, 5))
+
+
+@pytest.mark.parametrize("action", [1.7, -0.5, 2.9, np.float32(0.25)])
+def test_a_fractional_action_is_refused(action):
+    """1.7 ran row 1 and -0.5 row 0: no such actions are in Discrete(k)."""
+    env = make(k=6)
+    env.reset(seed=1)
+    with pytest.raises(ValueError, match="expected an integer action"):
+        env.step(action)
+    env.step(np.float64(1.0))  # a float that is an integer is row 1
+
+
+def test_a_step_after_the_end_asks_for_a_reset():
+    env = make(action_cap=1)
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(0)  # never reset
+    env.reset(seed=2)
+    *_, term, trunc, _ = env.step(0)
+    assert term or trunc
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(0)
+    env.reset(seed=2)
+    env.step(0)
+
+
+@pytest.mark.parametrize("kw, match", [(dict(k=2.5), "k an integer"), (dict(k=0), "k an integer"),
+                                       (dict(action_cap=0), "action_cap an integer"),
+                                       (dict(action_cost=float("nan")), "action_cost a finite"),
+                                       (dict(drop_penalty="0.5"), "drop_penalty a finite")])
+def test_bad_settings_are_refused(kw, match):
+    with pytest.raises(ValueError, match=match):
+        make(**kw)

@@ -188,7 +188,8 @@ def test_empty_object_folder_is_refused(make_pile_env, tmp_path) -> None:
         make_pile_env(objects=str(tmp_path))
 
 
-@pytest.mark.parametrize("eye", [(1.0, 0.0), (1.0, 0.0, 0.9, 1.0), (1.0, float("nan"), 0.9), "abc"])
+@pytest.mark.parametrize("eye", [(1.0, 0.0), (1.0, 0.0, 0.9, 1.0), (1.0, float("nan"), 0.9), "abc",
+                                 ("a", "b", "c"), (0.6, 0.0, -0.5)])
 def test_bad_camera_eye_is_refused(make_pile_env, eye) -> None:
     with pytest.raises(ValueError, match="camera_eye"):
         make_pile_env(camera_eye=eye)
@@ -197,3 +198,49 @@ def test_bad_camera_eye_is_refused(make_pile_env, eye) -> None:
 def test_camera_too_close_to_target_is_refused(make_pile_env) -> None:
     with pytest.raises(ValueError, match="camera"):
         make_pile_env(camera_eye=(0.62, 0.0, 0.1))
+
+
+@pytest.mark.parametrize("value", [float("nan"), -1.0, 0.0, "2", True])
+def test_bad_settle_time_is_refused(make_pile_env, value) -> None:
+    """NaN failed inside reset; -1 gave a negative settle budget."""
+    with pytest.raises(ValueError, match="settle_max_s"):
+        make_pile_env(settle_max_s=value)
+
+
+@pytest.mark.parametrize("value", [5, "12", [1.7], [True], []])
+def test_bad_objects_in_play_are_refused(pile_env, value) -> None:
+    """'12' was objects 1 and 2, [1.7] object 1, 5 a TypeError."""
+    with pytest.raises(ValueError, match="objects_in_play"):
+        pile_env.reset(seed=0, options=dict(objects_in_play=value))
+    pile_env.reset(seed=0)
+
+
+def test_parked_objects_count_nowhere(pile_env) -> None:
+    """Objects left out of play lie under the floor's height: they counted as fallen, so the
+    episode failed at once and could never succeed."""
+    u = pile_env.unwrapped
+    try:
+        pile_env.reset(seed=0, options=dict(objects_in_play=[1]))
+        status = u.object_status()
+        assert status.count("parked") == 3 and status[1] in ("table", "other")
+        c = u.counts()
+        assert c["total"] == 1 and c["on_floor"] == 0
+        info = u.evaluate()
+        assert not bool(info["fail"][0]) and not bool(info["exploded"][0])
+    finally:
+        pile_env.reset(seed=0)
+    assert u.counts()["total"] == 4
+
+
+def test_a_blown_up_pile_fails_the_episode(make_pile_env) -> None:
+    """A non-finite object state during stepping: evaluate() says so (the reset's check
+    does not run again)."""
+    import sapien
+
+    env = make_pile_env(num_objects=2)
+    env.reset(seed=0)
+    u = env.unwrapped
+    assert not bool(u.evaluate()["exploded"][0])
+    u.objs[0]._objs[0].set_pose(sapien.Pose(p=[float("nan")] * 3))
+    info = u.evaluate()
+    assert bool(info["exploded"][0]) and bool(info["fail"][0]) and not bool(info["success"][0])

@@ -206,3 +206,33 @@ def test_lookahead_stopping_early_gives_the_full_runs_verdict():
             assert quick.success == full.success, (i, quick.reason, full.reason)
     finally:
         s.close()
+
+
+def test_a_snapshot_is_refused_by_another_kind_of_env(make_pile_env):
+    """A 4-object snapshot restored into a 2-object env failed with a KeyError after the
+    reset had rebuilt that env; a `paper` one went silently into a `far` cell."""
+    from pile_task.interaction import restore, snapshot
+
+    a = make_pile_env(num_objects=4)
+    a.reset(seed=1)
+    snap = snapshot(a)
+    for other in (make_pile_env(num_objects=2), make_pile_env(num_objects=4, layout="far")):
+        other.reset(seed=2)
+        before = other.unwrapped.pile_fingerprint()
+        with pytest.raises(ValueError, match="expected a snapshot of an env like this one"):
+            restore(other, snap)
+        assert other.unwrapped.pile_fingerprint() == before and other.unwrapped.episode_seed == 2
+    twin = make_pile_env(num_objects=4)
+    twin.reset(seed=2)
+    restore(twin, snap)
+    assert twin.unwrapped.pile_fingerprint() == a.unwrapped.pile_fingerprint()
+
+
+@pytest.mark.parametrize("seed", [1.5, -1, 2**32 + 5, True, "3"])
+def test_a_bad_pile_seed_is_refused_before_the_env_resets(seed):
+    """1.5 and 2**32 + 5 failed inside numpy's Mersenne Twister, from ManiSkill's reset."""
+    from pile_task.interaction import SimSession
+
+    s = SimSession.__new__(SimSession)  # the check comes before anything the session holds
+    with pytest.raises(ValueError, match="expected a pile seed"):
+        s.reset(seed)

@@ -243,7 +243,7 @@ def test_objects_in_play_with_a_layout(make_pile_env) -> None:
     env.reset(seed=2, options=dict(reconfigure=True, objects_in_play=[1, 3]))
     status = u.object_status()
     assert [status[i] for i in (1, 3)] == ["table", "table"]
-    assert status[0] == status[2] == "floor"
+    assert status[0] == status[2] == "parked"  # (they counted as fallen to the floor)
     assert all(u.in_graspable_zone(u.object_positions()[[1, 3]]))
     assert u.start_beyond_line == u.objects_beyond_line() == 0
     with pytest.raises(ValueError, match="objects_in_play"):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pile_task.planning import MotionPlanner, quat_wxyz_to_rotation, rotation_to_quat_wxyz
+from pile_task.planning import MotionPlanner, PlannerConfig, quat_wxyz_to_rotation, rotation_to_quat_wxyz
 from pile_task.robot import description as desc
 
 
@@ -144,3 +144,33 @@ def test_ik_refuses_a_pose_beyond_reach_and_solves_one_just_within():
     assert wrist_distance_m(far) > MAX_WRIST_REACH_M
     q, why = planner.ik(far, q0, use_obstacles=False)
     assert q is None and "beyond the arm's reach" in why
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(voxel_m=0.0), "voxel_m > 0"),
+    (dict(straight_step_rad=float("nan")), "straight_step_rad a finite number"),
+    (dict(joint_vel_rad_s=0.0), "joint_vel_rad_s > 0"),
+    (dict(ik_restarts=-1), "ik_restarts an integer >= 0"),
+    (dict(ik_restarts=2.5), "ik_restarts an integer >= 0"),
+])
+def test_bad_planner_settings_are_refused(kw, match) -> None:
+    """voxel_m = 0 merged the whole obstacle cloud into one point; a zero step divided by 0."""
+    with pytest.raises(ValueError, match=match):
+        PlannerConfig(**kw)
+
+
+def test_a_trajectory_sampled_past_its_end_is_a_planning_failure() -> None:
+    """A time step longer than the move gave ok=True and a path that stops at the start."""
+    import dataclasses
+
+    planner = _standalone_planner()
+    q0 = np.zeros(len(planner._planner.user_joint_names))
+    q0[:7] = [0.0, -0.5, 0.0, 2.0, 0.0, 0.3, 0.0]
+    q1 = q0.copy()
+    q1[0] += 0.3
+    ok = planner.plan_to_qpos(q1, q0, use_obstacles=False)
+    assert ok.ok and np.allclose(ok.positions[-1], q1[:7], atol=1e-3)
+    for step_s, why in ((0.5, "short of its goal"), (5.0, "empty")):  # one sample; none
+        planner.config = dataclasses.replace(planner.config, time_step_s=step_s)
+        res = planner.plan_to_qpos(q1, q0, use_obstacles=False)
+        assert not res.ok and why in res.reason, (step_s, res.reason)

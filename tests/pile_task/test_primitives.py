@@ -390,3 +390,20 @@ def test_a_neighbour_that_stops_the_approach_sends_the_tips_to_the_floor():
     assert neighbour and z == pytest.approx(lp.tip_floor_m)
     # pushes and pulls carry no facet top
     assert launch_pose(make_facet(), "push", BASE, cfg).facet_top_m is None
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(approach_speed_m_s=0.0), "approach_speed_m_s > 0"),  # the approach never ended
+    (dict(pull_speed_m_s=-0.05), "pull_speed_m_s > 0"),
+    (dict(push_force_limit_n=float("nan")), "push_force_limit_n a finite number"),  # never fired
+    (dict(contact_force_n=-1.0), "contact_force_n > 0"),  # contact in free air
+    (dict(close_time_s=float("inf")), "close_time_s a finite number"),
+    (dict(hold_time_s=-0.1), "hold_time_s >= 0"),
+    (dict(preshape_min_rad=2.0), "preshape_min_rad <= preshape_max_rad"),
+    (dict(tip_clearance_min_m=0.01), "tip_clearance_min_m <= tip_clearance_m"),
+    (dict(pull_contact_far_frac=1.5), r"in \[0, 1\]"),
+    (dict(tip_hold="no"), "tip_hold a bool"),
+])
+def test_bad_primitive_settings_are_refused(kw, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        PrimitiveConfig(**kw)

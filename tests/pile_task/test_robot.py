@@ -322,3 +322,37 @@ def test_self_collision_check_detects_a_folded_elbow() -> None:
     planner = _planner()
     q = np.concatenate([[0.0, 0.0, 0.0, 3.1, 0.0, 0.0, 0.0], np.zeros(8)])
     assert planner.check_for_self_collision(planner.robot, q)
+
+
+@pytest.mark.parametrize("kw", [dict(force_resolution_n=(0.05, 0.0, 0.08)), dict(force_range_n=(80.0, 80.0)),
+                                dict(torque_range_nm=(2.75, float("nan"), 2.75))])
+def test_bad_ft_sensor_specs_are_refused(kw) -> None:
+    """A zero resolution made every reading NaN: no contact would ever be felt."""
+    from pile_task.robot.wam_bhand import FTSensorSpec
+
+    with pytest.raises(ValueError, match="as 3 numbers > 0"):
+        FTSensorSpec(**kw)
+
+
+@pytest.mark.slow
+def test_the_zone_cache_is_recomputed_when_its_assumptions_change() -> None:
+    """The cache file was named by the URDF alone: radii searched with other heights or
+    tolerances would still have been served."""
+    import json
+
+    from pile_task.robot import description as desc
+    from pile_task.robot.kinematics import graspable_radii, graspable_radii_cached
+
+    true = graspable_radii()
+    cache = desc.robot_files()[0].with_name(desc.robot_files()[0].stem + "_zone.json")
+    good = json.loads(cache.read_text()) if cache.exists() else None
+    try:
+        stale = {"r_min_m": 0.1, "r_max_m": 0.2, "key": {"version": 0}}
+        cache.write_text(json.dumps(stale))
+        assert graspable_radii_cached() == true
+        assert json.loads(cache.read_text())["key"]["version"] >= 1
+        cache.write_text(json.dumps({"r_min_m": 0.1, "r_max_m": 0.2}))  # the old layout, no key
+        assert graspable_radii_cached() == true
+    finally:
+        if good is not None and good.get("key"):
+            cache.write_text(json.dumps(good))

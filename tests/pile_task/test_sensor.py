@@ -150,7 +150,6 @@ def test_fast_enough():
         (dict(K=np.full((3, 3), np.inf)), "finite"),
         (dict(rng=42), "Generator"),
         (dict(normals_cam=np.zeros((4, 4, 3))), "normals_cam"),
-        (dict(config=KinectNoiseConfig(baseline_m=0.0)), "positive"),
     ],
 )
 def test_bad_inputs_raise(kw, match):
@@ -159,9 +158,16 @@ def test_bad_inputs_raise(kw, match):
         apply_kinect_noise(**args)
 
 
-def test_nan_sensor_parameters_are_refused() -> None:
-    depth = np.full((48, 64), 1.0, np.float32)
-    K = np.array([[60.0, 0, 32], [0, 60.0, 24], [0, 0, 1]])
-    for cfg in (KinectNoiseConfig(focal_px=float("nan")), KinectNoiseConfig(baseline_m=float("nan"))):
-        with pytest.raises(ValueError, match="expected positive focal_px, baseline_m"):
-            apply_kinect_noise(depth, K, np.random.default_rng(0), cfg)
+@pytest.mark.parametrize("kw, match", [
+    (dict(focal_px=float("nan")), "focal_px a finite number"),
+    (dict(baseline_m=float("nan")), "baseline_m a finite number"),
+    (dict(baseline_m=0.0), "baseline_m > 0"),
+    (dict(min_range_m=4.0, max_range_m=0.4), "min_range_m <= max_range_m"),
+    (dict(max_range_m=float("nan")), "max_range_m a finite number"),
+    (dict(grazing_cutoff_rad=80.0), "in radians"),
+    (dict(shadow="no"), "shadow a bool"),
+])
+def test_bad_sensor_parameters_are_refused(kw, match) -> None:
+    """At construction, not when the first frame is noised (a NaN range kept every reading)."""
+    with pytest.raises(ValueError, match=match):
+        KinectNoiseConfig(**kw)

@@ -1,0 +1,58 @@
+"""Checks of the settings dataclasses (primitives, planner, sensors): bad values fail at
+construction with an "expected ..., got ..." error, not deep inside a control loop (a zero
+speed never reaches its target; a NaN force limit never stops anything)."""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Iterable
+
+
+def _real(cls_name: str, name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ValueError(f"expected {cls_name}.{name} a finite number, got {value!r}")
+    return float(value)
+
+
+def check_positive(obj, names: Iterable[str]) -> None:
+    """Each field a finite number > 0."""
+    for name in names:
+        v = getattr(obj, name)
+        if _real(type(obj).__name__, name, v) <= 0:
+            raise ValueError(f"expected {type(obj).__name__}.{name} > 0, got {v!r}")
+
+
+def check_non_negative(obj, names: Iterable[str]) -> None:
+    """Each field a finite number >= 0."""
+    for name in names:
+        v = getattr(obj, name)
+        if _real(type(obj).__name__, name, v) < 0:
+            raise ValueError(f"expected {type(obj).__name__}.{name} >= 0, got {v!r}")
+
+
+def check_bool(obj, names: Iterable[str]) -> None:
+    """Each field a bool (``"false"`` would be truthy)."""
+    for name in names:
+        v = getattr(obj, name)
+        if not isinstance(v, bool):
+            raise ValueError(f"expected {type(obj).__name__}.{name} a bool, got {v!r}")
+
+
+def check_order(obj, low: str, high: str) -> None:
+    """``obj.low <= obj.high`` (both already checked as numbers)."""
+    if getattr(obj, low) > getattr(obj, high):
+        raise ValueError(f"expected {type(obj).__name__}.{low} <= {high}, got "
+                         f"{getattr(obj, low)!r} > {getattr(obj, high)!r}")
+
+
+def check_triples(obj, names: Iterable[str]) -> None:
+    """Each field three finite numbers > 0."""
+    for name in names:
+        v = getattr(obj, name)
+        try:
+            ok = len(v) == 3 and all(_real(type(obj).__name__, name, x) > 0 for x in v)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ValueError(f"expected {type(obj).__name__}.{name} as 3 numbers > 0, got {v!r}")
