@@ -7,7 +7,6 @@ import pytest
 
 from pile_task.perception import (
     FacetConfig,
-    FeatureConfig,
     detect_facets,
     facet_features,
     move_match,

@@ -10,7 +10,7 @@ import torch
 
 from pile_task.robot import description as desc
 from pile_task.robot.kinematics import solve_topdown_ik, tcp_pose_in_shoulder
-from pile_task.robot.wam_bhand import HOME_QPOS_ARM, PERCEIVE_QPOS_ARM, WamBHand
+from pile_task.robot.wam_bhand import PERCEIVE_QPOS_ARM, WamBHand
 
 G = 9.81
 LO = np.array([lo for lo, _ in desc.WAM_LIMITS])
