@@ -19,32 +19,24 @@ from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
+from pile_task.envs.kinect import KinectFrames
+from pile_task.envs.pile_building import PileBuilding, PileExplodedError, _exploded  # noqa: F401  (re-exported)
 from pile_task.envs.render import default_render_backend, skip_brdf_lut
 from pile_task.envs.rim import inner_rim_segments, rim_points, rim_segments
 from pile_task.objects import build_actor, load_object_set
 from pile_task.robot.kinematics import graspable_radii_cached
 from pile_task.types import pose_fingerprint
 from pile_task.robot.wam_bhand import WamBHand  # noqa: F401  (registers the agent)
-from pile_task.types import Frame
 
 #: Angular damping of the objects (1/s), standing in for rolling resistance.
 ANGULAR_DAMPING = 1.0
-
-
-class PileExplodedError(RuntimeError):
-    """The simulation produced non-finite or absurd object states."""
-
-
-def _exploded(positions_m: np.ndarray) -> bool:
-    """Non-finite object positions, or one farther than 50 m from the cell's origin."""
-    return bool(not np.all(np.isfinite(positions_m)) or np.abs(positions_m).max() > 50)
 
 
 drop_lazy_spec(ENV_ID)  # the light spec of pile_task.registration gives way to the real one
 
 
 @register_env(ENV_ID, max_episode_steps=MAX_EPISODE_STEPS)
-class PileClearEnv(BaseEnv):
+class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
     """**Task:** clear a pile of unknown objects from the table into the bin beside it, with a
     Barrett WAM arm and a BarrettHand, seeing the scene through a Kinect-like RGB-D camera.
 
@@ -298,172 +290,7 @@ class PileClearEnv(BaseEnv):
                 raise ValueError(f"expected objects_in_play as object indices in [0, {len(self.objs)}), "
                                  f"got {in_play!r}")
             order = [i for i in order if i in set(ids)]
-        self._in_play = sorted(int(i) for i in order)
-        pl = self.pile_layout
-        n_band = pl.n_beyond_line(len(order))
-        # Drawn only when needed: a layout without a band ("far") keeps the original draws.
-        self._beyond_line_set = ({int(i) for i in rng.choice(order, size=n_band, replace=False)}
-                                 if n_band else set())
-        self.settle_steps = 0
-        self.pile_redrops = self.pile_fallbacks = 0
-        for i in order:
-            self._drop(i, rng)
-        # Balls and cylinders can roll off the table, or beyond the layout's limits: settle
-        # the whole pile, drop again what strayed, a few rounds at most.
-        misplaced: list[int] = []
-        for _ in range(pl.redrop_rounds):
-            n = self._settle(max_s=3.0)
-            self.settle_steps += n
-            misplaced = self._misplaced()
-            if not misplaced and n < int(3.0 * self.sim_freq):  # at rest, and nothing strayed
-                break
-            for i in misplaced:
-                self._drop(i, rng)
-                self.pile_redrops += 1
-        if pl.settle_rule != "table":
-            # Still misplaced after every round: lay it down where it can be grasped, so the
-            # pile is always clearable (a bounded number of tries; never loops forever).
-            for _ in range(3):
-                misplaced = self._misplaced()
-                if not misplaced:
-                    break
-                for i in misplaced:
-                    self._lay_down_safely(i, rng)
-                    self.pile_fallbacks += 1
-                self.settle_steps += self._settle(max_s=3.0)
-        if not self._at_rest():
-            # A ball or a can may still roll when the rounds are spent (3 piles in 1000 of
-            # paper10, pile soak): give it time, then stop what still creeps (PhysX has no
-            # rolling resistance) and lay down anything that rolled where it may not be.
-            self.settle_steps += self._settle(max_s=5.0)
-            if not self._at_rest():
-                for o in self.objs:
-                    o.set_linear_velocity(torch.zeros(1, 3))
-                    o.set_angular_velocity(torch.zeros(1, 3))
-                self.settle_steps += self._settle(max_s=1.0)
-            if pl.settle_rule != "table":
-                for i in self._misplaced():
-                    self._lay_down_safely(i, rng)
-                    self.pile_fallbacks += 1
-            # A steady state of the contact solver can survive the stop (mesh pile 139 of the
-            # soak before the reach rim: an L of two boxes crept at 9 mm/s on a box, the cone
-            # beside it kept turning): lay down what still moves, on a free spot of its own.
-            for _ in range(2):
-                moving = self._moving()
-                if not moving:
-                    break
-                for i in moving:
-                    self._lay_down_safely(i, rng)
-                    self.pile_fallbacks += 1
-        self._check_sane()
-        self._initial_positions = self.object_positions()
-        self.start_beyond_line = self.objects_beyond_line()
-
-    def _misplaced(self) -> list[int]:
-        """In-play objects whose settled position the pile layout forbids (to drop again)."""
-        status = self.object_status()
-        pl = self.pile_layout
-        if pl.settle_rule == "table":
-            return [i for i in self._in_play if status[i] != "table"]
-        d = self.object_distances_m()
-        out = []
-        for i in self._in_play:
-            if i in self._beyond_line_set:
-                ok = self.grasp_r_max_m < d[i] <= pl.max_reach_m
-            else:
-                r_max = self.grasp_r_max_m if pl.settle_rule == "zone" else pl.max_reach_m
-                ok = self.grasp_r_min_m <= d[i] <= r_max
-            if self.reach_rim is not None and not (
-                    self.layout.reach_rim_inner_radius_m <= d[i] <= self.layout.reach_rim_radius_m):
-                ok = False  # on or beyond a rim
-            if status[i] != "table" or not ok:
-                out.append(i)
-        return out
-
-    def _drop(self, i: int, rng: np.random.Generator) -> None:
-        """Drop object i with a random orientation over a random point of its region: the
-        pile's disc, or the band beyond the line for the layout's beyond-the-line objects."""
-        pl = self.pile_layout
-        if i in self._beyond_line_set:
-            r0, r1 = pl.band_radii_m(self.grasp_r_max_m)
-            r = math.sqrt(rng.uniform(r0 ** 2, r1 ** 2))  # uniform over the band's area
-            a = rng.uniform(-pl.band_half_angle_rad, pl.band_half_angle_rad)
-            base = np.asarray(self.layout.robot_base_m[:2], float)
-            xy = base + r * np.array([math.cos(a), math.sin(a)])
-            near_m = 0.15  # alone on the table out there: drop it from just above its neighbours
-        else:
-            r = pl.drop_radius_m * math.sqrt(rng.uniform())
-            a = rng.uniform(0, 2 * math.pi)
-            xy = self.pile_center_xy + r * np.array([math.cos(a), math.sin(a)])
-            near_m = None
-        q = rng.normal(size=4)
-        q /= np.linalg.norm(q)
-        half_h = 0.5 * float(np.linalg.norm(self.object_specs[i].extents_m))
-        top_z = self._pile_top_z(xy, near_m) if near_m is not None else self._pile_top_z()
-        z = max(top_z, 0.0) + half_h + 0.03 + rng.uniform(0, self.layout.drop_height_m - 0.1)
-        self._place(i, [xy[0], xy[1], z], q)
-        self.settle_steps += self._settle()
-
-    def _lay_down_safely(self, i: int, rng: np.random.Generator) -> None:
-        """Put object i just above the table, upright with a random heading, at a seeded
-        point well inside the graspable zone, nearer the robot than the pile (the re-drops'
-        last resort: a flat, free spot where it stays)."""
-        r = rng.uniform(self.grasp_r_min_m + 0.15, self.grasp_r_min_m + 0.25)
-        a = rng.uniform(-0.35, 0.35)
-        base = np.asarray(self.layout.robot_base_m[:2], float)
-        xy = base + r * np.array([math.cos(a), math.sin(a)])
-        yaw = rng.uniform(0, 2 * math.pi)
-        q = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
-        half_h = 0.5 * float(np.linalg.norm(self.object_specs[i].extents_m))
-        self._place(i, [xy[0], xy[1], max(self._pile_top_z(xy, 0.15), 0.0) + half_h + 0.01], q)
-        self.settle_steps += self._settle()
-
-    def _place(self, i: int, p, q) -> None:
-        self.objs[i].set_pose(sapien.Pose(p=p, q=q))
-        self.objs[i].set_linear_velocity(torch.zeros(1, 3))
-        self.objs[i].set_angular_velocity(torch.zeros(1, 3))
-
-    def _pile_top_z(self, xy: np.ndarray | None = None, within_m: float | None = None) -> float:
-        """Highest object frame on the cell, or of those within ``within_m`` of ``xy``."""
-        p = self.object_positions()
-        on = p[:, 2] > -0.2  # parked objects wait on the floor
-        if xy is not None and within_m is not None:
-            on &= np.linalg.norm(p[:, :2] - np.asarray(xy)[None], axis=1) <= within_m
-        return float(p[on, 2].max()) if on.any() else 0.0
-
-    def _at_rest(self, lin_tol: float = 0.01, ang_tol: float = 0.1) -> bool:
-        """Every object slower than ``lin_tol`` m/s and turning slower than ``ang_tol`` rad/s."""
-        v = float(self.object_speeds().max())
-        w = max(float(np.linalg.norm(o._bodies[0].angular_velocity)) for o in self.objs)
-        return v < lin_tol and w < ang_tol
-
-    def _moving(self, lin_tol: float = 0.01, ang_tol: float = 0.1) -> list[int]:
-        """In-play objects moving at ``lin_tol`` m/s or more, or turning at ``ang_tol`` rad/s."""
-        v = self.object_speeds()
-        return [i for i in self._in_play
-                if v[i] >= lin_tol or float(np.linalg.norm(self.objs[i]._bodies[0].angular_velocity)) >= ang_tol]
-
-    def _settle(self, lin_tol: float = 0.01, ang_tol: float = 0.1, max_s: float | None = None) -> int:
-        """Step physics until every object is at rest (or ``max_s``, default ``settle_max_s``);
-        return the steps taken."""
-        px = self.scene.px
-        n_max = int((self.settle_max_s if max_s is None else max_s) * self.sim_freq)
-        calm = 0
-        for n in range(1, n_max + 1):
-            px.step()
-            if n % 5:
-                continue
-            v = float(self.object_speeds().max())
-            w = max(float(np.linalg.norm(o._bodies[0].angular_velocity)) for o in self.objs)
-            calm = calm + 1 if (v < lin_tol and w < ang_tol) else 0
-            if calm >= 3:
-                return n
-        return n_max
-
-    def _check_sane(self):
-        p = self.object_positions()
-        if _exploded(p):
-            raise PileExplodedError(f"object positions exploded: {p.tolist()}")
+        self._build_pile(order, rng)
 
     # ---- state queries (privileged: judging and labelling only) --------------------------
     def object_positions(self) -> np.ndarray:
@@ -554,59 +381,3 @@ class PileClearEnv(BaseEnv):
 
     def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
         return self.compute_dense_reward(obs, action, info)
-
-    # ---- perception frames --------------------------------------------------------------
-    @property
-    def camera(self):
-        return self._sensors["kinect"]
-
-    @property
-    def _robot_seg_ids(self) -> np.ndarray:
-        ids = [int(link.per_scene_id[0]) for link in self.agent.robot.get_links()]
-        ids.append(int(self.pedestal.per_scene_id[0]))
-        if self.reach_rim is not None:
-            ids.append(int(self.reach_rim.per_scene_id[0]))
-        return np.array(ids)
-
-    def camera_matrices(self) -> tuple[np.ndarray, np.ndarray]:
-        """(K (3, 3), cam2world (4, 4) in OpenCV axes) of the Kinect camera."""
-        params = self.camera.get_params()
-        K = params["intrinsic_cv"][0].numpy().astype(np.float64)
-        ext = np.eye(4)
-        ext[:3, :] = params["extrinsic_cv"][0].numpy()
-        return K, np.linalg.inv(ext)
-
-    def capture_frame(self, noise: bool | None = None) -> Frame:
-        """Render one RGB-D frame with ground-truth object ids.
-
-        The minimal shader gives camera-space positions in int16 millimetres (OpenGL axes)
-        with the segmentation id in the fourth channel; depth is converted to float metres
-        here, once, then optionally passed through the Kinect noise model.
-        """
-        self.scene.update_render()
-        cam = self.camera
-        cam.capture()
-        obs = cam.get_obs(rgb=True, depth=False, position=True, segmentation=True,
-                          apply_texture_transforms=False)
-        rgb = np.ascontiguousarray(obs["Color"][0, ..., :3].numpy())
-        ps = obs["PositionSegmentation"][0].numpy()
-        depth_m = (-ps[..., 2].astype(np.float32)) / 1000.0
-        seg = ps[..., 3].astype(np.int32)
-        depth_m[(depth_m <= 0) | (seg == 0)] = 0.0  # nothing hit
-        object_ids = np.full(seg.shape, -1, dtype=np.int32)
-        for i, o in enumerate(self.objs):
-            object_ids[seg == int(o.per_scene_id[0])] = i
-        robot_mask = np.isin(seg, self._robot_seg_ids)
-        K, cam2world = self.camera_matrices()
-        use_noise = self.depth_noise if noise is None else bool(noise)
-        if use_noise:
-            from pile_task.sensor import apply_kinect_noise
-
-            rng = np.random.default_rng([self.episode_seed, self._frame_counter])
-            depth_m = apply_kinect_noise(depth_m, K, rng)
-        frame = Frame(rgb=rgb, depth_m=depth_m, K=K, cam2world=cam2world,
-                      support_plane=np.array([0.0, 0.0, 1.0, 0.0]),
-                      robot_base_world=np.asarray(self.layout.robot_base_m, float),
-                      object_ids=object_ids, robot_mask=robot_mask, frame_id=self._frame_counter)
-        self._frame_counter += 1
-        return frame
