@@ -21,6 +21,9 @@ import logging
 import math
 import numbers
 import os
+import re
+import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 
@@ -69,6 +72,41 @@ class PlannerConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
                 raise ValueError(f"expected PlannerConfig.{name} an integer >= 0, got {v!r}")
+
+
+@contextlib.contextmanager
+def native_stdout_to_log():
+    """Keep what mplib's C++ side writes to the process's stdout (file descriptor 1, past
+    Python's ``sys.stdout``: "invalid start state!! (collision)", OMPL's notes) off the
+    user's console; it goes to this module's debug log instead."""
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no stdout to protect
+        with contextlib.redirect_stdout(io.StringIO()):
+            yield
+        return
+    with tempfile.TemporaryFile() as sink:
+        try:
+            os.dup2(sink.fileno(), 1)
+            with contextlib.redirect_stdout(io.StringIO()):
+                yield
+        finally:
+            _libc_fflush()
+            os.dup2(saved, 1)
+            os.close(saved)
+        sink.seek(0)
+        text = sink.read().decode(errors="replace").strip()
+    if text:
+        log.debug("mplib: %s", re.sub(r"\x1b\[[0-9;]*m", "", text))
+
+
+def _libc_fflush() -> None:
+    """Flush C stdio (C++ streams synchronised with it write through its buffer)."""
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
 
 
 @functools.lru_cache(maxsize=1)
@@ -352,7 +390,7 @@ class MotionPlanner:
                                   plan_s=time.perf_counter() - t0)
             return self._checked(np.asarray(pos, float), straight[-1], time.perf_counter() - t0)
         seed_ompl(self.config.rrt_seed)
-        with contextlib.redirect_stdout(io.StringIO()):
+        with native_stdout_to_log():
             out = pl.plan_qpos_to_qpos([np.asarray(goal_qpos_full, float)], np.array(qpos_full, float),
                                        time_step=self.config.time_step_s,
                                        planning_time=self.config.planning_time_s,

@@ -174,3 +174,27 @@ def test_a_trajectory_sampled_past_its_end_is_a_planning_failure() -> None:
         planner.config = dataclasses.replace(planner.config, time_step_s=step_s)
         res = planner.plan_to_qpos(q1, q0, use_obstacles=False)
         assert not res.ok and why in res.reason, (step_s, res.reason)
+
+
+def test_mplib_writes_nothing_on_the_console(capfd, caplog):
+    """A start in collision made mplib's C++ side print "invalid start state!!" to the
+    process's stdout, past sys.stdout; it now goes to the debug log."""
+    import logging
+
+    from pile_task.primitives.driver import tcp_pose_and_jacobian
+    from pile_task.robot.wam_bhand import PERCEIVE_QPOS_ARM
+
+    planner = _standalone_planner()
+    n = len(planner._planner.user_joint_names)
+    q_arm = np.array([0.0, 1.0, 0.0, 1.2, 0.0, 0.9, 0.0])
+    q0, q1 = np.zeros(n), np.zeros(n)
+    q0[:7], q1[:7] = q_arm, PERCEIVE_QPOS_ARM
+    T, _ = tcp_pose_and_jacobian(q_arm, np.eye(4))
+    cube = np.stack(np.meshgrid(*[np.linspace(-0.05, 0.05, 7)] * 3), -1).reshape(-1, 3) + T[:3, 3]
+    planner.set_obstacles(cube)
+    assert planner.in_collision(q0)
+    capfd.readouterr()
+    with caplog.at_level(logging.DEBUG, logger="pile_task.planning"):
+        planner.plan_to_qpos(q1, q0)
+    assert capfd.readouterr().out == ""
+    assert any("invalid start state" in r.getMessage() for r in caplog.records)
