@@ -9,10 +9,22 @@ import numbers
 from collections.abc import Iterable
 
 
-def _real(cls_name: str, name: str, value) -> float:
+def finite_number(what: str, value) -> float:
+    """``value`` as a float; a bool, a string, NaN or an infinity is refused."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ValueError(f"expected {cls_name}.{name} a finite number, got {value!r}")
+        raise ValueError(f"expected {what} a finite number, got {value!r}")
     return float(value)
+
+
+def integer_at_least(what: str, value, low: int) -> int:
+    """``value`` as an int >= ``low``; a bool or a float (2.5, and 2.0 too) is refused."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+        raise ValueError(f"expected {what} an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def _real(cls_name: str, name: str, value) -> float:
+    return finite_number(f"{cls_name}.{name}", value)
 
 
 def check_positive(obj, names: Iterable[str]) -> None:

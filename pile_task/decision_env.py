@@ -26,8 +26,6 @@ failed row masked out.
 
 from __future__ import annotations
 
-import math
-import numbers
 from collections.abc import Sequence
 from typing import Any
 
@@ -35,6 +33,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from pile_task.config_checks import finite_number, integer_at_least
 from pile_task.types import ACTIONS, N_FEATURES, PLANNING_FAILURE, CandidateSet
 
 __all__ = ["ROW_DIM", "OBS_BOUND", "PileDecisionEnv", "squash_features", "ranked_rows",
@@ -132,12 +131,10 @@ class PileDecisionEnv(gym.Env):
                              f"{type(ranker).__name__}: gym.make('PileClearDecision-v0') after "
                              "`import agents` builds one, or pass ranker=agents.make('svm')")
         for name, v in (("k", k), ("action_cap", action_cap)):
-            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
-                raise ValueError(f"expected {name} an integer >= 1, got {v!r}")
+            integer_at_least(name, v, 1)
         for name, v in (("action_cost", action_cost), ("drop_penalty", drop_penalty),
                         ("invalid_penalty", invalid_penalty)):
-            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
-                raise ValueError(f"expected {name} a finite number, got {v!r}")
+            finite_number(name, v)
         if seed_range is not None:
             lo, hi = (int(v) for v in seed_range)
             if not 0 <= lo < hi:

@@ -19,7 +19,6 @@ import glob
 import io
 import logging
 import math
-import numbers
 import os
 import re
 import sys
@@ -29,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pile_task.config_checks import check_non_negative, check_positive
+from pile_task.config_checks import check_non_negative, check_positive, integer_at_least
 from pile_task.robot import description as desc
 from pile_task.robot.kinematics import MAX_WRIST_REACH_M, wrist_distance_m
 
@@ -69,9 +68,7 @@ class PlannerConfig:
                               "planning_time_s", "straight_step_rad", "time_step_s"))
         check_non_negative(self, ("base_filter_radius_m",))
         for name in ("ik_restarts", "rrt_seed"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
-                raise ValueError(f"expected PlannerConfig.{name} an integer >= 0, got {v!r}")
+            integer_at_least(f"PlannerConfig.{name}", getattr(self, name), 0)
 
 
 @contextlib.contextmanager

@@ -17,6 +17,7 @@ from mani_skill.utils.building.ground import build_ground
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
+from pile_task.config_checks import finite_number
 from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
 from pile_task.envs.kinect import KinectFrames
@@ -91,9 +92,8 @@ class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
                 raise ValueError(f"expected {name} as 3 finite numbers (m), got {v!r}")
         if camera_eye is not None and float(camera_eye[2]) <= 0.0:
             raise ValueError(f"expected camera_eye above the table top (z > 0 m), got {camera_eye!r}")
-        if (isinstance(settle_max_s, bool) or not isinstance(settle_max_s, (int, float, np.number))
-                or not math.isfinite(settle_max_s) or settle_max_s <= 0):
-            raise ValueError(f"expected settle_max_s a finite number of seconds > 0, got {settle_max_s!r}")
+        if finite_number("settle_max_s (s)", settle_max_s) <= 0:
+            raise ValueError(f"expected settle_max_s > 0 s, got {settle_max_s!r}")
         cell = CellLayout()
         self.layout = CellLayout(
             camera_eye_m=tuple(camera_eye) if camera_eye is not None else cell.camera_eye_m,

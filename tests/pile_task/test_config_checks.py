@@ -47,3 +47,16 @@ def test_bool_order_and_triples() -> None:
     for bad in ((1.0, 2.0), (1.0, 0.0, 1.0), "abc", 5, (1.0, float("nan"), 1.0)):
         with pytest.raises(ValueError, match="as 3 numbers > 0"):
             check_triples(_S(t=bad), ("t",))
+
+
+def test_value_checks_for_plain_arguments() -> None:
+    from pile_task.config_checks import finite_number, integer_at_least
+
+    assert finite_number("x", np.float32(0.5)) == 0.5
+    assert integer_at_least("k", np.int64(3), 1) == 3
+    for bad in (float("nan"), True, "1"):
+        with pytest.raises(ValueError, match="expected x a finite number"):
+            finite_number("x", bad)
+    for bad in (0, 2.0, True, "3"):
+        with pytest.raises(ValueError, match="expected k an integer >= 1"):
+            integer_at_least("k", bad, 1)
