@@ -38,6 +38,11 @@ class BenchArgs:
     pin_cpu: bool = True
     #: print the top functions of a cProfile run over all interactions
     profile: bool = False
+    #: PhysX position iterations per substep (the env's default 20; see the README)
+    solver_iterations: int = 20
+    #: print where the PhysX time goes: per action kind and primitive phase, the substeps,
+    #: their time and how many objects PhysX kept awake
+    phases: bool = False
 
 
 class _Timers:
@@ -97,7 +102,9 @@ def main(args: BenchArgs) -> dict:
     from pile_task.interaction import SessionConfig, SimSession, restore, snapshot
     from pile_task.types import ACTIONS
 
-    s = SimSession(SessionConfig(objects=args.objects, depth_noise=True))
+    # (older code has no such option; its default is 20)
+    kw = {} if args.solver_iterations == 20 else dict(solver_position_iterations=args.solver_iterations)
+    s = SimSession(SessionConfig(objects=args.objects, depth_noise=True, **kw))
     u = s.u
     tm = _Timers()
     for name in ("plan_to_pose", "plan_to_qpos", "ik", "set_obstacles"):
@@ -110,6 +117,29 @@ def main(args: BenchArgs) -> dict:
 
     if hasattr(ArmDriver, "_physics_step"):  # (older code stepped through env.step)
         tm.wrap(ArmDriver, "_physics_step", "env_step")  # the driver's own stepping (bare env)
+
+    phase_now = {"phase": "launch"}  # before a primitive's first mark: the planned move there
+    phase_rows = defaultdict(lambda: [0, 0.0, 0])  # (action, phase) -> substeps, s, awake objects
+    if args.phases:
+        mark = ArmDriver.mark
+
+        def marked(self, phase):
+            phase_now["phase"] = phase
+            return mark(self, phase)
+
+        ArmDriver.mark = marked
+
+    def phase_timed(step, action):
+        def timed_step():
+            t0 = time.perf_counter()
+            step()
+            dt = time.perf_counter() - t0
+            bodies = u.scene.sub_scenes[0].physx_system.rigid_dynamic_components
+            row = phase_rows[(action, phase_now["phase"])]
+            row[0] += 1
+            row[1] += dt
+            row[2] += sum(not b.is_sleeping for b in bodies)
+        return timed_step
 
     prof = None
     if args.profile:
@@ -127,6 +157,9 @@ def main(args: BenchArgs) -> dict:
         for action in ACTIONS:
             restore(s.env, snap)
             # PhysX: scene.step() once per physics substep (restore rebuilds the scene object)
+            if args.phases:
+                u.scene.step = phase_timed(u.scene.step, action)
+                phase_now["phase"] = "launch"
             tm.wrap(u.scene, "step", "physics")
             tm.take()
             if prof:
@@ -170,6 +203,13 @@ def main(args: BenchArgs) -> dict:
     lines.append("")
     lines.append("share of the total time: " + ", ".join(
         f"{k} {100 * shares[k] / shares['total']:.0f} %" for k in keys[1:]))
+    if args.phases:
+        total = sum(r[1] for r in phase_rows.values())
+        lines += ["", "| action | phase | substeps | PhysX (s) | ms a substep | objects awake | share |",
+                  "|---|---|---:|---:|---:|---:|---:|"]
+        for (action, phase), (n, t, awake) in sorted(phase_rows.items(), key=lambda kv: -kv[1][1]):
+            lines.append(f"| {action} | {phase} | {n} | {t:.2f} | {1e3 * t / n:.3f} | {awake / n:.1f} | "
+                         f"{100 * t / total:.0f} % |")
     result = dict(rows=rows, summary=summary, markdown="\n".join(lines))
     if prof:
         import io

@@ -77,6 +77,9 @@ class GraspBenchArgs:
     video: bool = False
     #: primitive parameters to change, as NAME=VALUE (fields of PrimitiveConfig, SI units)
     set: tuple[str, ...] = ()
+    #: PhysX position iterations per substep (the env's default 20; fewer are cheaper and
+    #: let grasps slip: a study of the solver, not a setting for results)
+    solver_iterations: int = 20
 
 
 def primitive_config_from(overrides: tuple[str, ...]):
@@ -137,6 +140,8 @@ def _check_args(args: GraspBenchArgs) -> None:
     lo, hi = args.r_range_m
     if not 0.0 < lo <= hi:
         raise ValueError(f"expected 0 < r_range_m[0] <= r_range_m[1], got {args.r_range_m}")
+    if not 1 <= args.solver_iterations <= 255:
+        raise ValueError(f"expected solver_iterations in [1, 255], got {args.solver_iterations}")
     primitive_config_from(args.set)
 
 
@@ -153,6 +158,7 @@ class BenchRunner:
         self.env = gym.make("PileClear-v1", obs_mode="none", objects=args.objects,
                             object_seed=args.object_seed, depth_noise=args.depth_noise,
                             control_mode="pd_joint_pos",
+                            solver_position_iterations=args.solver_iterations,
                             render_mode="rgb_array" if args.video else None)
         self.recorder = None
         if args.video:
@@ -309,7 +315,7 @@ def bench_markdown(summary: dict, grasps: tuple[str, ...]) -> str:
 
 
 #: Settings added after the first bench runs, with the value those runs had.
-_LEGACY_DEFAULTS = {"set": []}
+_LEGACY_DEFAULTS = {"set": [], "solver_iterations": 20}
 
 
 def _read_done(path: Path) -> list[dict]:
@@ -388,6 +394,8 @@ def main(args: GraspBenchArgs) -> dict:
     header = (f"Grasp bench: objects {args.objects} (object seed {args.object_seed}), {args.trials} trials per "
               f"object, seed {args.seed}, depth noise {'on' if args.depth_noise else 'off'}, drop distance "
               f"{args.r_range_m[0]:.2f}-{args.r_range_m[1]:.2f} m")
+    if args.solver_iterations != 20:
+        header += f", PhysX position iterations {args.solver_iterations} (the env's default: 20)"
     (out / "grasp_bench.md").write_text(header + "\n\n" + md + "\n")
     (out / "grasp_bench.json").write_text(json.dumps(dict(config=cfg, summary=summary), indent=1))
     return dict(summary=summary, markdown=header + "\n\n" + md, records=records,

@@ -346,8 +346,8 @@ def force_plot(log, config, path: str | Path, title: str = "") -> Path:
 
 
 def _markdown(rows: list[dict], trials: int) -> str:
-    lines = [f"| scene | action | success | planning failure | execution failure | no facet | "
-             f"median displacement (cm) | median toward robot (cm) | median peak force (N) | target |",
+    lines = ["| scene | action | success | planning failure | execution failure | no facet | "
+             "median displacement (cm) | median toward robot (cm) | median peak force (N) | target |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(

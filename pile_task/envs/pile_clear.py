@@ -17,7 +17,7 @@ from mani_skill.utils.building.ground import build_ground
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
-from pile_task.config_checks import finite_number
+from pile_task.config_checks import finite_number, integer_at_least
 from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
 from pile_task.envs.kinect import KinectFrames
@@ -31,6 +31,12 @@ from pile_task.robot.wam_bhand import WamBHand  # noqa: F401  (registers the age
 
 #: Angular damping of the objects (1/s), standing in for rolling resistance.
 ANGULAR_DAMPING = 1.0
+
+#: PhysX TGS position iterations per substep. They are most of the physics cost (at 10 an
+#: interaction's PhysX time falls by about 40 %), but they hold the grasps: on the grasp
+#: bench (paper10, 10 trials per object, seed 4242) 86/90 trials succeed at 20 and 66/90 at
+#: 10, plates 0/10 and sticks 2/10 (README, "Interactions").
+SOLVER_POSITION_ITERATIONS = 20
 
 
 drop_lazy_spec(ENV_ID)  # the light spec of pile_task.registration gives way to the real one
@@ -60,7 +66,9 @@ class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
     Options (constructor keyword arguments): ``objects`` ("paper10", "manmade", "natural",
     "all", or a folder of meshes), ``num_objects``, ``object_seed``, ``depth_noise``,
     ``camera_eye`` / ``camera_target`` (metres, world frame), ``layout`` (a pile layout
-    name: "paper", "straddle", "far"). Reset option ``objects_in_play``: drop only these
+    name: "paper", "straddle", "far"), ``solver_position_iterations`` (PhysX TGS position
+    iterations per substep, default 20: fewer are cheaper but let grasps slip, see
+    :data:`SOLVER_POSITION_ITERATIONS`). Reset option ``objects_in_play``: drop only these
     object indices.
 
     The graspable zone (the paper's white line): the annulus around the robot base where a
@@ -78,7 +86,8 @@ class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
                  num_objects: int | None = None, object_seed: int = 0, depth_noise: bool = True,
                  camera_eye: tuple[float, float, float] | None = None,
                  camera_target: tuple[float, float, float] | None = None,
-                 settle_max_s: float = 2.0, layout: str = "paper", **kwargs):
+                 settle_max_s: float = 2.0, layout: str = "paper",
+                 solver_position_iterations: int = SOLVER_POSITION_ITERATIONS, **kwargs):
         if num_objects is not None and (not isinstance(num_objects, (int, np.integer)) or num_objects < 1):
             raise ValueError(f"expected num_objects to be a positive int or None, got {num_objects!r}")
         if not isinstance(objects, (str, Path)):
@@ -94,6 +103,11 @@ class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
             raise ValueError(f"expected camera_eye above the table top (z > 0 m), got {camera_eye!r}")
         if finite_number("settle_max_s (s)", settle_max_s) <= 0:
             raise ValueError(f"expected settle_max_s > 0 s, got {settle_max_s!r}")
+        # read by _default_sim_config, during BaseEnv.__init__
+        self.solver_position_iterations = integer_at_least(
+            "solver_position_iterations", solver_position_iterations, 1)
+        if self.solver_position_iterations > 255:  # PhysX's own limit
+            raise ValueError(f"expected solver_position_iterations <= 255, got {solver_position_iterations!r}")
         cell = CellLayout()
         self.layout = CellLayout(
             camera_eye_m=tuple(camera_eye) if camera_eye is not None else cell.camera_eye_m,
@@ -147,7 +161,7 @@ class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
     def _default_sim_config(self):
         # dt = 1/100 s and 20 TGS position iterations hold grasps (maniskill-notes).
         return SimConfig(sim_freq=100, control_freq=20,
-                         scene_config=SceneConfig(solver_position_iterations=20,
+                         scene_config=SceneConfig(solver_position_iterations=self.solver_position_iterations,
                                                   solver_velocity_iterations=1,
                                                   enable_enhanced_determinism=True))
 

@@ -37,6 +37,9 @@ class SessionConfig:
     #: facets with more than this share of pixels on the robot are dropped
     max_robot_share: float = 0.3
     video_dir: str | None = None
+    #: PhysX position iterations per substep (``PileClear-v1``'s ``solver_position_iterations``;
+    #: fewer are cheaper, but grasps slip)
+    solver_position_iterations: int = 20
     #: render one video frame every this many control steps (CPU rendering is slow)
     video_every: int = 4
     primitive_config: PrimitiveConfig = field(default_factory=PrimitiveConfig)
@@ -64,6 +67,7 @@ class SimSession:
             env = gym.make("PileClear-v1", obs_mode="none", objects=config.objects,
                            num_objects=config.num_objects, object_seed=config.object_seed,
                            depth_noise=config.depth_noise, layout=config.layout,
+                           solver_position_iterations=config.solver_position_iterations,
                            render_mode="rgb_array" if config.video_dir else None)
         try:
             if own and config.video_dir:

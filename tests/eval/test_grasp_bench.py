@@ -86,6 +86,9 @@ def test_bad_arguments_fail_before_any_work(tmp_path):
         main(GraspBenchArgs(only=("teapot",), out=str(tmp_path)))
     with pytest.raises(FileNotFoundError):
         main(GraspBenchArgs(objects=str(tmp_path / "nope"), out=str(tmp_path)))
+    for n in (0, 256):
+        with pytest.raises(ValueError, match="solver_iterations"):
+            main(GraspBenchArgs(solver_iterations=n, out=str(tmp_path)))
 
 
 @pytest.mark.slow

@@ -207,6 +207,32 @@ def test_bad_settle_time_is_refused(make_pile_env, value) -> None:
         make_pile_env(settle_max_s=value)
 
 
+@pytest.mark.parametrize("value", [0, -3, 2.5, 20.0, "20", True, 256])
+def test_bad_solver_iterations_are_refused(make_pile_env, value) -> None:
+    with pytest.raises(ValueError, match="solver_position_iterations"):
+        make_pile_env(solver_position_iterations=value)
+
+
+def test_solver_iterations_reach_physx(make_pile_env) -> None:
+    """The default holds grasps (20); another count is what PhysX solves the arm and the
+    objects with, and a user's own ``sim_config`` still overrides it as in ManiSkill."""
+    from pile_task.envs.pile_clear import SOLVER_POSITION_ITERATIONS
+
+    def counts(env):
+        u = env.unwrapped
+        u.reset(seed=0)
+        bodies = u.scene.sub_scenes[0].physx_system.rigid_dynamic_components
+        return (u.agent.robot._objs[0].solver_position_iterations,
+                {b.solver_position_iterations for b in bodies})
+
+    assert SOLVER_POSITION_ITERATIONS == 20
+    assert counts(make_pile_env(objects="manmade", num_objects=2)) == (20, {20})
+    assert counts(make_pile_env(objects="manmade", num_objects=2, solver_position_iterations=12)) == (12, {12})
+    env = make_pile_env(objects="manmade", num_objects=2, solver_position_iterations=12,
+                        sim_config=dict(scene_config=dict(solver_position_iterations=16)))
+    assert counts(env) == (16, {16})
+
+
 @pytest.mark.parametrize("value", [5, "12", [1.7], [True], []])
 def test_bad_objects_in_play_are_refused(pile_env, value) -> None:
     """'12' was objects 1 and 2, [1.7] object 1, 5 a TypeError."""
