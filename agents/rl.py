@@ -127,6 +127,8 @@ class RLAgent(Agent):
         proposer_model = model_path or self.policy.get("proposer_model")
         if proposer_model is not None and not Path(proposer_model).is_absolute():
             proposer_model = Path(__file__).resolve().parents[1] / proposer_model
+        #: the model file the ranker reads (None: the heuristic ranks)
+        self.proposer_model_path = None if proposer_model is None else Path(proposer_model)
         if proposer_model is None:
             from .baselines import HeuristicAgent
 
@@ -158,8 +160,29 @@ class RLAgent(Agent):
         self.ranker.observe(candidates, facet_index, action, outcome)
 
 
+def _same_file_content(a: Path, b: Path) -> bool:
+    import hashlib
+
+    digest = [hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in (a, b)]
+    return digest[0] == digest[1]
+
+
 def _make_rl(model_path=None, policy_path=None, **kwargs) -> Agent:
-    return RLAgent(policy_path=policy_path, model_path=None, **kwargs)
+    """The registered ``rl``: ranks with the model its policy was trained with. A
+    ``model_path`` (``pile eval --model``, given to every agent of a run) must be that model:
+    another one would feed the policy scores it never saw, and dropping it silently compared
+    ``rl`` and ``svm`` on different models."""
+    agent = RLAgent(policy_path=policy_path, model_path=None, **kwargs)
+    if model_path is not None:
+        if not Path(model_path).is_file():
+            raise FileNotFoundError(f"expected a model file, got {str(model_path)!r} (no such file)")
+        own = agent.proposer_model_path
+        if own is None or not _same_file_content(Path(model_path), own):
+            raise ValueError(
+                f"expected --model to be the model the rl policy ranks with ({own or 'the heuristic'}), "
+                f"got {str(model_path)!r}: run rl without --model, or train a policy on that model "
+                "(pile train-rl --model ...)")
+    return agent
 
 
 register("rl", _make_rl, overwrite=True)

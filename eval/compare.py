@@ -62,15 +62,45 @@ def load_run(run: Path) -> tuple[dict, list[dict]]:
         config = json.loads(cfg_path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as e:
         raise ValueError(f"{cfg_path}: corrupt config ({e})") from None
+    if not isinstance(config, dict):
+        raise ValueError(f"{cfg_path}: expected a JSON object, got {type(config).__name__}")
+    cap = config.get("action_cap", 50)
+    if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
+        raise ValueError(f"{cfg_path}: expected action_cap a positive integer, got {cap!r}")
     trials = list(read_jsonl(trials_path))
     if not trials:
         raise ValueError(f"{trials_path}: no finished trial")
+    seen = set()
     for n, t in enumerate(trials, 1):
-        for k in ("agent", "seed", "trial", "actions", "cleared", "objects_in_bin", "grasp_attempts",
-                  "grasp_successes"):
-            if k not in t:
-                raise ValueError(f"{trials_path}: record {n} has no {k!r}")
+        _check_trial(t, f"{trials_path}: record {n}")
+        if (t["agent"], t["seed"]) in seen:  # a second trial would replace the first
+            raise ValueError(f"{trials_path}: record {n} repeats agent {t['agent']!r} on seed {t['seed']}")
+        seen.add((t["agent"], t["seed"]))
     return config, with_repeats(trials, run / "attempts")
+
+
+#: Integer fields of a trial record (a NaN or null there would drop the pile from one table
+#: and not the other, or crash inside the statistics).
+_COUNTS = ("seed", "trial", "actions", "objects_in_bin", "grasp_attempts", "grasp_successes")
+
+
+def _check_trial(t, where: str) -> None:
+    if not isinstance(t, dict):
+        raise ValueError(f"{where}: expected a JSON object, got {type(t).__name__}")
+    for k in ("agent", "cleared", *_COUNTS):
+        if k not in t:
+            raise ValueError(f"{where} has no {k!r}")
+    if not isinstance(t["agent"], str) or not t["agent"]:
+        raise ValueError(f"{where}: expected an agent name, got {t['agent']!r}")
+    if not isinstance(t["cleared"], bool):
+        raise ValueError(f"{where}: expected cleared true or false, got {t['cleared']!r}")
+    for k in _COUNTS:
+        v = t[k]
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"{where}: expected {k} a non-negative integer, got {v!r}")
+    if t["grasp_successes"] > t["grasp_attempts"]:
+        raise ValueError(f"{where}: expected grasp_successes <= grasp_attempts, got "
+                         f"{t['grasp_successes']} > {t['grasp_attempts']}")
 
 
 def paired_report(trials: Sequence[Mapping[str, Any]], action_cap: int,

@@ -369,8 +369,10 @@ def main(args: LearnArgs, session_factory: Callable[[Any], Any] | None = None) -
           rep["markdown"].rstrip("\n"), ""]
     for m, g in gaps.items():
         if g["share"] is not None:
+            ci = ("[one pile: no interval]" if g["ci_low"] is None
+                  else f"[{g['ci_low']:.2f}, {g['ci_high']:.2f}]")
             md.append(f"- share of the start-to-reference gap closed ({m}): {g['share']:.2f} "
-                      f"[{g['ci_low']:.2f}, {g['ci_high']:.2f}] (gap {g['gap']:+.2f})")
+                      f"{ci} (gap {g['gap']:+.2f})")
     md += ["", f"Figure: `{fig}`", ""]
     result = {"paired": rep["paired"], "intervals": rep["intervals"], "gap_closed": gaps,
               "figure": str(fig), "markdown": "\n".join(md)}

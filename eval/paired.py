@@ -58,8 +58,9 @@ def bootstrap_mean_ci(values: Sequence[float], confidence: float = 0.95, n_boot:
                       seed: int = 0) -> tuple[float | None, float | None, float | None]:
     """Mean of ``values`` and the percentile bootstrap interval of the mean.
 
-    Returns ``(mean, low, high)``; all None for no value, ``(v, v, v)`` for one value or for
-    all-equal values (every resample has the same mean).
+    Returns ``(mean, low, high)``; all None for no value; ``(v, None, None)`` for one value
+    (one pile says nothing about the spread: a zero-width interval would read as certain);
+    ``(v, v, v)`` for two or more all-equal values (every resample has the same mean).
     """
     if not 0.0 < float(confidence) < 1.0:
         raise ValueError(f"expected a confidence in (0, 1), got {confidence!r}")
@@ -67,7 +68,9 @@ def bootstrap_mean_ci(values: Sequence[float], confidence: float = 0.95, n_boot:
     if x.size == 0:
         return None, None, None
     mean = float(x.mean())
-    if x.size == 1 or np.all(x == x[0]):
+    if x.size == 1:
+        return mean, None, None
+    if np.all(x == x[0]):
         return mean, mean, mean
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, x.size, size=(int(n_boot), x.size))
@@ -180,7 +183,12 @@ def pile_metrics(trial: Mapping[str, Any], action_cap: int) -> dict[str, float |
 def _by_agent_seed(trials: Iterable[Mapping[str, Any]]) -> dict[str, dict[int, Mapping]]:
     out: dict[str, dict[int, Mapping]] = {}
     for t in trials:
-        out.setdefault(str(t["agent"]), {})[int(t["seed"])] = t
+        rows = out.setdefault(str(t["agent"]), {})
+        seed = int(t["seed"])
+        if seed in rows:  # a second trial would silently replace the first
+            raise ValueError(f"expected one trial per agent and pile seed, got two of agent "
+                             f"{t['agent']!r} on seed {seed}")
+        rows[seed] = t
     return out
 
 
@@ -254,7 +262,7 @@ def gap_closed(learner: Sequence[float], start: Sequence[float], reference: Sequ
 
     ``(mean(learner) - mean(start)) / (mean(reference) - mean(start))``: 0 = no better than
     the start, 1 = as good as the reference. The interval resamples piles (all three series
-    together). None when the gap is zero.
+    together). None when the gap is zero; no interval for one pile.
     """
     L, S, R = (np.asarray(v, float) for v in (learner, start, reference))
     if not (L.shape == S.shape == R.shape) or L.ndim != 1 or L.size == 0:
@@ -263,6 +271,9 @@ def gap_closed(learner: Sequence[float], start: Sequence[float], reference: Sequ
     gap = R.mean() - S.mean()
     if gap == 0:
         return {"share": None, "ci_low": None, "ci_high": None, "gap": 0.0}
+    if L.size == 1:  # one pile: a share, but no interval
+        return {"share": float((L.mean() - S.mean()) / gap), "ci_low": None, "ci_high": None,
+                "gap": float(gap)}
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, L.size, size=(int(n_boot), L.size))
     g = R[idx].mean(1) - S[idx].mean(1)
@@ -271,6 +282,14 @@ def gap_closed(learner: Sequence[float], start: Sequence[float], reference: Sequ
     lo, hi = np.quantile(shares, [0.025, 0.975])
     return {"share": float((L.mean() - S.mean()) / gap), "ci_low": float(lo),
             "ci_high": float(hi), "gap": float(gap)}
+
+
+def _ci(c: Mapping[str, Any], sign: str = "") -> str:
+    """``mean [low, high]``, or the mean alone where one pile leaves no interval."""
+    mean = f"{c['mean']:{sign}.2f}"
+    if c["ci_low"] is None or c["ci_high"] is None:
+        return f"{mean} [one pile: no interval]"
+    return f"{mean} [{c['ci_low']:{sign}.2f}, {c['ci_high']:{sign}.2f}]"
 
 
 def _f(v: Any, digits: int = 2) -> str:
@@ -297,8 +316,7 @@ def paired_markdown(rows: Sequence[Mapping[str, Any]],
             cells = []
             for m in METRICS:
                 c = per[m]
-                cells.append("-" if c["mean"] is None else
-                             f"{c['mean']:.2f} [{c['ci_low']:.2f}, {c['ci_high']:.2f}]")
+                cells.append("-" if c["mean"] is None else _ci(c))
             lines.append(f"| {agent} | " + " | ".join(cells) + " |")
         lines.append("")
     if rows:
@@ -306,7 +324,7 @@ def paired_markdown(rows: Sequence[Mapping[str, Any]],
                   "Wilcoxon p |", "|---|---|---:|---:|---:|---:|---:|---:|"]
         for r in rows:
             diff = ("-" if r["diff_mean"] is None else
-                    f"{r['diff_mean']:+.2f} [{r['ci_low']:+.2f}, {r['ci_high']:+.2f}]")
+                    _ci({"mean": r["diff_mean"], "ci_low": r["ci_low"], "ci_high": r["ci_high"]}, "+"))
             lines.append(f"| {r['a']} - {r['b']} | {METRICS[r['metric']][0]} | {r['n']} | "
                          f"{_f(r['mean_a'])} | {_f(r['mean_b'])} | {diff} | "
                          f"{r['wins']} / {r['losses']} | {_p(r['p_value'])} |")

@@ -74,3 +74,25 @@ def test_truncated_and_missing_policy(tmp_path):
         load_policy(p)
     with pytest.raises(FileNotFoundError, match="pile train-rl"):
         load_policy(tmp_path / "none.json")
+
+
+def test_a_model_for_the_run_must_be_the_policys_own(tmp_path):
+    """``pile eval --agents svm,rl --model weak.json`` gives every agent the model: rl
+    dropped it silently and ranked with its own, so svm and rl ran on different models."""
+    import shutil
+
+    import agents
+    from agents.rl import DEFAULT_POLICY_PATH, load_policy
+
+    own = load_policy(DEFAULT_POLICY_PATH)["proposer_model"]
+    repo = DEFAULT_POLICY_PATH.resolve().parents[2]
+    copy = tmp_path / "same.json"
+    shutil.copy(repo / own, copy)  # the same model under another name is accepted
+    assert agents.make("rl", model_path=copy).proposer_model_path == repo / own
+    with pytest.raises(ValueError, match="the model the rl policy ranks with"):
+        agents.make("rl", model_path=repo / "assets/models/svm_weak4.json")
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        agents.make("rl", model_path=tmp_path / "nope.json")
+    heuristic_policy = _policy(tmp_path / "h.json")
+    with pytest.raises(ValueError, match="the heuristic"):
+        agents.make("rl", policy_path=heuristic_policy, model_path=copy)

@@ -178,3 +178,50 @@ def test_compare_refuses_a_trial_without_grasp_counts(tmp_path):
     (a / "trials.jsonl").write_text(json.dumps(rec) + "\n")
     with pytest.raises(ValueError, match="record 1 has no 'grasp_attempts'"):
         compare(CompareArgs(runs=[a, _run(tmp_path / "b", "rl", [0], [9])]))
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("actions", float("nan"), "actions a non-negative integer"),   # dropped the pile from one table
+    ("actions", None, "actions a non-negative integer"),           # crashed inside float()
+    ("seed", "x", "seed a non-negative integer"),
+    ("cleared", "false", "cleared true or false"),                 # counted as cleared
+    ("grasp_successes", 9, "grasp_successes <= grasp_attempts"),
+    ("agent", "", "an agent name"),
+])
+def test_compare_refuses_bad_values_in_a_trial(tmp_path, field, value, match):
+    a = _run(tmp_path / "a", "svm", [0, 1], [10, 12])
+    recs = [json.loads(line) for line in (a / "trials.jsonl").read_text().splitlines()]
+    recs[1][field] = value
+    (a / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    with pytest.raises(ValueError, match=match):
+        compare(CompareArgs(runs=[a, _run(tmp_path / "b", "rl", [0, 1], [9, 9])]))
+
+
+def test_compare_refuses_a_repeated_pile_and_a_bad_config(tmp_path):
+    """A second trial of one agent on one seed silently replaced the first (the mean moved)."""
+    a = _run(tmp_path / "a", "svm", [0, 1, 1], [10, 12, 40])
+    with pytest.raises(ValueError, match="repeats agent 'svm' on seed 1"):
+        compare(CompareArgs(runs=[a, _run(tmp_path / "b", "rl", [0, 1], [9, 9])]))
+    with pytest.raises(ValueError, match="one trial per agent and pile seed"):
+        paired_table([_trial("svm", 1), _trial("svm", 1), _trial("rl", 1)], 50)
+    c = _run(tmp_path / "c", "svm", [0], [10])
+    (c / "config.json").write_text(json.dumps({"action_cap": None}))
+    with pytest.raises(ValueError, match="action_cap a positive integer"):
+        compare(CompareArgs(runs=[c, _run(tmp_path / "d", "rl", [0], [9])]))
+    (c / "config.json").write_text("[1]")
+    with pytest.raises(ValueError, match="a JSON object"):
+        compare(CompareArgs(runs=[c, _run(tmp_path / "e", "rl", [0], [9])]))
+
+
+def test_one_pile_gives_a_mean_but_no_interval(tmp_path):
+    """One pile said +22.00 [+22.00, +22.00], which reads as a certain difference."""
+    assert bootstrap_mean_ci([3.0]) == (3.0, None, None)
+    assert bootstrap_mean_ci([3.0, 3.0]) == (3.0, 3.0, 3.0)  # all equal: every resample agrees
+    d = paired_difference([30.0], [8.0])
+    assert d["diff_mean"] == 22.0 and d["ci_low"] is None and d["ci_high"] is None
+    g = gap_closed([2.0], [1.0], [3.0])
+    assert g["share"] == 0.5 and g["ci_low"] is None
+    res = compare(CompareArgs(runs=[_run(tmp_path / "a", "svm", [0], [30]),
+                                    _run(tmp_path / "b", "rl", [0], [8])]))
+    assert "+22.00 [one pile: no interval]" in res["markdown"]
+    assert "30.00 [one pile: no interval]" in res["markdown"]
