@@ -316,10 +316,21 @@ def main(args: TrainSVMArgs) -> dict:
         raise ValueError(f"expected labelled facets in {data}, got none (no complete scene)")
     if args.scenes is not None:
         X, Y, meta = first_scenes(X, Y, meta, args.scenes)
+    # A facet of one scene in two files (the same file twice, overlapping labelling runs)
+    # would sit in both the training and the test split and inflate Table II.
+    seen = {(m["scene_seed"], m["facet_index"], x.tobytes()): str(data) for m, x in zip(meta, X)}
     for extra in args.extra_data:
         Xe, Ye, me = load_dataset(Path(extra))
+        for m, x in zip(me, Xe):
+            key = (m["scene_seed"], m["facet_index"], x.tobytes())
+            if key in seen:
+                raise ValueError(f"expected each labelled facet once, got facet {m['facet_index']} of scene "
+                                 f"{m['scene_seed']} in both {seen[key]} and {extra}")
+            seen[key] = str(extra)
         X, Y = np.vstack([X, Xe]), np.vstack([Y, Ye])
         meta = meta + [{**m, "dataset": str(extra)} for m in me]
+    if not np.any(Y >= 0):
+        raise ValueError(f"expected labelled facets in {data}, got none labelled (every label is null)")
     train, test, desc = split_indices(Y, args.test_size, args.train_size, args.seed)
     class_weight = "balanced" if args.balanced else None
     C, cv_scores = args.C, None

@@ -116,24 +116,29 @@ def main(args: RetrainArgs, session_factory=None) -> dict:
     from agents.svm import AffordanceSVM, load_model, save_model
 
     X, Y, meta = read_attempts(args.logs)
+    if args.mode not in ("partial", "refit"):
+        raise ValueError(f"expected mode 'partial' or 'refit', got {args.mode!r}")
+    labelled_seeds: set[int] = set()
+    if args.mode == "refit":
+        if args.data is None:
+            raise ValueError("refit mode needs --data (the labelled dataset)")
+        from train.dataset import load_dataset
+
+        Xd, Yd, md = load_dataset(args.data)
+        labelled_seeds = {int(m["scene_seed"]) for m in md}
+    if int(args.eval_trials) > 0:  # before anything is written: a refused run leaves no model
+        check_fresh_seeds(args, meta, labelled_seeds)
     if args.mode == "partial":
         model = load_model(args.model)
         before = _agreement(model, X, Y)
         for _ in range(max(1, int(args.epochs))):
             for i in range(len(X)):
                 model.partial_fit(X[i:i + 1], Y[i:i + 1])
-    elif args.mode == "refit":
-        if args.data is None:
-            raise ValueError("refit mode needs --data (the labelled dataset)")
-        from train.dataset import load_dataset
-
-        Xd, Yd, _ = load_dataset(args.data)
+    else:
         before = _agreement(load_model(args.model), X, Y) if Path(args.model).is_file() else {}
         Yd = Yd.astype(float)
         Yd[Yd < 0] = np.nan
         model = AffordanceSVM().fit(np.vstack([Xd, X]), np.vstack([Yd, Y]))
-    else:
-        raise ValueError(f"expected mode 'partial' or 'refit', got {args.mode!r}")
     after = _agreement(model, X, Y)
     labelled = {name: int((~np.isnan(Y[:, c])).sum()) for c, name in enumerate(AFFORDANCES)}
     path = save_model(model, args.out, training={
@@ -149,6 +154,23 @@ def main(args: RetrainArgs, session_factory=None) -> dict:
         result.update(evaluate_retrained(args, path, {m["seed"] for m in meta}, session_factory))
         result["markdown"] += "\n\n" + result["eval"]["markdown"]
     return result
+
+
+def check_fresh_seeds(args: RetrainArgs, meta: list[dict], labelled_seeds: set[int]) -> None:
+    """The evaluation piles must be new to the retrained model: none of the logged piles
+    (every logged attempt must then say its pile) and none of the labelled scenes of
+    ``--data`` (refit mode)."""
+    unknown = sorted({m["file"] for m in meta if isinstance(m["seed"], bool) or not isinstance(m["seed"], int)})
+    if unknown:
+        raise ValueError(f"expected every logged attempt to name its pile seed, got attempts without "
+                         f"one in {unknown[:3]}: the evaluation piles could not be checked to be fresh")
+    seeds = set(range(int(args.eval_seed), int(args.eval_seed) + int(args.eval_trials)))
+    for what, used in (("the logs the model was retrained on", {int(m["seed"]) for m in meta}),
+                       (f"the labelled scenes of {args.data}", labelled_seeds)):
+        reused = sorted(seeds & used)
+        if reused:
+            raise ValueError(f"expected fresh evaluation piles, got seeds {reused[:10]} that are in "
+                             f"{what}: choose another --eval-seed")
 
 
 def evaluate_retrained(args: RetrainArgs, retrained: Path, logged_seeds: set,

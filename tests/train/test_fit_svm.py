@@ -228,3 +228,22 @@ def test_extra_data_mixes_datasets_and_scenes_takes_the_first(tmp_path):
     assert load_model(tmp_path / "w.json").training_summary_["n_facets"] == 30
     with pytest.raises(ValueError, match="scenes <= 20"):
         main(TrainSVMArgs(data=self_made, out=tmp_path / "x.json", scenes=21))
+
+
+def test_a_facet_in_two_datasets_and_an_unlabelled_dataset_are_refused(tmp_path):
+    """--extra-data with the main dataset again doubled every facet, copies of test facets
+    landed in training and Table II rose (push 79.7 -> 85.5 % on the shipped data); a
+    dataset whose labels are all null trained a model answering -1 everywhere."""
+    X, Y = synthetic(80)
+    data = write_dataset(tmp_path / "data.jsonl", X, Y)
+    with pytest.raises(ValueError, match="facet 0 of scene 0 in both"):
+        main(TrainSVMArgs(data=data, extra_data=(data,), out=tmp_path / "dup.json"))
+    other = write_dataset(tmp_path / "other.jsonl", *synthetic(40, seed=5))  # same seeds, other facets
+    assert main(TrainSVMArgs(data=data, extra_data=(other,), out=tmp_path / "ok.json"))["split"]["n_total"] == 120
+    blank = tmp_path / "blank.jsonl"
+    with DatasetWriter(blank) as w:
+        w.write_scene(0, [{"facet_index": k, "features": X[k], "labels": dict.fromkeys(AFFORDANCES),
+                           "outcomes": {}, "purity": 1.0} for k in range(10)])
+    with pytest.raises(ValueError, match="none labelled"):
+        main(TrainSVMArgs(data=blank, out=tmp_path / "blank.json"))
+    assert not (tmp_path / "blank.json").exists() and not (tmp_path / "dup.json").exists()

@@ -83,6 +83,7 @@ def test_closed_loop_evaluates_on_fresh_piles_only(tmp_path):
                        eval_seed=2, eval_out=tmp_path / "ev")
     with pytest.raises(ValueError, match="fresh evaluation piles"):
         main(args, session_factory=make_fake_session)
+    assert not args.out.exists()  # refused before the retrained model was written
     args.eval_seed = 10
     res = main(args, session_factory=make_fake_session)
     assert res["eval"]["seeds"] == [10, 11]
@@ -90,3 +91,35 @@ def test_closed_loop_evaluates_on_fresh_piles_only(tmp_path):
     assert labels == {("retrained/svm", "start/svm")}
     assert (tmp_path / "ev" / "compare.md").is_file()
     assert "Wilcoxon" in res["markdown"]
+
+
+def test_closed_loop_refuses_labelled_scenes_and_logs_without_seeds(tmp_path):
+    """Refit with --data evaluated on the dataset's own scenes (only the logs' seeds were
+    checked), and log records without a seed switched the check off."""
+    from eval.session import make_fake_session
+    from pile_task.types import AFFORDANCES
+    from train.dataset import DatasetWriter
+
+    rng = np.random.default_rng(2)
+    m = _model(tmp_path, rng)
+    data = tmp_path / "data.jsonl"
+    with DatasetWriter(data) as w:
+        for scene in (1000, 1001):
+            w.write_scene(scene, [{"facet_index": k, "features": rng.normal(size=41),
+                                   "labels": {a: int(rng.random() < 0.5) for a in AFFORDANCES},
+                                   "outcomes": {}, "purity": 1.0} for k in range(6)])
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    _seeded_log(logs / "a.jsonl", 3, [(rng.normal(size=41), "pull", "success")])
+    args = RetrainArgs(logs=[logs], model=m, out=tmp_path / "r.json", mode="refit", data=data,
+                       eval_trials=2, eval_seed=1000, eval_out=tmp_path / "ev")
+    with pytest.raises(ValueError, match="in the labelled scenes of"):
+        main(args, session_factory=make_fake_session)
+    _write_log(tmp_path / "noseed.jsonl", [(rng.normal(size=41), "pull", "success")])
+    args = RetrainArgs(logs=[tmp_path / "noseed.jsonl"], model=m, out=tmp_path / "r.json",
+                       eval_trials=2, eval_seed=10, eval_out=tmp_path / "ev")
+    with pytest.raises(ValueError, match="name its pile seed"):
+        main(args, session_factory=make_fake_session)
+    assert not (tmp_path / "r.json").exists()
+    args.eval_trials = 0  # without an evaluation, seedless logs are fine
+    assert main(args)["attempts"] == 1
