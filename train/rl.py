@@ -38,6 +38,7 @@ import json
 import os
 import random
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -153,8 +154,35 @@ _RESULT_FIELDS = ("model", "mode", "k", "seed", "workers", "n_steps", "batch_siz
 
 
 def _settings(args: TrainRLArgs) -> dict:
-    return {k: (str(getattr(args, k)) if isinstance(getattr(args, k), Path) else getattr(args, k))
-            for k in _RESULT_FIELDS}
+    out = {k: (str(getattr(args, k)) if isinstance(getattr(args, k), Path) else getattr(args, k))
+           for k in _RESULT_FIELDS}
+    # the model's content, not only its path: another model under the same name would leave
+    # a policy half trained on each ranker
+    if args.model is not None and Path(args.model).is_file():
+        import hashlib
+
+        out["model_sha256"] = hashlib.sha256(Path(args.model).read_bytes()).hexdigest()
+    return out
+
+
+def _read_checkpoint(path: Path) -> dict:
+    try:
+        state = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: corrupt checkpoint ({e}); choose another --run-dir or drop --resume") from None
+    missing = [k for k in ("settings", "num_timesteps", "updates", "envs", "rng", "episodes_logged")
+               if not isinstance(state, dict) or k not in state]
+    if missing:
+        raise ValueError(f"{path}: expected a training checkpoint, got one without {missing}; "
+                         "choose another --run-dir or drop --resume")
+    return state
+
+
+def _same_settings(saved: dict, now: dict) -> bool:
+    # a checkpoint written before the model's hash was kept is compared without it
+    if "model_sha256" not in saved:
+        now = {k: v for k, v in now.items() if k != "model_sha256"}
+    return saved == now
 
 
 def plot_training(episodes: list[dict], path: Path, window: int = 20) -> Path:
@@ -201,9 +229,11 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
     per_update = int(args.n_steps) * int(args.workers)
     venv = _vec_env(args, build)
     try:
+        if args.resume and not ckpt.exists():
+            warnings.warn(f"--resume: no checkpoint in {run}; starting a new run there", stacklevel=2)
         if args.resume and ckpt.exists():
-            state = json.loads(ckpt.read_text(encoding="utf-8"))
-            if state["settings"] != settings:
+            state = _read_checkpoint(ckpt)
+            if not _same_settings(state["settings"], settings):
                 raise ValueError(f"{run} holds a training run with other settings "
                                  f"{state['settings']} (requested {settings}); choose another "
                                  "--run-dir or drop --resume")

@@ -124,6 +124,35 @@ def test_sim_training_resumed_equals_uninterrupted(tmp_path, monkeypatch):
         train_sim(_sim_args(tmp_path, "full"), build=_fake_build)
 
 
+def test_resume_checks_the_models_content_and_the_checkpoint(tmp_path):
+    """Another model under the same path was resumed on (a policy half trained on each
+    ranker); a truncated checkpoint gave a raw JSONDecodeError, {} a KeyError."""
+    from train.rl import train_sim
+
+    model = tmp_path / "ranker.json"
+    model.write_text('{"a": 1}')
+    cut = _sim_args(tmp_path, "cut", model=model, stop_after_updates=1)
+    assert not train_sim(cut, build=_fake_build)["finished"]
+    ckpt = tmp_path / "cut" / "checkpoint.json"
+    good = ckpt.read_text()
+    assert len(json.loads(good)["settings"]["model_sha256"]) == 64
+    model.write_text('{"a": 2}')
+    with pytest.raises(ValueError, match="other settings"):
+        train_sim(_sim_args(tmp_path, "cut", model=model, resume=True), build=_fake_build)
+    for text, match in ((good[: len(good) // 2], "corrupt checkpoint"), ("{}", "without"),
+                        ("[1]", "without")):
+        ckpt.write_text(text)
+        with pytest.raises(ValueError, match=match):
+            train_sim(_sim_args(tmp_path, "cut", model=model, resume=True), build=_fake_build)
+    # a checkpoint from before the hash was kept is compared without it
+    old = json.loads(good)
+    del old["settings"]["model_sha256"]
+    ckpt.write_text(json.dumps(old))
+    assert train_sim(_sim_args(tmp_path, "cut", model=model, resume=True), build=_fake_build)["finished"]
+    with pytest.warns(UserWarning, match="no checkpoint"):
+        train_sim(_sim_args(tmp_path, "typo", resume=True, stop_after_updates=1), build=_fake_build)
+
+
 def test_warm_start_makes_the_greedy_policy_the_rankers_choice(tmp_path):
     import agents
     from train.rl import train_sim
