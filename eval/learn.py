@@ -110,6 +110,26 @@ def _eval_args(args: LearnArgs, model: Path | None, out: Path, workers: int = 1)
                     stall_limit=args.stall_limit, model=model, progress=args.progress)
 
 
+def _check_state(state, state_path: Path) -> None:
+    """The checkpoint's shape: a bad one raised AttributeError or TypeError, and a lost
+    model_file silently restarted learning from the start model."""
+    again = "delete the online/ folder to start the sequence again"
+    if not isinstance(state, dict):
+        raise ValueError(f"{state_path}: expected a JSON object, got {type(state).__name__}; {again}")
+    n = state.get("next_trial")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise ValueError(f"{state_path}: expected next_trial a non-negative integer, got {n!r}; {again}")
+    trials = state.get("trials")
+    if not isinstance(trials, list) or not all(isinstance(t, dict) for t in trials):
+        raise ValueError(f"{state_path}: expected trials a list of trial records; {again}")
+    model_file = state.get("model_file")
+    if n > 0 and not isinstance(model_file, str):
+        raise ValueError(f"{state_path}: {n} piles finished but no model_file to go on from; {again}")
+    if isinstance(model_file, str) and not Path(model_file).is_file():
+        raise ValueError(f"{state_path}: the model after the last finished pile, {model_file}, is "
+                         f"missing; {again}")
+
+
 def _load_state(online: Path, config: dict) -> dict:
     state_path = online / "state.json"
     if not state_path.exists():
@@ -119,6 +139,7 @@ def _load_state(online: Path, config: dict) -> dict:
     except json.JSONDecodeError as e:
         raise ValueError(f"{state_path}: corrupt checkpoint ({e}); delete the online/ folder "
                          "to start the sequence again") from None
+    _check_state(state, state_path)
     stored = dict(state.get("config") or {})
     if "start_model_sha256" not in stored:  # a checkpoint from before the hash: by path alone
         stored["start_model_sha256"] = config["start_model_sha256"]
@@ -176,6 +197,9 @@ def run_chain(args: LearnArgs, session_factory: Callable[[Any], Any] | None = No
     # two writes of the last pile leaves no pile out of it
     _write_trials(online / "trials.jsonl", state["trials"])
     total = int(args.trials) if stop_after is None else min(int(args.trials), int(stop_after))
+    if state["next_trial"] > int(args.trials):
+        raise ValueError(f"{online} holds {state['next_trial']} finished piles, more than --trials "
+                         f"{args.trials}; choose another --out or ask for at least as many")
     if state["next_trial"] >= total:
         return list(state["trials"])
 

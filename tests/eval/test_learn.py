@@ -101,3 +101,26 @@ def test_a_start_model_rewritten_in_place_does_not_resume_the_chain(tmp_path):
     shutil.copy(SHIPPED, start)  # another model at the same path
     with pytest.raises(ValueError, match="other settings"):
         run_chain(_args(tmp_path / "out", start_model=start), make_fake_session)
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda s: [], "a JSON object"),                                   # AttributeError before
+    (lambda s: {**s, "next_trial": "2"}, "next_trial a non-negative integer"),  # TypeError before
+    (lambda s: {**s, "trials": [1, 2]}, "a list of trial records"),
+    (lambda s: {**s, "model_file": None}, "no model_file"),           # restarted from the start model
+    (lambda s: {**s, "model_file": "/nonexistent/after-001.json"}, "is missing"),
+])
+def test_a_damaged_checkpoint_is_refused_by_name(tmp_path, edit, match):
+    run_chain(_args(tmp_path), make_fake_session, stop_after=2)
+    path = tmp_path / "online/state.json"
+    path.write_text(json.dumps(edit(json.loads(path.read_text()))))
+    with pytest.raises(ValueError, match=match):
+        run_chain(_args(tmp_path), make_fake_session)
+
+
+def test_fewer_trials_than_finished_piles_is_refused(tmp_path):
+    """--trials 2 after 3 finished piles returned all 3."""
+    run_chain(_args(tmp_path), make_fake_session, stop_after=3)
+    with pytest.raises(ValueError, match="3 finished piles, more than --trials 2"):
+        run_chain(_args(tmp_path, trials=2), make_fake_session)
+    assert len(run_chain(_args(tmp_path, trials=3), make_fake_session)) == 3
