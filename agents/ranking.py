@@ -44,7 +44,15 @@ def paper_ranking(
         of :data:`~pile_task.types.ACTIONS`, so the result is deterministic.
     """
     scores = np.asarray(scores, dtype=np.float64)
-    actionable = np.asarray(actionable, dtype=bool)
+    raw = np.asarray(actionable)
+    # np.asarray(..., bool) made NaN True and 2 True: only booleans or 0/1 say "actionable"
+    if raw.dtype != bool and not (raw.size == 0 or (np.issubdtype(raw.dtype, np.number)
+                                                    and np.all(np.isin(raw, (0, 1))))):
+        raise ValueError(f"expected actionable as booleans (or 0/1), got {raw.dtype} values {raw[:5]!r}")
+    actionable = raw.astype(bool)
+    for what, v in (("n_grasps", n_grasps), ("n_moves", n_moves)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise ValueError(f"expected {what} a non-negative integer, got {v!r}")
     if scores.ndim != 2 or scores.shape[1] != len(ACTIONS):
         raise ValueError(f"expected scores of shape (N, {len(ACTIONS)}), got {scores.shape}")
     if actionable.shape != (scores.shape[0],):

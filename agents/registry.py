@@ -138,6 +138,8 @@ def make(name: str, **kwargs) -> Agent:
     FileNotFoundError
         For ``svm``/``svm_online`` without a model file.
     """
+    if not isinstance(name, str):
+        raise ValueError(f"expected an agent name (str) among {available()}, got {name!r}")
     if name not in _FACTORIES and name in LAZY_MODULES:
         try:
             importlib.import_module(LAZY_MODULES[name])

@@ -90,12 +90,15 @@ def load_policy(path) -> dict:
             raise ValueError(f"{path}: layer {j} has shape {W.shape}/{b.shape}, expected (*, {n_in})")
         if not (np.isfinite(W).all() and np.isfinite(b).all()):
             raise ValueError(f"{path}: layer {j} has non-finite weights")
-        if L.get("act") not in _ACTIVATIONS:
+        if not isinstance(L.get("act"), str) or L.get("act") not in _ACTIVATIONS:
             raise ValueError(f"{path}: layer {j} has unknown activation {L.get('act')!r}")
         layers.append((W, b, L["act"]))
         n_in = W.shape[0]
     if not layers or n_in != k:
         raise ValueError(f"{path}: expected layers ending in {k} logits, got {n_in}")
+    proposer = doc.get("proposer_model")
+    if proposer is not None and not isinstance(proposer, str):
+        raise ValueError(f"{path}: expected proposer_model a model path or null, got {proposer!r}")
     doc["_layers"] = layers
     return doc
 

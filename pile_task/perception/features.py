@@ -97,8 +97,8 @@ def scene_points_from_depth(
     depth = check_depth(depth_m, allow_all_missing=True)
     K = check_K(K)
     T = check_cam2world(cam2world)
-    if int(stride) < 1:
-        raise ValueError(f"expected stride >= 1, got {stride}")
+    if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
+        raise ValueError(f"expected stride an integer >= 1, got {stride!r}")  # 1.5 was cut to 1
     stride = int(stride)
     H, W = depth.shape
     xr = (np.arange((W + stride - 1) // stride) * stride - K[0, 2]) / K[0, 0]
@@ -126,6 +126,13 @@ def _check_facets(facets) -> list:
             if a.shape != shape or not np.issubdtype(a.dtype, np.number) or not np.isfinite(a).all():
                 raise ValueError(f"expected facet {i} with a finite {name} of shape {shape}, got "
                                  f"shape {a.shape}")
+        # the area and the extent come from these points: all NaN crashed inside OpenCV, and
+        # one NaN row silently changed the area
+        p = np.asarray(f.points_world)
+        numeric = np.issubdtype(p.dtype, np.number)
+        if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0 or not numeric or not np.isfinite(p).all():
+            what = "non-finite values" if numeric and p.size and not np.isfinite(p).all() else f"shape {p.shape}"
+            raise ValueError(f"expected facet {i} with finite points_world of shape (M >= 1, 3), got {what}")
     return list(facets)
 
 

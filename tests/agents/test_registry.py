@@ -45,6 +45,11 @@ def test_seed_kwarg_reaches_random_agents():
     assert agents.make("all_random", seed=3).rank(c) == AllRandomAgent(seed=3).rank(c)
 
 
+def test_a_name_that_is_not_a_string_is_refused():
+    with pytest.raises(ValueError, match="expected an agent name"):
+        agents.make(["svm"])  # was TypeError: unhashable type
+
+
 def test_unknown_name_lists_the_known_ones():
     with pytest.raises(ValueError) as e:
         agents.make("genius")

@@ -57,6 +57,8 @@ def test_rank_puts_the_highest_logit_row_first(tmp_path):
     (lambda d: d.update(layers={"a": 1}), "expected a list of layers"),
     (lambda d: d["layers"].__setitem__(0, [1, 2]), "layer 0: expected an object"),
     (lambda d: d["layers"][0]["W"].__setitem__(0, [1.0]), "layer 0: expected numeric W"),
+    (lambda d: d["layers"][0].update(act=["tanh"]), "unknown activation"),  # was TypeError: unhashable
+    (lambda d: d.update(proposer_model=5), "proposer_model a model path"),  # failed later, in rank
 ])
 def test_bad_policy_files_are_refused(tmp_path, mutate, match):
     p = _policy(tmp_path / "p.json")

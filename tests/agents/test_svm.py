@@ -347,6 +347,16 @@ def test_paper_ranking_refuses_bad_input():
         paper_ranking(np.zeros((3, 4)), np.ones(3, bool), graspable=np.ones(2, bool))
     with pytest.raises(ValueError, match="dtype bool"):
         paper_ranking(np.zeros((3, 4)), np.ones(3, bool), graspable=np.ones(3))
+    # NaN and 2 became True through np.asarray(..., bool)
+    with pytest.raises(ValueError, match="actionable as booleans"):
+        paper_ranking(np.zeros((2, 4)), np.array([np.nan, 0.0]))
+    with pytest.raises(ValueError, match="actionable as booleans"):
+        paper_ranking(np.zeros((2, 4)), np.array([2, 0]))
+    assert paper_ranking(np.zeros((2, 4)), np.array([1, 0])) == paper_ranking(np.zeros((2, 4)),
+                                                                              np.array([True, False]))
+    for n in (-1, 1.5, True):  # -1 sliced silently, 1.5 a bare TypeError
+        with pytest.raises(ValueError, match="n_grasps a non-negative integer"):
+            paper_ranking(np.zeros((2, 4)), np.ones(2, bool), n_grasps=n)
 
 
 # --------------------------------------------------------------------------- agents

@@ -374,6 +374,16 @@ def test_features_refuse_facets_with_bad_geometry():
                 replace(f, lengths=np.zeros(3))):
         with pytest.raises(ValueError, match="expected facet 0 with a finite"):
             facet_features([bad], np.zeros((0, 3)), BASE, TABLE)
+    # all-NaN points crashed inside OpenCV; one NaN row or (M, 2) points passed silently
+    nan_row = f.points_world.copy()
+    nan_row[0] = np.nan
+    for bad, what in ((np.full_like(f.points_world, np.nan), "non-finite"), (nan_row, "non-finite"),
+                      (f.points_world[:, :2], "shape"), (np.zeros((0, 3)), "shape")):
+        with pytest.raises(ValueError, match=f"finite points_world of shape .* got {what}"):
+            facet_features([replace(f, points_world=bad)], np.zeros((0, 3)), BASE, TABLE)
+    for stride in (1.5, 0, True):  # 1.5 was cut to 1
+        with pytest.raises(ValueError, match="stride an integer"):
+            scene_points_from_depth(depth, K, T, stride=stride)
     with pytest.raises(ValueError, match="expected a list of Facet"):
         match_facets([1, 2], [3])
 
