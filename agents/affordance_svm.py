@@ -165,8 +165,15 @@ class AffordanceSVM(ClassifierMixin, BaseEstimator):
             raise ValueError(f"expected a finite learning_rate > 0, got {self.learning_rate!r}")
         if not (self.alpha == 0 or _positive_number(self.alpha)):
             raise ValueError(f"expected a finite alpha >= 0, got {self.alpha!r}")
-        if not (isinstance(self.online_epochs, int) and self.online_epochs >= 1):
+        if isinstance(self.online_epochs, bool) or not (isinstance(self.online_epochs, int) and self.online_epochs >= 1):
             raise ValueError(f"expected online_epochs >= 1, got {self.online_epochs!r}")
+        if isinstance(self.max_iter, bool) or not (isinstance(self.max_iter, int) and self.max_iter >= 1):
+            raise ValueError(f"expected max_iter an integer >= 1, got {self.max_iter!r}")
+        if not _positive_number(self.tol):
+            raise ValueError(f"expected a finite tol > 0, got {self.tol!r}")
+        if self.random_state is not None and (isinstance(self.random_state, bool)
+                                              or not isinstance(self.random_state, int)):
+            raise ValueError(f"expected random_state an integer or None, got {self.random_state!r}")
 
     def _validate_fitted_X(self, X) -> np.ndarray:
         # sklearn's validate_data would warn on every plain array, because

@@ -188,6 +188,8 @@ def load_model(
         if not isinstance(entry, dict):
             raise ValueError(f"model file {path} is corrupt: classifier {name!r} is not an object")
         coef[c] = _numbers(entry.get("coef"), (d,), f"{name} coef", path)
+        if isinstance(entry.get("intercept"), bool):  # True would read as 1.0
+            raise ValueError(f"model file {path}: expected a number for {name} intercept, got a boolean")
         intercept[c] = _numbers(entry.get("intercept"), (), f"{name} intercept", path)
         if entry.get("note"):
             notes[name] = str(entry["note"])
@@ -208,6 +210,9 @@ def load_model(
     if isinstance(n_updates, bool) or not isinstance(n_updates, int) or n_updates < 0:
         raise ValueError(f"model file {path}: expected n_updates to be a count >= 0, got {n_updates!r:.40}")
     model.n_updates_ = n_updates
-    model.training_summary_ = doc.get("training", {})
+    training = doc.get("training", {})
+    if not isinstance(training, dict):
+        raise ValueError(f"model file {path}: expected training to be an object, got {type(training).__name__}")
+    model.training_summary_ = training
     model.package_version_ = str(doc.get("package_version", "unknown"))
     return model

@@ -518,6 +518,12 @@ def test_model_file_refusals(fitted, tmp_path):
         (lambda d: d["params"].__setitem__("C", -1), "bad params"),
         (lambda d: d.update(n_updates="x"), "expected n_updates to be a count"),
         (lambda d: d.update(n_updates=-3), "expected n_updates to be a count"),
+        # accepted before: True read as 1.0, the rest kept until a fit failed inside sklearn
+        (lambda d: d["classifiers"]["pull"].__setitem__("intercept", True), "got a boolean"),
+        (lambda d: d["params"].__setitem__("max_iter", "abc"), "bad params.*max_iter"),
+        (lambda d: d["params"].__setitem__("tol", -1), "bad params.*tol"),
+        (lambda d: d["params"].__setitem__("random_state", "x"), "bad params.*random_state"),
+        (lambda d: d.update(training=[1]), "expected training to be an object"),
     ],
 )
 def test_model_file_content_refusals(fitted, tmp_path, edit, match):
