@@ -46,6 +46,10 @@ def check_K(K) -> np.ndarray:
         raise ValueError(f"expected a finite K, got {K.tolist()}")
     if K[0, 0] <= 0 or K[1, 1] <= 0:
         raise ValueError(f"expected positive focal lengths K[0,0], K[1,1], got {K[0, 0]}, {K[1, 1]}")
+    # (u - cx) / fx overflows for a focal length like 1e-300 px and failed deep in numpy's
+    # eigen-solver; no camera has a focal length under a micro-pixel
+    if K[0, 0] < 1e-6 or K[1, 1] < 1e-6:
+        raise ValueError(f"expected focal lengths of at least 1e-6 px, got {K[0, 0]}, {K[1, 1]}")
     # the back-projection uses fx, fy, cx, cy only: a skew or another last row would be
     # silently ignored
     if K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] != 1 or K[1, 0] != 0 or abs(K[0, 1]) > 1e-9 * K[0, 0]:

@@ -215,6 +215,7 @@ def test_segmentation_intermediates_and_support_plane():
         (dict(depth_m=np.full((480, 640), np.nan, np.float32)), "all missing"),
         (dict(K=np.eye(4)), r"\(3, 3\)"),
         (dict(K=np.array([[525, 0, np.nan], [0, 525, 240], [0, 0, 1.0]])), "finite K"),
+        (dict(K=np.array([[1e-300, 0, 320], [0, 1e-300, 240], [0, 0, 1.0]])), "at least 1e-6 px"),
         (dict(cam2world=np.eye(3)), r"\(4, 4\)"),
         (dict(cam2world=np.diag([2.0, 1, 1, 1])), "rigid"),
         (dict(cam2world=np.diag([1.0, 1, -1, 1])), "rigid"),
