@@ -159,6 +159,24 @@ def run_units(fn: Callable[..., Any], units: Sequence[tuple], *, workers: int = 
         yield from _run_pool(fn, units, int(workers))
 
 
+def _pool_unit(fn: Callable[..., Any], *unit) -> Any:
+    """``fn(*unit)`` in a pool worker. An exception that cannot make the trip back (one whose
+    ``__init__`` takes other arguments than it passes on fails to unpickle) broke the pool, so
+    the unit was taken for a dead worker, run three more times, and every unit still in the
+    pool was lost with it; it comes back as a RuntimeError with its text and traceback."""
+    import pickle
+    import traceback
+
+    try:
+        return fn(*unit)
+    except Exception as err:
+        try:
+            pickle.loads(pickle.dumps(err))
+        except Exception:
+            raise RuntimeError(f"{type(err).__name__}: {err}\n{traceback.format_exc()}") from None
+        raise
+
+
 def _run_pool(fn: Callable[..., Any], units: Sequence[tuple], workers: int
               ) -> Iterator[tuple[int, Any, BaseException | None]]:
     """The process pool. A worker that dies (killed, out of memory, a crash in the simulator)
@@ -173,7 +191,7 @@ def _run_pool(fn: Callable[..., Any], units: Sequence[tuple], workers: int
         again = []
         with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init,
                                     initargs=(counter,)) as pool:
-            futures = {pool.submit(fn, *units[i]): i for i in todo}
+            futures = {pool.submit(_pool_unit, fn, *units[i]): i for i in todo}
             try:
                 for fut in cf.as_completed(futures):
                     i = futures[fut]

@@ -26,10 +26,8 @@ workers; a finished unit is never run again after an interruption.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import json
 import math
-import multiprocessing
 import re
 import time
 from collections import Counter
@@ -247,18 +245,24 @@ class BenchRunner:
 
 
 # ---- workers -----------------------------------------------------------------------------
-_RUNNER: BenchRunner | None = None
+_RUNNER: tuple[str, BenchRunner] | None = None  # (settings, runner) of this process
 
 
-def _worker_init(args_dict: dict) -> None:
+def _bench_unit(args_json: str, group: str, g: int, obj: int, trial: int) -> dict:
+    """One trial, in whichever process :func:`eval.backends.run_units` runs it; each process
+    builds its env and planner once and keeps them for later units of the same settings."""
     global _RUNNER
-    args = GraspBenchArgs(**args_dict)
-    _RUNNER = BenchRunner(args)
+    if _RUNNER is None or _RUNNER[0] != args_json:
+        _close_runner()
+        _RUNNER = (args_json, BenchRunner(GraspBenchArgs(**json.loads(args_json))))
+    return _RUNNER[1].run(group, g, obj, trial)
 
 
-def _worker_run(unit: tuple) -> dict:
-    assert _RUNNER is not None
-    return _RUNNER.run(*unit)
+def _close_runner() -> None:
+    global _RUNNER
+    if _RUNNER is not None:
+        _RUNNER[1].close()
+        _RUNNER = None
 
 
 # ---- summary ---------------------------------------------------------------------------------
@@ -370,24 +374,28 @@ def main(args: GraspBenchArgs) -> dict:
 
         bar = tqdm(total=len(units), initial=len(units) - len(todo), desc="grasp bench", unit="trial",
                    disable=None)
-        if todo and args.workers == 1:
-            runner = BenchRunner(args)
-            try:
-                for unit in todo:
-                    write(runner.run(*unit))
-                    bar.update()
-            finally:
-                runner.close()
-        elif todo:
-            ctx = multiprocessing.get_context("spawn")
-            with cf.ProcessPoolExecutor(args.workers, mp_context=ctx, initializer=_worker_init,
-                                        initargs=(asdict(args),)) as pool:
-                # Written as they finish; the report orders them by unit.
-                futs = [pool.submit(_worker_run, u) for u in todo]
-                for fut in cf.as_completed(futs):
-                    write(fut.result())
-                    bar.update()
-        bar.close()
+        from .backends import run_units
+
+        # Written as they finish (the report orders them by unit); a failed unit is named
+        # after the others are written: one failure used to throw away every finished unit.
+        args_json = json.dumps({k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(args).items()},
+                               sort_keys=True)
+        failed = []
+        try:
+            for i, rec, err in run_units(_bench_unit, [(args_json, *u) for u in todo], workers=args.workers):
+                if err is not None:
+                    failed.append((todo[i], err))
+                    continue
+                write(rec)
+                bar.update()
+        finally:
+            _close_runner()
+            bar.close()
+        if failed:
+            (group, _, _, trial), err = failed[0]
+            raise RuntimeError(f"{len(failed)} grasp-bench unit(s) failed, the others are in {trials_path} "
+                               f"(run again to retry): first {group} trial {trial}: {type(err).__name__}: {err}"
+                               ) from err
     records = [done[(u[0], u[3])] for u in units]
     summary = summarize_bench(records, tuple(args.grasps))
     md = bench_markdown(summary, tuple(args.grasps))

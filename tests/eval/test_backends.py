@@ -78,6 +78,17 @@ def _always_die(i):
     os._exit(1)
 
 
+class _Unpicklable(Exception):
+    def __init__(self, a, b):  # passes one argument to Exception: unpickling calls (msg,)
+        super().__init__(f"odd {a} {b}")
+
+
+def _fail_oddly_on_one(x):
+    if x == 1:
+        raise _Unpicklable("x", "y")
+    return x
+
+
 def _fail_on_two(x):
     if x == 2:
         raise ValueError("two")
@@ -137,6 +148,15 @@ def test_run_units_yields_errors_without_stopping():
     assert [(i, r) for i, r, e in got if e is None] == [(0, 0), (1, 1), (3, 3)]
     (i, _, err), = [g for g in got if g[2] is not None]
     assert i == 2 and isinstance(err, ValueError)
+
+
+def test_an_exception_that_cannot_be_unpickled_fails_only_its_unit():
+    """It broke the pool: the unit was taken for a dead worker, run three more times, and
+    every other unit was lost with it."""
+    got = sorted(run_units(_fail_oddly_on_one, [(i,) for i in range(4)], workers=2))
+    assert [(i, r) for i, r, e in got if e is None] == [(0, 0), (2, 2), (3, 3)]
+    (i, _, err), = [g for g in got if g[2] is not None]
+    assert i == 1 and isinstance(err, RuntimeError) and "_Unpicklable: odd x y" in str(err)
 
 
 def test_check_backend_errors():

@@ -110,3 +110,30 @@ def test_a_stick_and_a_plate_are_grasped_in_two_of_three_seeded_poses(tmp_path):
     # other settings in the same folder are refused
     with pytest.raises(ValueError, match="other settings"):
         main(GraspBenchArgs(trials=3, seed=8, only=("stick", "plate"), out=str(out)))
+
+
+def test_a_failed_unit_keeps_the_others_and_is_named(tmp_path, monkeypatch):
+    """With a pool, one failed unit threw away every finished one (the executor's exit
+    waited for them, then the first error propagated); now the others are written and the
+    failed unit is named."""
+    import eval.grasp_bench as gb
+
+    class FakeRunner:
+        closed = 0
+
+        def __init__(self, args):
+            pass
+
+        def run(self, group, g, obj, trial):
+            if trial == 1:
+                raise RuntimeError("the arm fell off")
+            return {"group": group, "trial": trial, "object": obj, "status": "no_facet", "grasps": {}}
+
+        def close(self):
+            FakeRunner.closed += 1
+
+    monkeypatch.setattr(gb, "BenchRunner", FakeRunner)
+    with pytest.raises(RuntimeError, match=r"1 grasp-bench unit\(s\) failed.*block trial 1: RuntimeError: the arm fell off"):
+        main(GraspBenchArgs(trials=3, only=("block",), out=str(tmp_path)))
+    lines = [json.loads(line) for line in (tmp_path / "trials.jsonl").read_text().splitlines()]
+    assert sorted(r["trial"] for r in lines) == [0, 2] and FakeRunner.closed == 1
