@@ -72,7 +72,7 @@ def load_run(run: Path) -> tuple[dict, list[dict]]:
         raise ValueError(f"{trials_path}: no finished trial")
     seen = set()
     for n, t in enumerate(trials, 1):
-        _check_trial(t, f"{trials_path}: record {n}")
+        check_trial(t, f"{trials_path}: record {n}")
         if (t["agent"], t["seed"]) in seen:  # a second trial would replace the first
             raise ValueError(f"{trials_path}: record {n} repeats agent {t['agent']!r} on seed {t['seed']}")
         seen.add((t["agent"], t["seed"]))
@@ -84,7 +84,7 @@ def load_run(run: Path) -> tuple[dict, list[dict]]:
 _COUNTS = ("seed", "trial", "actions", "objects_in_bin", "grasp_attempts", "grasp_successes")
 
 
-def _check_trial(t, where: str) -> None:
+def check_trial(t, where: str) -> None:
     if not isinstance(t, dict):
         raise ValueError(f"{where}: expected a JSON object, got {type(t).__name__}")
     for k in ("agent", "cleared", *_COUNTS):

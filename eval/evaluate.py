@@ -208,6 +208,9 @@ def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
         raise ValueError(f"unknown agent(s) {unknown}; known agents: {', '.join(known)}")
     if isinstance(args.trials, bool) or int(args.trials) < 1:
         raise ValueError(f"expected --trials >= 1, got {args.trials}")
+    # pile seeds seed .. seed + trials - 1 go to numpy's seeding: checked here, not per unit
+    if isinstance(args.seed, bool) or not 0 <= int(args.seed) <= 2**32 - int(args.trials):
+        raise ValueError(f"expected --seed in [0, 2**32 - trials], got {args.seed}")
     if int(args.workers) < 1:
         raise ValueError(f"expected --workers >= 1, got {args.workers}")
     check_backend(args.backend, args.address)
@@ -280,13 +283,24 @@ def _check_resume_config(out: Path, args: EvalArgs) -> None:
     cfg_path = out / "config.json"
     want = args.result_config()
     if cfg_path.exists():
-        have = {**_LEGACY_RESULT_VALUES, **json.loads(cfg_path.read_text(encoding="utf-8"))}
+        try:
+            stored = json.loads(cfg_path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise ValueError(f"{cfg_path}: corrupt run config ({e}); choose another --out or delete "
+                             "that folder") from None
+        if not isinstance(stored, dict):
+            raise ValueError(f"{cfg_path}: expected a JSON object, got {type(stored).__name__}")
+        have = {**_LEGACY_RESULT_VALUES, **stored}
         diff = config_differences(have, want)
         if diff:
             raise ValueError(
                 f"{out} holds results of a run with other settings {diff} (stored, requested); "
                 "choose another --out or delete that folder")
         return
+    if (out / "trials.jsonl").exists() and (out / "trials.jsonl").stat().st_size > 0:
+        # trials without the settings they ran under: adopting them would mix runs
+        raise ValueError(f"{out} holds trials but no config.json, so their settings cannot be "
+                         "checked; choose another --out or delete that folder")
     out.mkdir(parents=True, exist_ok=True)
     tmp = cfg_path.with_name("config.json.tmp")
     tmp.write_text(json.dumps(want, indent=2) + "\n", encoding="utf-8")
@@ -299,9 +313,14 @@ def _read_done(trials_path: Path) -> dict[tuple[str, int], dict]:
         return done
     repair_jsonl(trials_path)
     for n, rec in enumerate(read_jsonl(trials_path), start=1):
-        if "agent" not in rec or "trial" not in rec:
+        if not isinstance(rec, dict) or "agent" not in rec or "trial" not in rec:
             raise ValueError(f"{trials_path}: record {n} has no agent or trial: {rec}")
-        key = (str(rec["agent"]), int(rec["trial"]))
+        from .compare import check_trial
+
+        check_trial(rec, f"{trials_path}: record {n}")  # a missing 'cleared' failed in the report
+        if isinstance(rec["trial"], bool) or not isinstance(rec["trial"], int):
+            raise ValueError(f"{trials_path}: record {n}: expected an integer trial, got {rec['trial']!r}")
+        key = (str(rec["agent"]), rec["trial"])
         if key in done:
             log.warning("%s: unit %s appears twice; keeping the first", trials_path, key)
             continue
@@ -389,8 +408,10 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
     if missing:
         raise ValueError(
             f"the {missing[0][0]!r} trials {sorted(t for _, t in missing)} are not in {trials_path}: "
-            f"record them with `pile operate --out {out} --seed {args.seed} --trials "
-            f"{args.trials}` (the same settings), then run this again")
+            f"record them with `pile operate --out {out} --seed {args.seed} --trials {args.trials} "
+            f"--objects {args.objects} --num-objects {args.num_objects} --layout {args.layout} "
+            f"--action-cap {args.action_cap} --stall-limit {args.stall_limit}` (the same "
+            "settings), then run this again")
     todo = _longest_first([u for u in units if u not in done], args, agent_factory)
     errors: list[tuple[tuple[str, int], BaseException]] = []
 

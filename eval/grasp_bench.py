@@ -138,6 +138,9 @@ def _check_args(args: GraspBenchArgs) -> None:
     lo, hi = args.r_range_m
     if not 0.0 < lo <= hi:
         raise ValueError(f"expected 0 < r_range_m[0] <= r_range_m[1], got {args.r_range_m}")
+    for what, v in (("seed", args.seed), ("object_seed", args.object_seed)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:  # numpy's seeding refuses them late
+            raise ValueError(f"expected {what} a non-negative integer, got {v!r}")
     if not 1 <= args.solver_iterations <= 255:
         raise ValueError(f"expected solver_iterations in [1, 255], got {args.solver_iterations}")
     primitive_config_from(args.set)
@@ -352,7 +355,13 @@ def main(args: GraspBenchArgs) -> dict:
     cfg["set"] = sorted(cfg["set"])
     cfg_path = out / "config.json"
     if cfg_path.exists():
-        old = {**_LEGACY_DEFAULTS, **json.loads(cfg_path.read_text())}
+        try:
+            stored = json.loads(cfg_path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise ValueError(f"{cfg_path}: corrupt bench config ({e}); use another --out") from None
+        if not isinstance(stored, dict):
+            raise ValueError(f"{cfg_path}: expected a JSON object, got {type(stored).__name__}")
+        old = {**_LEGACY_DEFAULTS, **stored}
         if old != cfg:
             raise ValueError(f"{out} holds a bench run with other settings ({old}); expected {cfg}: "
                              "use another --out")

@@ -19,7 +19,10 @@ interrupted run resumes without losing or duplicating scenes.
 
 from __future__ import annotations
 
+import json
+import os
 import time
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -56,6 +59,37 @@ class LabelArgs:
     """actionable = at least this share of the facet's pixels on one object"""
     depth_noise: bool = True
     progress: bool = True
+
+
+#: What a scene's labels depend on, beside its seed: a resumed file must keep them.
+_SETTINGS = ("objects", "num_objects", "layout", "max_facets", "disturb_share", "purity_min", "depth_noise")
+
+
+def settings_path(out: Path) -> Path:
+    """The settings file beside a dataset (``data.jsonl`` -> ``data.settings.json``)."""
+    return out.with_name(out.stem + ".settings.json")
+
+
+def _check_settings(out: Path, settings: dict, has_scenes: bool) -> None:
+    """Refuse to append scenes labelled under other settings to ``out`` (they were mixed in
+    silently before); a dataset from before the settings file adopts these, with a warning."""
+    path = settings_path(out)
+    if path.exists():
+        try:
+            stored = json.loads(path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise ValueError(f"{path}: corrupt settings file ({e})") from None
+        diff = {k: (stored.get(k), settings[k]) for k in settings if stored.get(k) != settings[k]}
+        if diff:
+            raise ValueError(f"{out} holds scenes labelled with other settings {diff} (stored, requested); "
+                             "choose another --out")
+        return
+    if has_scenes:
+        warnings.warn(f"{out} has no settings file ({path.name}): its scenes are taken to be labelled "
+                      f"with {settings}", stacklevel=3)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(settings, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
 
 
 def _make_session(args: dict):
@@ -153,6 +187,12 @@ def main(args: LabelArgs) -> dict:
     check_backend(args.backend, args.address)
     if not 0.0 <= args.purity_min <= 1.0:
         raise ValueError(f"expected purity_min in [0, 1], got {args.purity_min}")
+    if not 0.0 <= args.disturb_share <= 1.0:
+        raise ValueError(f"expected disturb_share in [0, 1], got {args.disturb_share}")
+    if isinstance(args.max_facets, bool) or not isinstance(args.max_facets, int) or args.max_facets < 1:
+        raise ValueError(f"expected max_facets >= 1, got {args.max_facets!r}")  # 0 wrote empty scenes
+    if isinstance(args.seed, bool) or not 0 <= int(args.seed) <= 2**32 - int(args.scenes):
+        raise ValueError(f"expected seed in [0, 2**32 - scenes], got {args.seed}")
     from pile_task.objects import load_object_set
 
     load_object_set(args.objects, seed=0, num_objects=args.num_objects)  # fail before any work
@@ -166,6 +206,7 @@ def main(args: LabelArgs) -> dict:
     t0 = time.perf_counter()
     n_tries = n_facets = 0
     with DatasetWriter(out, versions=versions) as writer:
+        _check_settings(out, {k: getattr(args, k) for k in _SETTINGS}, bool(writer.done_seeds()))
         todo = [args.seed + k for k in range(args.scenes) if args.seed + k not in writer.done_seeds()]
         bar = tqdm(total=len(todo), desc="label scenes", disable=not args.progress)
 

@@ -335,3 +335,24 @@ def test_a_model_file_rewritten_in_place_does_not_resume_the_run(tmp_path):
         cfg.pop(k)
     (out / "config.json").write_text(json.dumps(cfg))
     _run(out, agents="heuristic", trials=3, model=model)
+
+
+def test_a_folder_of_trials_without_its_config_is_not_adopted(tmp_path: Path) -> None:
+    """Trials whose settings were unknown were resumed under any settings (seed 5 over
+    piles 0-2), and config.json was rewritten to say so."""
+    main(_args(tmp_path, trials=2), session_factory=make_fake_session)
+    (tmp_path / "config.json").unlink()
+    with pytest.raises(ValueError, match="holds trials but no config.json"):
+        main(_args(tmp_path, trials=2, seed=5), session_factory=make_fake_session)
+    for text, match in (("{not json", "corrupt run config"), ("[1]", "a JSON object")):
+        (tmp_path / "config.json").write_text(text)
+        with pytest.raises(ValueError, match=match):
+            main(_args(tmp_path, trials=2), session_factory=make_fake_session)
+
+
+@pytest.mark.parametrize("seed", [-3, 2**32 - 1, True])
+def test_pile_seeds_out_of_range_are_refused_before_any_work(tmp_path: Path, seed) -> None:
+    """A negative seed failed unit by unit inside numpy (and rebuilt a session each time)."""
+    with pytest.raises(ValueError, match="--seed in"):
+        main(_args(tmp_path, trials=2, seed=seed), session_factory=make_fake_session)
+    assert not (tmp_path / "trials.jsonl").exists()

@@ -89,6 +89,11 @@ def test_bad_arguments_fail_before_any_work(tmp_path):
     for n in (0, 256):
         with pytest.raises(ValueError, match="solver_iterations"):
             main(GraspBenchArgs(solver_iterations=n, out=str(tmp_path)))
+    with pytest.raises(ValueError, match="seed a non-negative integer"):
+        main(GraspBenchArgs(seed=-1, out=str(tmp_path)))
+    (tmp_path / "config.json").write_text("{not json")
+    with pytest.raises(ValueError, match="corrupt bench config"):
+        main(GraspBenchArgs(trials=1, out=str(tmp_path)))
 
 
 @pytest.mark.slow

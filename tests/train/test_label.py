@@ -1,0 +1,45 @@
+"""pile label's checks before any work: values, and the settings a resumed file keeps."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pile_task.types import AFFORDANCES, N_FEATURES
+from train.dataset import DatasetWriter
+from train.label import LabelArgs, main, settings_path
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(max_facets=0), "max_facets >= 1"),     # wrote scenes without facets
+    (dict(max_facets=-1), "max_facets >= 1"),    # failed in numpy
+    (dict(seed=-1), "seed in"),                  # failed in numpy's seeding, scene by scene
+    (dict(disturb_share=1.5), "disturb_share"),
+    (dict(purity_min=-0.1), "purity_min"),
+    (dict(scenes=0), "scenes >= 1"),
+])
+def test_bad_values_are_refused_before_any_work(tmp_path, kw, match):
+    with pytest.raises(ValueError, match=match):
+        main(LabelArgs(out=tmp_path / "d.jsonl", progress=False, **kw))
+    assert not (tmp_path / "d.jsonl").exists()
+
+
+def _one_scene(path, seed=0):
+    rng = np.random.default_rng(0)
+    with DatasetWriter(path) as w:
+        w.write_scene(seed, [{"facet_index": 0, "features": rng.normal(size=N_FEATURES),
+                              "labels": dict.fromkeys(AFFORDANCES, 1), "outcomes": {}, "purity": 1.0}])
+
+
+def test_a_resumed_file_keeps_its_settings(tmp_path):
+    """Scenes labelled with another layout, facet count or threshold were appended silently."""
+    out = tmp_path / "d.jsonl"
+    _one_scene(out)
+    with pytest.warns(UserWarning, match="no settings file"):  # a file from before the settings file
+        assert main(LabelArgs(out=out, scenes=1, seed=0, progress=False))["scenes_labelled"] == 0
+    stored = json.loads(settings_path(out).read_text())
+    assert stored["layout"] == "paper" and stored["max_facets"] == 12
+    for kw in (dict(layout="far"), dict(max_facets=6), dict(purity_min=0.5), dict(depth_noise=False)):
+        with pytest.raises(ValueError, match="other settings"):
+            main(LabelArgs(out=out, scenes=1, seed=0, progress=False, **kw))
+    assert main(LabelArgs(out=out, scenes=1, seed=0, progress=False))["scenes_labelled"] == 0
