@@ -149,9 +149,13 @@ class EvalArgs:
 
 def config_differences(have: dict, want: dict) -> dict:
     """``{key: (stored, requested)}`` of the result settings that differ; a config written
-    before the file hashes were recorded is checked by path alone."""
+    before the file hashes were recorded is checked by path alone, one with them by content."""
+    # the same file content under another spelling of its path (relative, absolute) is the
+    # same model: the hash decides where both sides have one
+    same_content = {k for k in ("model", "policy")
+                    if have.get(f"{k}_sha256") is not None and have.get(f"{k}_sha256") == want.get(f"{k}_sha256")}
     return {k: (have.get(k), v) for k, v in want.items()
-            if have.get(k) != v and (k in have or not k.endswith("_sha256"))}
+            if have.get(k) != v and (k in have or not k.endswith("_sha256")) and k not in same_content}
 
 
 def file_sha256(path: str | os.PathLike | None) -> str | None:

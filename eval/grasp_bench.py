@@ -363,7 +363,8 @@ def main(args: GraspBenchArgs) -> dict:
             raise ValueError(f"{cfg_path}: expected a JSON object, got {type(stored).__name__}")
         old = {**_LEGACY_DEFAULTS, **stored}
         if old != cfg:
-            raise ValueError(f"{out} holds a bench run with other settings ({old}); expected {cfg}: "
+            diff = {k: (old.get(k), cfg.get(k)) for k in sorted(set(old) | set(cfg)) if old.get(k) != cfg.get(k)}
+            raise ValueError(f"{out} holds a bench run with other settings {diff} (stored, requested): "
                              "use another --out")
     else:
         cfg_path.write_text(json.dumps(cfg, indent=1, sort_keys=True))

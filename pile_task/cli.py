@@ -322,10 +322,10 @@ def render_result(result: Any, cmd: Command | None = None) -> str:
         return ""
     if isinstance(result, str):
         return result
+    if cmd is not None and cmd.render:  # a command's own renderer says more than its markdown
+        return str(_resolve(cmd.render)(result))
     if isinstance(result, dict) and isinstance(result.get("markdown"), str):
         return result["markdown"]
-    if cmd is not None and cmd.render:
-        return str(_resolve(cmd.render)(result))
     return json.dumps(result, indent=2, default=str)
 
 

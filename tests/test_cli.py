@@ -87,6 +87,10 @@ def test_register_command_and_render(monkeypatch) -> None:
     assert cli.render_result({"markdown": "# t", "x": 1}) == "# t"
     assert '"x": 1' in cli.render_result({"x": 1})
     assert cli.render_result(None) == ""
+    # a command's renderer wins over the result's markdown (the grasp bench's time and path)
+    gb = cli.COMMANDS["grasp-bench"]
+    res = {"markdown": "| t |", "wall_s": 12.0, "paths": {"markdown": "out/grasp_bench.md"}}
+    assert cli.render_result(res, gb) == "| t |\n\n(12 s; out/grasp_bench.md)"
 
 
 def test_main_runs_a_registered_command(monkeypatch, capsys) -> None:

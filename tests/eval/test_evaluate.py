@@ -327,6 +327,10 @@ def test_a_model_file_rewritten_in_place_does_not_resume_the_run(tmp_path):
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["model_sha256"] and cfg["policy_sha256"] is None
     _run(out, agents="heuristic", trials=2, model=model)  # the same file: resumes
+    twin = tmp_path / "elsewhere" / "m.json"  # the same content under another path: resumes too
+    twin.parent.mkdir()
+    shutil.copy(model, twin)
+    _run(out, agents="heuristic", trials=2, model=twin)
     shutil.copy(DEFAULT_MODEL_PATH.with_name("svm_weak4.json"), model)  # retrained into the same path
     with pytest.raises(ValueError, match="model_sha256"):
         _run(out, agents="heuristic", trials=3, model=model)
