@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .logs import read_jsonl
+from .logs import read_json_object, read_jsonl
 from .paired import agent_intervals, paired_markdown, paired_table, repeated_failures
 
 __all__ = ["CompareArgs", "main", "load_run", "with_repeats", "paired_report"]
@@ -58,12 +58,7 @@ def load_run(run: Path) -> tuple[dict, list[dict]]:
     if not cfg_path.is_file() or not trials_path.is_file():
         raise FileNotFoundError(
             f"expected a finished run folder with config.json and trials.jsonl, got {run}")
-    try:
-        config = json.loads(cfg_path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{cfg_path}: corrupt config ({e})") from None
-    if not isinstance(config, dict):
-        raise ValueError(f"{cfg_path}: expected a JSON object, got {type(config).__name__}")
+    config = read_json_object(cfg_path, "config")
     cap = config.get("action_cap", 50)
     if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
         raise ValueError(f"{cfg_path}: expected action_cap a positive integer, got {cap!r}")

@@ -38,7 +38,7 @@ from typing import Any
 from .compare import paired_report, with_repeats
 from .backends import cached_session, check_backend, close_cached_session, run_units
 from .episode import EpisodeConfig, TrialResult, run_episode
-from .logs import AttemptLog, JsonlWriter, dumps_record, read_jsonl, repair_jsonl
+from .logs import AttemptLog, JsonlWriter, dumps_record, read_json_object, read_jsonl, repair_jsonl
 from .report import plot_fig6, plot_fig7, summary_markdown, write_summary, write_table3
 from .stats import summarize
 
@@ -287,13 +287,7 @@ def _check_resume_config(out: Path, args: EvalArgs) -> None:
     cfg_path = out / "config.json"
     want = args.result_config()
     if cfg_path.exists():
-        try:
-            stored = json.loads(cfg_path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise ValueError(f"{cfg_path}: corrupt run config ({e}); choose another --out or delete "
-                             "that folder") from None
-        if not isinstance(stored, dict):
-            raise ValueError(f"{cfg_path}: expected a JSON object, got {type(stored).__name__}")
+        stored = read_json_object(cfg_path, "run config", "choose another --out or delete that folder")
         have = {**_LEGACY_RESULT_VALUES, **stored}
         diff = config_differences(have, want)
         if diff:

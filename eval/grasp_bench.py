@@ -355,13 +355,9 @@ def main(args: GraspBenchArgs) -> dict:
     cfg["set"] = sorted(cfg["set"])
     cfg_path = out / "config.json"
     if cfg_path.exists():
-        try:
-            stored = json.loads(cfg_path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise ValueError(f"{cfg_path}: corrupt bench config ({e}); use another --out") from None
-        if not isinstance(stored, dict):
-            raise ValueError(f"{cfg_path}: expected a JSON object, got {type(stored).__name__}")
-        old = {**_LEGACY_DEFAULTS, **stored}
+        from eval.logs import read_json_object
+
+        old = {**_LEGACY_DEFAULTS, **read_json_object(cfg_path, "bench config", "use another --out")}
         if old != cfg:
             diff = {k: (old.get(k), cfg.get(k)) for k in sorted(set(old) | set(cfg)) if old.get(k) != cfg.get(k)}
             raise ValueError(f"{out} holds a bench run with other settings {diff} (stored, requested): "

@@ -110,12 +110,13 @@ def _eval_args(args: LearnArgs, model: Path | None, out: Path, workers: int = 1)
                     stall_limit=args.stall_limit, model=model, progress=args.progress)
 
 
-def _check_state(state, state_path: Path) -> None:
+_START_AGAIN = "delete the online/ folder to start the sequence again"
+
+
+def _check_state(state: dict, state_path: Path) -> None:
     """The checkpoint's shape: a bad one raised AttributeError or TypeError, and a lost
     model_file silently restarted learning from the start model."""
-    again = "delete the online/ folder to start the sequence again"
-    if not isinstance(state, dict):
-        raise ValueError(f"{state_path}: expected a JSON object, got {type(state).__name__}; {again}")
+    again = _START_AGAIN
     n = state.get("next_trial")
     if isinstance(n, bool) or not isinstance(n, int) or n < 0:
         raise ValueError(f"{state_path}: expected next_trial a non-negative integer, got {n!r}; {again}")
@@ -134,11 +135,9 @@ def _load_state(online: Path, config: dict) -> dict:
     state_path = online / "state.json"
     if not state_path.exists():
         return {"config": config, "next_trial": 0, "trials": [], "model_file": None}
-    try:
-        state = json.loads(state_path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{state_path}: corrupt checkpoint ({e}); delete the online/ folder "
-                         "to start the sequence again") from None
+    from .logs import read_json_object
+
+    state = read_json_object(state_path, "checkpoint", _START_AGAIN)
     _check_state(state, state_path)
     stored = dict(state.get("config") or {})
     if "start_model_sha256" not in stored:  # a checkpoint from before the hash: by path alone

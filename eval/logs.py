@@ -61,6 +61,20 @@ def dumps_record(record: dict) -> str:
     return json.dumps(to_jsonable(record), separators=(",", ":"), allow_nan=False)
 
 
+def read_json_object(path: str | os.PathLike, what: str, hint: str = "") -> dict:
+    """A JSON object from ``path``; a corrupt file or another JSON value is a ValueError
+    naming the file and ``what`` it should hold (``hint``: what the user can do)."""
+    path = Path(path)
+    tail = f"; {hint}" if hint else ""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: corrupt {what} ({e}){tail}") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: expected a JSON object ({what}), got {type(doc).__name__}{tail}")
+    return doc
+
+
 def _parse_line(text: str) -> dict:
     rec = json.loads(text)
     if not isinstance(rec, dict):

@@ -75,10 +75,9 @@ def _check_settings(out: Path, settings: dict, has_scenes: bool) -> None:
     silently before); a dataset from before the settings file adopts these, with a warning."""
     path = settings_path(out)
     if path.exists():
-        try:
-            stored = json.loads(path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise ValueError(f"{path}: corrupt settings file ({e})") from None
+        from eval.logs import read_json_object
+
+        stored = read_json_object(path, "settings file")
         diff = {k: (stored.get(k), settings[k]) for k in settings if stored.get(k) != settings[k]}
         if diff:
             raise ValueError(f"{out} holds scenes labelled with other settings {diff} (stored, requested); "

@@ -166,15 +166,14 @@ def _settings(args: TrainRLArgs) -> dict:
 
 
 def _read_checkpoint(path: Path) -> dict:
-    try:
-        state = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path}: corrupt checkpoint ({e}); choose another --run-dir or drop --resume") from None
+    from eval.logs import read_json_object
+
+    hint = "choose another --run-dir or drop --resume"
+    state = read_json_object(path, "checkpoint", hint)
     missing = [k for k in ("settings", "num_timesteps", "updates", "envs", "rng", "episodes_logged")
-               if not isinstance(state, dict) or k not in state]
+               if k not in state]
     if missing:
-        raise ValueError(f"{path}: expected a training checkpoint, got one without {missing}; "
-                         "choose another --run-dir or drop --resume")
+        raise ValueError(f"{path}: expected a training checkpoint, got one without {missing}; {hint}")
     return state
 
 

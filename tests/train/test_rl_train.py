@@ -140,7 +140,7 @@ def test_resume_checks_the_models_content_and_the_checkpoint(tmp_path):
     with pytest.raises(ValueError, match="other settings"):
         train_sim(_sim_args(tmp_path, "cut", model=model, resume=True), build=_fake_build)
     for text, match in ((good[: len(good) // 2], "corrupt checkpoint"), ("{}", "without"),
-                        ("[1]", "without")):
+                        ("[1]", "a JSON object")):
         ckpt.write_text(text)
         with pytest.raises(ValueError, match=match):
             train_sim(_sim_args(tmp_path, "cut", model=model, resume=True), build=_fake_build)
