@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .compare import paired_report, with_repeats
+from .compare import check_trial, paired_report, with_repeats
 from .backends import cached_session, check_backend, close_cached_session, run_units
 from .episode import EpisodeConfig, TrialResult, run_episode
 from .logs import AttemptLog, JsonlWriter, dumps_record, read_json_object, read_jsonl, repair_jsonl
@@ -313,12 +313,8 @@ def _read_done(trials_path: Path) -> dict[tuple[str, int], dict]:
     for n, rec in enumerate(read_jsonl(trials_path), start=1):
         if not isinstance(rec, dict) or "agent" not in rec or "trial" not in rec:
             raise ValueError(f"{trials_path}: record {n} has no agent or trial: {rec}")
-        from .compare import check_trial
-
         check_trial(rec, f"{trials_path}: record {n}")  # a missing 'cleared' failed in the report
-        if isinstance(rec["trial"], bool) or not isinstance(rec["trial"], int):
-            raise ValueError(f"{trials_path}: record {n}: expected an integer trial, got {rec['trial']!r}")
-        key = (str(rec["agent"]), rec["trial"])
+        key = (rec["agent"], rec["trial"])
         if key in done:
             log.warning("%s: unit %s appears twice; keeping the first", trials_path, key)
             continue
