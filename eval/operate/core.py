@@ -252,6 +252,10 @@ class OperatorSession:
             backup = path.with_name(path.name + ".resume")
             if not backup.exists() and path.exists():
                 os.replace(path, backup)
+            elif backup.exists():
+                # a replay cut short (a crash, a second stop) wrote part of the backup again:
+                # start the log over, or the next replay appends the same steps a second time
+                path.unlink(missing_ok=True)
             replay = []
             if backup.exists():
                 replay = [(int(r["facet_index"]), str(r["action"])) for r in read_jsonl(backup)
@@ -342,7 +346,7 @@ class OperatorSession:
             if int(frame_id) != int(cands.frame_id):
                 raise StaleFrame(f"expected a choice on frame {cands.frame_id}, got frame {frame_id}")
             if action not in ACTIONS:
-                raise OperateError(f"expected an action in {list(ACTIONS)}, got {action!r}")
+                raise OperateError(f"expected an action in {list(ACTIONS)}, got {action!r:.60}")
             if isinstance(facet_index, bool) or not 0 <= int(facet_index) < len(cands):
                 raise OperateError(f"expected a facet index in [0, {len(cands)}), got {facet_index!r}")
             st.agent.waiting.clear()

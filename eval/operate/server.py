@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from fastapi import Depends, FastAPI, HTTPException, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 from pydantic import BaseModel, ConfigDict
 
@@ -109,17 +110,29 @@ class Pick(BaseModel):
 class Labels(BaseModel):
     """Body of ``POST /api/labels``."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)  # "1", true and 1.0 were saved as 1
     frame_id: int
     labels: dict[str, dict[str, int | None]]
 
 
-def create_app(session: Any, token: str | None = None):
-    """The FastAPI app over an :class:`OperatorSession` or a :class:`LabelSession`."""
+def create_app(session: Any, token: str | None = None, close_on_shutdown: bool = False):
+    """The FastAPI app over an :class:`OperatorSession` or a :class:`LabelSession`;
+    ``close_on_shutdown``: close the session when the server shuts down."""
+    import contextlib
+
     from .labelling import LabelSession
 
+    @contextlib.asynccontextmanager
+    async def lifespan(app):  # noqa: ANN001
+        yield
+        # On SIGTERM uvicorn shuts down, then raises the signal again: the process ends
+        # there, and a ``finally`` after ``server.run()`` never runs.
+        if close_on_shutdown:
+            session.close()
+
     labelling = isinstance(session, LabelSession)
-    app = FastAPI(title="pile operate", docs_url=None, redoc_url=None, openapi_url=None)
+    app = FastAPI(title="pile operate", docs_url=None, redoc_url=None, openapi_url=None,
+                  lifespan=lifespan)
 
     def authorised(request: Request) -> None:
         if token is None:
@@ -127,6 +140,14 @@ def create_app(session: Any, token: str | None = None):
         got = request.query_params.get("token") or request.headers.get("x-pile-token") or ""
         if not secrets.compare_digest(got, token):
             raise HTTPException(403, "expected the session token (?token=... in the URL)")
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(request, exc):  # noqa: ANN001
+        # FastAPI's own answer echoes each bad input back: a NaN in the body made that answer
+        # itself fail (500), and a 20 MB string came back whole. Where and what, no input.
+        detail = [{"loc": list(e.get("loc", ())), "msg": str(e.get("msg", ""))[:200]}
+                  for e in exc.errors()[:20]]
+        return JSONResponse({"detail": detail}, status_code=422)
 
     @app.exception_handler(StaleFrame)
     async def _stale(request, exc):  # noqa: ANN001
@@ -196,7 +217,7 @@ def main(args: OperateArgs, session_factory=None) -> dict:
 
     token = check_host(args.host, args.allow_remote)
     session = make_session(args, session_factory)
-    app = create_app(session, token)
+    app = create_app(session, token, close_on_shutdown=True)
     config = uvicorn.Config(app, host=args.host, port=int(args.port), log_level="warning")
     server = uvicorn.Server(config)
     url = f"http://{args.host}:{args.port}/" + (f"?token={token}" if token else "")

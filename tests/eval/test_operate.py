@@ -78,6 +78,18 @@ def test_bad_requests_get_a_4xx_and_change_nothing(client, tmp_path, body, code,
     assert again["row"] is None  # no attempt was made
 
 
+def test_nan_and_huge_bodies_get_a_short_4xx(client):
+    """A NaN or 1e400 in a body made FastAPI's 422 answer itself fail (500: out of range
+    float values are not JSON compliant); a 20 MB action came back whole in the answer."""
+    st = _start(client)
+    for raw in ('{"frame_id": %d, "facet": NaN, "action": "push"}', '{"frame_id": %d, "facet": 1e400, "action": "push"}'):
+        r = client.post("/api/act", content=raw % st["frame_id"], headers={"content-type": "application/json"})
+        assert r.status_code == 422 and "facet" in r.text, r.text
+    r = client.post("/api/act", json={"frame_id": st["frame_id"], "facet": 0, "action": "k" * 1_000_000})
+    assert r.status_code == 400 and len(r.content) < 500
+    assert client.get("/api/state").json()["status"] == "waiting"
+
+
 def test_a_stale_frame_is_refused_with_409(client):
     st = _start(client)
     r = client.post("/api/act", json={"frame_id": st["frame_id"] - 1, "facet": 0, "action": "push"})
@@ -109,6 +121,46 @@ def test_an_interrupted_trial_resumes_by_replaying_its_log(tmp_path):
     assert strip(again) == strip(first)
     assert st2["row"]["actions"] == 2
     assert not (tmp_path / "op/attempts/human-000.jsonl.resume").exists()
+    s2.close()
+
+
+def test_a_replay_cut_short_does_not_log_its_steps_twice(tmp_path):
+    """A crash while replaying an interrupted trial left part of the log written again; the
+    next start appended the replay to it, and the trial came back with an extra action."""
+    s = _session(tmp_path)
+    s.start()
+    st = s.wait_ready()
+    for _ in range(3):
+        s.act(st["frame_id"], len(st["facets"]) - 1, "pull")
+        st = s.wait_ready()
+    first = [r for r in read_jsonl(tmp_path / "op/attempts/human-000.jsonl") if r["kind"] == "attempt"]
+    s.close()
+
+    class CrashOnSecond(FakeSession):
+        calls = 0
+
+        def execute(self, i, a):
+            CrashOnSecond.calls += 1
+            if CrashOnSecond.calls == 2:
+                raise RuntimeError("PhysX exploded during the replay")
+            return super().execute(i, a)
+
+    sessions = []
+
+    def factory(cfg):
+        sessions.append(CrashOnSecond(num_objects=3) if not sessions else FakeSession(num_objects=3))
+        return sessions[-1]
+
+    s2 = OperatorSession(OperateConfig(out=tmp_path / "op", seed=5, trials=2, num_objects=3, action_cap=6),
+                         factory)
+    s2.start()
+    assert s2.wait_ready()["status"] == "error"
+    s2.start()  # a fresh simulator replays the trial again
+    st2 = s2.wait_ready()
+    assert st2["status"] == "waiting" and st2["row"]["actions"] == 3
+    again = [r for r in read_jsonl(tmp_path / "op/attempts/human-000.jsonl") if r["kind"] == "attempt"]
+    strip = lambda rs: [{k: v for k, v in r.items() if k != "wall_s"} for r in rs]  # noqa: E731
+    assert strip(again) == strip(first)
     s2.close()
 
 
@@ -207,6 +259,9 @@ def test_label_a_real_frame_into_the_dataset_format(tmp_path):
         assert bad.status_code == 400
         stale = c.post("/api/labels", json={"frame_id": st["frame_id"] + 1, "labels": {}})
         assert stale.status_code == 409
+        for loose in ("1", True, 1.0):  # were saved as 1
+            r = c.post("/api/labels", json={"frame_id": st["frame_id"], "labels": {"0": {"push": loose}}})
+            assert r.status_code == 422, (loose, r.text)
         r = c.post("/api/labels", json={"frame_id": st["frame_id"], "labels": {
             "0": {"actionable": 1, "push": 0, "pull": 0, "grasp_p": 1, "grasp_s": 0}}})
         assert r.status_code == 200 and r.json()["state"]["status"] == "finished"
@@ -252,3 +307,55 @@ def test_operated_trials_sit_beside_pile_eval_agents_in_one_run_folder(tmp_path)
     assert list(summary) == ["heuristic", "human"] and summary["human"]["n_trials"] == 2
     assert "## human" in (out / "table3.md").read_text()
     assert any(r["a"] == "heuristic" and r["b"] == "human" for r in summary["heuristic"]["paired"])
+
+
+def test_sigterm_closes_the_session(tmp_path):
+    """uvicorn re-raises SIGTERM after its shutdown, so the close after server.run() never
+    ran: the simulator and the dataset writer were left to the process's end."""
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    marker = tmp_path / "closed"
+    script = f"""
+import sys
+sys.path.insert(0, {str(Path(__file__).resolve().parents[2])!r})
+from pathlib import Path
+from eval.operate.server import OperateArgs, main
+from eval.session import FakeSession
+
+class Marking(FakeSession):
+    def close(self):
+        Path({str(marker)!r}).write_text("closed")
+
+def factory(cfg=None):
+    return Marking(num_objects=3)
+
+main(OperateArgs(out=Path({str(tmp_path / 'op')!r}), trials=1, num_objects=3, port={port}),
+     session_factory=factory)
+"""
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                    break
+            except OSError:
+                time.sleep(0.2)
+        import urllib.request
+
+        urllib.request.urlopen(urllib.request.Request(f"http://127.0.0.1:{port}/api/start", method="POST"),
+                               timeout=30).read()  # a session exists to be closed
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert marker.read_text() == "closed", proc.stdout.read().decode()[-2000:]
