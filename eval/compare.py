@@ -76,7 +76,8 @@ def load_run(run: Path) -> tuple[dict, list[dict]]:
 
 #: Integer fields of a trial record (a NaN or null there would drop the pile from one table
 #: and not the other, or crash inside the statistics).
-_COUNTS = ("seed", "trial", "actions", "objects_in_bin", "grasp_attempts", "grasp_successes")
+_COUNTS = ("seed", "trial", "actions", "objects_in_bin", "objects_total", "grasp_attempts",
+           "grasp_successes")
 
 
 def check_trial(t, where: str) -> None:
@@ -93,6 +94,9 @@ def check_trial(t, where: str) -> None:
         v = t[k]
         if isinstance(v, bool) or not isinstance(v, int) or v < 0:
             raise ValueError(f"{where}: expected {k} a non-negative integer, got {v!r}")
+    if t["objects_in_bin"] > t["objects_total"]:  # printed as a declutter rate of 400 %
+        raise ValueError(f"{where}: expected objects_in_bin <= objects_total, got "
+                         f"{t['objects_in_bin']} > {t['objects_total']}")
     if t["grasp_successes"] > t["grasp_attempts"]:
         raise ValueError(f"{where}: expected grasp_successes <= grasp_attempts, got "
                          f"{t['grasp_successes']} > {t['grasp_attempts']}")

@@ -55,10 +55,13 @@ def _object_names(run_dir: Path) -> list[str] | None:
 def grasp_breakdown(attempts: list[dict], object_names: list[str] | None = None) -> dict:
     """Per agent: the figures of the module docstring, from attempt records."""
     out: dict = {}
-    for r in attempts:
+    for n, r in enumerate(attempts, 1):
         if r.get("kind", "attempt") != "attempt" or r.get("action") not in GRASPS:
             continue
-        o = r["outcome"]
+        o = r.get("outcome")
+        if not isinstance(o, dict) or not isinstance(o.get("status"), str) or not isinstance(r.get("agent"), str):
+            raise ValueError(f"attempt record {n}: expected an agent and an outcome with a status, got "
+                             f"agent {r.get('agent')!r}, outcome {o!r:.120}")
         a = out.setdefault(r["agent"], dict(attempts=0, in_zone=0, pf_in_zone=0, executed=0, successes=0,
                                             failures=Counter(), deviations=[], objects=defaultdict(lambda: [0, 0])))
         a["attempts"] += 1
@@ -68,8 +71,11 @@ def grasp_breakdown(attempts: list[dict], object_names: list[str] | None = None)
             a["pf_in_zone"] += pf
         if not pf:
             a["executed"] += 1
-            a["deviations"].append(float(o.get("launch_deviation_deg", 0.0)))
-            t = int(o.get("target", -1))
+            # logs from before the deviation was recorded have none: unknown, not 0 degrees
+            if isinstance(o.get("launch_deviation_deg"), (int, float)):
+                a["deviations"].append(float(o["launch_deviation_deg"]))
+            t = o.get("target")
+            t = int(t) if isinstance(t, int) and not isinstance(t, bool) else -1
             name = (object_names[t] if object_names and 0 <= t < len(object_names) else str(t)) if t >= 0 else "none"
             a["objects"][name][0] += 1
             a["objects"][name][1] += o["status"] == "success"
@@ -103,7 +109,7 @@ def breakdown_markdown(b: dict) -> str:
         lines.append(f"| {name} | {a['attempts']} | {a['pf_in_zone']}/{a['in_zone']} ({_f(a['pf_in_zone_pct'])} %) | "
                      f"{a['successes']}/{a['executed']} ({_f(a['executed_success_pct'])} %) | "
                      f"{a['successes']}/{a['attempts']} ({_f(a['attempted_success_pct'])} %) | "
-                     f"{_f(a['deviated_share_pct'])} % | {kinds} |")
+                     f"{_f(a['deviated_share_pct']) + (' %' if a['deviated_share_pct'] is not None else '')} | {kinds} |")
     objs = sorted({k for a in b.values() for k in a["objects"]})
     if objs:
         lines += ["", "Executed grasps that put the target in the bin, by target object:", "",

@@ -33,6 +33,11 @@ def load_frames(folder: Path) -> list[tuple[str, np.ndarray, np.ndarray, np.ndar
            or not np.isfinite(p[k])}
     if bad:
         raise ValueError(f"{params_path}: expected finite numbers, got {bad}")
+    if p["fx"] <= 0 or p["fy"] <= 0:
+        raise ValueError(f"{params_path}: expected positive focal lengths, got fx {p['fx']}, fy {p['fy']}")
+    # the intrinsics hold for one image size: a frame of another size (a resized copy) gave a
+    # wrong cloud without a word (a support 0.42 m away instead of 0.70 m)
+    size = tuple(p.get(k) for k in ("img_width", "img_height"))
     K = np.array([[p["fx"], 0.0, p["x_offset"]], [0.0, p["fy"], p["y_offset"]], [0.0, 0.0, 1.0]], dtype=float)
     out = []
     for dp in sorted(folder.glob("*-depth.png")):
@@ -41,6 +46,9 @@ def load_frames(folder: Path) -> list[tuple[str, np.ndarray, np.ndarray, np.ndar
         bgr = cv2.imread(str(folder / f"{name}-color.png"), cv2.IMREAD_COLOR)
         if depth is None or depth.dtype != np.uint16 or depth.ndim != 2:
             raise ValueError(f"{dp}: expected a uint16 depth PNG in millimetres")
+        if None not in size and (depth.shape[1], depth.shape[0]) != size:
+            raise ValueError(f"{dp}: expected a {size[0]} x {size[1]} frame (camera_params.json), got "
+                             f"{depth.shape[1]} x {depth.shape[0]}")
         if bgr is None or bgr.shape[:2] != depth.shape:
             raise ValueError(f"{folder / (name + '-color.png')}: expected a colour image of the depth's size")
         out.append((name, depth.astype(np.float32) / 1000.0, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), K))

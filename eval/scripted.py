@@ -345,6 +345,10 @@ def force_plot(log, config, path: str | Path, title: str = "") -> Path:
     return path
 
 
+def _num(v: float | None, digits: int) -> str:
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
 def _markdown(rows: list[dict], trials: int) -> str:
     lines = ["| scene | action | success | planning failure | execution failure | no facet | "
              "median displacement (cm) | median toward robot (cm) | median peak force (N) | target |",
@@ -353,7 +357,7 @@ def _markdown(rows: list[dict], trials: int) -> str:
         lines.append(
             f"| {r['scene']} | {r['action']} | {r['success']}/{r['n']} ({100 * r['rate']:.0f} %) | "
             f"{r['planning_failure']} | {r['execution_failure']} | {r['no_facet']} | "
-            f"{r['median_disp_cm']:.1f} | {r['median_toward_cm']:.1f} | {r['median_peak_n']:.0f} | "
+            f"{_num(r['median_disp_cm'], 1)} | {_num(r['median_toward_cm'], 1)} | {_num(r['median_peak_n'], 0)} | "
             f"{r['target']} |")
     return "\n".join(lines)
 
@@ -392,12 +396,18 @@ def main(args: ScriptedArgs) -> dict:
                                 runner.ctx.last_motion_log, runner.ctx.primitive_config, args.plot,
                                 f"grasp-S of the 8x5x5 cm block (trial {i}: {rec['status']})"))
                     st = [r["status"] for r in recs]
-                    med = lambda key: float(np.median([r.get(key, 0.0) for r in recs]))  # noqa: E731
+                    # over the trials that moved the arm: a trial without a facet or a plan
+                    # has no displacement or force, and counted as 0 it pulled the medians down
+                    ran = [r for r in recs if r["status"] in ("success", "execution_failure")]
+
+                    def med(key):
+                        vals = [r[key] for r in ran if r.get(key) is not None]
+                        return float(np.median(vals)) if vals else None
                     row = dict(scene=scene, action=action, n=len(recs), success=st.count("success"),
                                planning_failure=st.count("planning_failure"),
                                execution_failure=st.count("execution_failure"), no_facet=st.count("no_facet"),
-                               median_disp_cm=100 * med("displacement_m"),
-                               median_toward_cm=100 * med("toward_robot_m"),
+                               median_disp_cm=None if med("displacement_m") is None else 100 * med("displacement_m"),
+                               median_toward_cm=None if med("toward_robot_m") is None else 100 * med("toward_robot_m"),
                                median_peak_n=med("peak_force_n"), target=TARGETS.get((scene, action), "(report)"))
                     row["rate"] = row["success"] / row["n"]
                     rows.append(row)

@@ -87,7 +87,7 @@ def soak_pile(args: SoakArgs, seed: int) -> dict:
     env = _env(args)
     u = env.unwrapped
     t0 = time.perf_counter()
-    rec: dict[str, Any] = {"seed": int(seed), "objects": str(args.objects)}
+    rec: dict[str, Any] = {"seed": int(seed), **_settings(args)}
     try:
         env.reset(seed=int(seed), options=dict(reconfigure=True))
     except PileExplodedError as err:
@@ -148,6 +148,16 @@ def _markdown(s: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _settings(args: SoakArgs) -> dict:
+    """What a pile depends on beside its seed; a record is reused only under the same."""
+    return {"objects": str(args.objects), "num_objects": args.num_objects, "layout": str(args.layout)}
+
+
+def _same_settings(rec: dict, want: dict) -> bool:
+    # a record from before num_objects and layout were written matches nothing: rerun
+    return all(k in rec and rec[k] == v for k, v in want.items()) if "layout" in rec else False
+
+
 def main(args: SoakArgs) -> dict:
     """Soak (or resume) the piles; write ``piles.jsonl``, ``soak.md``, ``soak.json``."""
     if isinstance(args.piles, bool) or int(args.piles) < 1:
@@ -155,6 +165,8 @@ def main(args: SoakArgs) -> dict:
     if int(args.workers) < 1:
         raise ValueError(f"expected --workers >= 1, got {args.workers}")
     check_backend(args.backend, args.address)
+    if isinstance(args.seed, bool) or not 0 <= int(args.seed) <= 2**32 - int(args.piles):
+        raise ValueError(f"expected --seed in [0, 2**32 - piles], got {args.seed}")  # was a "blow-up"
     from pile_task.objects import load_object_set
 
     load_object_set(args.objects, seed=0, num_objects=args.num_objects)  # fail before any work
@@ -163,11 +175,15 @@ def main(args: SoakArgs) -> dict:
     slug = "".join(c if c.isalnum() or c in "-_" else "_" for c in Path(str(args.objects)).name)
     path = out / f"piles-{slug}.jsonl"
     done: dict[int, dict] = {}
+    others: list[dict] = []  # piles of other settings in the same file: kept, never reused
+    want = _settings(args)
     if path.exists():
         repair_jsonl(path)
         for r in read_jsonl(path):
-            if r.get("objects") == str(args.objects):
+            if _same_settings(r, want):
                 done[int(r["seed"])] = r
+            else:
+                others.append(r)
     seeds = [int(args.seed) + k for k in range(int(args.piles))]
     todo = [s for s in seeds if s not in done]
     from tqdm.auto import tqdm
@@ -195,7 +211,9 @@ def main(args: SoakArgs) -> dict:
     rows = [done[s] for s in seeds]
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w", encoding="utf-8") as f:
-        for r in sorted(done.values(), key=lambda r: (r["objects"], r["seed"])):
+        for r in sorted(others + list(done.values()),
+                        key=lambda r: (str(r.get("objects")), str(r.get("layout")), str(r.get("num_objects")),
+                                       int(r["seed"]))):
             f.write(dumps_record(r) + "\n")
     os.replace(tmp, path)
     s = _summary(rows, args)

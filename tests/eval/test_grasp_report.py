@@ -41,6 +41,22 @@ def test_breakdown_shares_kinds_and_objects():
     assert "| heuristic | 1/1 | - | - |" in md and "| svm | - | 1/1 | 0/1 |" in md
 
 
+def test_missing_deviations_are_unknown_and_bad_records_are_named():
+    """Logs from before the deviation was recorded printed "0 %" deviated; a missing outcome
+    or a null target raised a bare KeyError or TypeError."""
+    old = [{k: v for k, v in r.items()} for r in RECORDS]
+    for r in old:
+        if "outcome" in r:
+            r["outcome"] = {k: v for k, v in r["outcome"].items() if k != "launch_deviation_deg"}
+    assert grasp_breakdown(old)["svm"]["deviated_share_pct"] is None
+    null_target = _att("svm", "grasp_s", "success", True, None)
+    assert grasp_breakdown([null_target])["svm"]["objects"] == {"none": {"executed": 1, "successes": 1}}
+    for bad in ({"kind": "attempt", "agent": "svm", "action": "grasp_s"},
+                {**_att("svm", "grasp_s", "success", True), "agent": None}):
+        with pytest.raises(ValueError, match="attempt record 1: expected an agent and an outcome"):
+            grasp_breakdown([bad])
+
+
 def test_main_reads_a_run_folder_and_refuses_others(tmp_path):
     with pytest.raises(FileNotFoundError, match="attempts"):
         main(GraspReportArgs(tmp_path))

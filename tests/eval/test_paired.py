@@ -18,7 +18,7 @@ from eval.paired import (
 
 def _trial(agent, seed, actions=10, cleared=True, in_bin=10, g_att=4, g_ok=2, trial=None):
     return {"agent": agent, "seed": seed, "trial": seed if trial is None else trial,
-            "actions": actions, "cleared": cleared, "objects_in_bin": in_bin,
+            "actions": actions, "cleared": cleared, "objects_in_bin": in_bin, "objects_total": 10,
             "grasp_attempts": g_att, "grasp_successes": g_ok}
 
 
@@ -186,6 +186,7 @@ def test_compare_refuses_a_trial_without_grasp_counts(tmp_path):
     ("seed", "x", "seed a non-negative integer"),
     ("cleared", "false", "cleared true or false"),                 # counted as cleared
     ("grasp_successes", 9, "grasp_successes <= grasp_attempts"),
+    ("objects_in_bin", 40, "objects_in_bin <= objects_total"),      # a declutter rate of 400 %
     ("agent", "", "an agent name"),
 ])
 def test_compare_refuses_bad_values_in_a_trial(tmp_path, field, value, match):

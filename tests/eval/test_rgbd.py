@@ -33,8 +33,18 @@ def test_a_good_folder_loads(tmp_path):
     (json.dumps({**GOOD, "fx": "600"}), "expected finite numbers"),
     (json.dumps({**GOOD, "fy": None}), "expected finite numbers"),
     (json.dumps({k: v for k, v in GOOD.items() if k != "y_offset"}), r"missing \['y_offset'\]"),
+    (json.dumps({**GOOD, "fx": 0.0}), "positive focal lengths"),
 ])
 def test_bad_camera_parameters_are_refused(tmp_path, params, match):
     with pytest.raises(ValueError, match=match) as e:
         load_frames(_folder(tmp_path, params))
     assert "camera_params.json" in str(e.value)
+
+
+def test_a_frame_of_another_size_than_the_intrinsics_is_refused(tmp_path):
+    """A resized copy of a 640 x 480 frame kept its intrinsics and gave a wrong cloud."""
+    folder = _folder(tmp_path, json.dumps({**GOOD, "img_width": 16, "img_height": 16}))
+    with pytest.raises(ValueError, match="expected a 16 x 16 frame .* got 8 x 8"):
+        load_frames(folder)
+    (tmp_path / "camera_params.json").write_text(json.dumps({**GOOD, "img_width": 8, "img_height": 8}))
+    assert len(load_frames(folder)) == 1

@@ -86,3 +86,31 @@ def test_push_moves_the_leaning_slab(scripted_pull_and_push):
         assert float(np.dot(n[:2], -np.asarray(t["start_xyz"][:2]))) > 0
         assert t["start_r_m"] < LEAN_X_M
     assert sum(t["status"] == "success" for t in trials) >= 2, [t.get("reason") for t in trials]
+
+
+def test_medians_count_only_the_trials_that_moved_the_arm(monkeypatch):
+    """Trials without a facet (or a plan) counted as 0 cm and 0 N in the medians: 2 such
+    trials and one push of 10 cm printed a median displacement of 0.0 cm."""
+    import eval.scripted as sc
+
+    class StubRunner:
+        def __init__(self, scene, k, args):
+            self.ctx = None
+
+        def run(self, action, i, record_video=False):
+            if i < 2:
+                return {"status": "no_facet", "action": action}
+            return {"status": "success", "action": action, "displacement_m": 0.10,
+                    "toward_robot_m": 0.02, "peak_force_n": 30.0}
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(sc, "SceneRunner", StubRunner)
+    res = main(ScriptedArgs(scenes=("leaning",), trials=3, plot=None))
+    row = res["rows"][0]
+    assert row["median_disp_cm"] == pytest.approx(10.0) and row["median_peak_n"] == 30.0
+    monkeypatch.setattr(StubRunner, "run", lambda self, action, i, record_video=False:
+                        {"status": "no_facet", "action": action})
+    res = main(ScriptedArgs(scenes=("leaning",), trials=2, plot=None))
+    assert res["rows"][0]["median_disp_cm"] is None and "| - | - | - |" in res["markdown"]

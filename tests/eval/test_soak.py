@@ -22,6 +22,14 @@ def test_settle_soak_counts_and_resumes(tmp_path):
     res2 = soak(SoakArgs(piles=4, seed=40, num_objects=4, out=tmp_path, progress=False))
     assert res2["piles"] == 4  # three resumed, one new
     assert (tmp_path / "piles-paper10.jsonl").read_text().splitlines()[:3] == lines
+    # other settings in the same folder: not reused (a 2-object pile's figures were printed
+    # for 10 objects), and the file keeps the piles of both (the rewrite dropped the others)
+    before = (tmp_path / "piles-paper10.jsonl").read_text().splitlines()
+    res3 = soak(SoakArgs(piles=1, seed=40, num_objects=3, out=tmp_path, progress=False))
+    assert res3["piles"] == 1
+    after = [json.loads(x) for x in (tmp_path / "piles-paper10.jsonl").read_text().splitlines()]
+    assert len(after) == 5 and sorted(r["num_objects"] for r in after) == [3, 4, 4, 4, 4]
+    assert [json.dumps(r) for r in after if r["num_objects"] == 4] == [json.dumps(json.loads(x)) for x in before]
 
 
 def test_soak_refuses_bad_arguments(tmp_path):
@@ -29,6 +37,8 @@ def test_soak_refuses_bad_arguments(tmp_path):
         soak(SoakArgs(piles=0, out=tmp_path))
     with pytest.raises(FileNotFoundError):
         soak(SoakArgs(piles=1, objects=str(tmp_path / "no-such-folder"), out=tmp_path))
+    with pytest.raises(ValueError, match="--seed in"):  # was counted as a blow-up
+        soak(SoakArgs(piles=1, seed=-1, out=tmp_path))
 
 
 @pytest.mark.slow
