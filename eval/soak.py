@@ -155,7 +155,7 @@ def _settings(args: SoakArgs) -> dict:
 
 def _same_settings(rec: dict, want: dict) -> bool:
     # a record from before num_objects and layout were written matches nothing: rerun
-    return all(k in rec and rec[k] == v for k, v in want.items()) if "layout" in rec else False
+    return all(k in rec and rec[k] == v for k, v in want.items())
 
 
 def main(args: SoakArgs) -> dict:

@@ -158,10 +158,11 @@ def _settings(args: TrainRLArgs) -> dict:
            for k in _RESULT_FIELDS}
     # the model's content, not only its path: another model under the same name would leave
     # a policy half trained on each ranker
-    if args.model is not None and Path(args.model).is_file():
-        import hashlib
+    from eval.evaluate import file_sha256
 
-        out["model_sha256"] = hashlib.sha256(Path(args.model).read_bytes()).hexdigest()
+    sha = file_sha256(args.model)
+    if sha is not None:
+        out["model_sha256"] = sha
     return out
 
 

@@ -55,14 +55,7 @@ class PileBuilding:
         if pl.settle_rule != "table":
             # Still misplaced after every round: lay it down where it can be grasped, so the
             # pile is always clearable (a bounded number of tries; never loops forever).
-            for _ in range(3):
-                misplaced = self._misplaced()
-                if not misplaced:
-                    break
-                for i in misplaced:
-                    self._lay_down_safely(i, rng)
-                    self.pile_fallbacks += 1
-                self.settle_steps += self._settle(max_s=3.0)
+            self._lay_down_while(self._misplaced, 3, rng, settle_s=3.0)
         if not self._at_rest():
             # A ball or a can may still roll when the rounds are spent (3 piles in 1000 of
             # paper10, pile soak): give it time, then stop what still creeps (PhysX has no
@@ -80,16 +73,23 @@ class PileBuilding:
             # A steady state of the contact solver can survive the stop (mesh pile 139 of the
             # soak before the reach rim: an L of two boxes crept at 9 mm/s on a box, the cone
             # beside it kept turning): lay down what still moves, on a free spot of its own.
-            for _ in range(2):
-                moving = self._moving()
-                if not moving:
-                    break
-                for i in moving:
-                    self._lay_down_safely(i, rng)
-                    self.pile_fallbacks += 1
+            self._lay_down_while(self._moving, 2, rng)
         self._check_sane()
         self._initial_positions = self.object_positions()
         self.start_beyond_line = self.objects_beyond_line()
+
+    def _lay_down_while(self, find, rounds: int, rng, settle_s: float | None = None) -> None:
+        """Up to ``rounds`` times: lay down every object ``find()`` names (a fallback
+        placement each), then settle ``settle_s`` if given; stops once it names none."""
+        for _ in range(rounds):
+            found = find()
+            if not found:
+                break
+            for i in found:
+                self._lay_down_safely(i, rng)
+                self.pile_fallbacks += 1
+            if settle_s is not None:
+                self.settle_steps += self._settle(max_s=settle_s)
 
     def _misplaced(self) -> list[int]:
         """In-play objects whose settled position the pile layout forbids (to drop again)."""
