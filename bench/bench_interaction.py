@@ -40,6 +40,8 @@ class BenchArgs:
     profile: bool = False
     #: PhysX position iterations per substep (the env's default 20; see the README)
     solver_iterations: int = 20
+    #: PhysX contact offset of every shape, m (the env's default 0.02)
+    contact_offset_m: float = 0.02
     #: print where the PhysX time goes: per action kind and primitive phase, the substeps,
     #: their time and how many objects PhysX kept awake
     phases: bool = False
@@ -104,6 +106,8 @@ def main(args: BenchArgs) -> dict:
 
     # (older code has no such option; its default is 20)
     kw = {} if args.solver_iterations == 20 else dict(solver_position_iterations=args.solver_iterations)
+    if args.contact_offset_m != 0.02:
+        kw["contact_offset_m"] = args.contact_offset_m
     s = SimSession(SessionConfig(objects=args.objects, depth_noise=True, **kw))
     u = s.u
     tm = _Timers()

@@ -147,8 +147,10 @@ def main(args: CompareArgs) -> dict:
     cap = caps.pop()
     # The same seed is the same pile only for the same objects and layout, and the same
     # protocol only for the same stall rule (keys an older config lacks are not compared).
-    for key in ("objects", "num_objects", "layout", "stall_limit"):
-        values = {str(r): c[key] for r, c, _ in loaded if key in c}
+    for key in ("objects", "num_objects", "layout", "stall_limit", "contact_offset_m"):
+        # (runs made before the contact offset was a setting ran at ManiSkill's 0.02 m)
+        values = {str(r): c.get(key, 0.02) if key == "contact_offset_m" else c[key]
+                  for r, c, _ in loaded if key in c or key == "contact_offset_m"}
         if len({json.dumps(v) for v in values.values()}) > 1:
             raise ValueError(f"expected runs with one {key}, got {values}: the same seed would "
                              "not be the same pile or protocol")

@@ -58,12 +58,13 @@ RECORDED_AGENTS: tuple[str, ...] = ("human",)
 
 #: EvalArgs fields that change results; a resumed run must match them.
 _RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "layout", "action_cap",
-                                   "stall_limit", "model", "policy")
+                                   "stall_limit", "model", "policy", "contact_offset_m")
 
 #: Values of result fields missing from a config.json written before the field existed:
 #: runs made before pile layouts placed their piles as the "far" layout does now, and runs
-#: made before ``policy`` existed used the shipped RL policy.
-_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None}
+#: made before ``policy`` existed used the shipped RL policy, and runs made before
+#: ``contact_offset_m`` existed ManiSkill's 0.02 m.
+_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None, "contact_offset_m": 0.02}
 
 
 @dataclass
@@ -87,6 +88,10 @@ class EvalArgs:
         Pile layout (``pile_task.envs.layout.PILE_LAYOUTS``: "paper", the default, starts
         every object inside the graspable zone; "straddle" a fifth beyond the line; "far"
         the placement of runs made before layouts existed).
+    contact_offset_m : float
+        PhysX contact offset of every shape, m (``PileClear-v1``'s ``contact_offset_m``;
+        default 0.02, which every committed result used; at 0.01 an interaction is about
+        1.3x faster, but the heuristic's figures move: README, "Interactions").
     workers : int
         Worker processes (>= 1); 1 runs every unit in this process. With ``backend="ray"``
         and no ``address``: the CPUs of the local Ray cluster started for the run.
@@ -120,6 +125,7 @@ class EvalArgs:
     objects: str = "paper10"
     num_objects: int | None = None
     layout: str = "paper"
+    contact_offset_m: float = 0.02
     workers: int = 1
     backend: str = "process"
     address: str | None = None
@@ -223,6 +229,12 @@ def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
     from pile_task.envs.layout import pile_layout
 
     pile_layout(args.layout)  # an unknown name fails here, listing the known ones
+    co = args.contact_offset_m
+    if isinstance(co, bool) or not isinstance(co, (int, float)) or not 0.0 < co <= 0.1:
+        raise ValueError(f"expected --contact-offset-m in (0, 0.1] m, got {co!r}")
+    if co != 0.02 and any(a in RECORDED_AGENTS for a in names):
+        raise ValueError(f"expected the default --contact-offset-m 0.02 with recorded agents "
+                         f"({', '.join(RECORDED_AGENTS)}): pile operate records at the default, got {co!r}")
     EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)  # checks both
     if args.model is not None and not Path(args.model).is_file():
         raise FileNotFoundError(f"model file not found: {args.model}")
@@ -252,7 +264,7 @@ def run_unit(args: EvalArgs, agent_name: str, trial: int,
     session = (cached_session(session_factory, args, _session_key(args, session_factory)) if reuse
                else session_factory(args))
     try:
-        _check_session_layout(session, args.layout)
+        _check_session_layout(session, args.layout, args.contact_offset_m)
         agent = agent_factory(agent_name, args)
         with AttemptLog(path) as alog:
             result: TrialResult = run_episode(
@@ -272,15 +284,22 @@ def run_unit(args: EvalArgs, agent_name: str, trial: int,
 def _session_key(args: EvalArgs, factory: Callable[[EvalArgs], Any]) -> tuple:
     # What a session factory may read from the args (see interaction.make_session).
     return (getattr(factory, "__module__", ""), getattr(factory, "__qualname__", repr(factory)),
-            str(args.objects), args.num_objects, str(args.layout), bool(args.video), str(args.out))
+            str(args.objects), args.num_objects, str(args.layout), float(args.contact_offset_m),
+            bool(args.video), str(args.out))
 
 
-def _check_session_layout(session: Any, layout: str) -> None:
-    # A session factory that ignores args.layout would label results with the wrong layout.
-    pl = getattr(getattr(session, "u", None), "pile_layout", None)
+def _check_session_layout(session: Any, layout: str, contact_offset_m: float = 0.02) -> None:
+    # A session factory that ignores args.layout (or the contact offset) would label results
+    # with settings they were not made with.
+    u = getattr(session, "u", None)
+    pl = getattr(u, "pile_layout", None)
     if pl is not None and pl.name != layout:
         raise ValueError(f"expected the session's env to place piles with layout {layout!r}, "
                          f"got {pl.name!r}: the session factory does not pass args.layout on")
+    co = getattr(u, "contact_offset_m", None)
+    if co is not None and abs(float(co) - float(contact_offset_m)) > 1e-12:
+        raise ValueError(f"expected the session's env with contact offset {contact_offset_m!r} m, got {co!r} m: "
+                         "the session factory does not pass args.contact_offset_m on")
 
 
 def _check_resume_config(out: Path, args: EvalArgs) -> None:

@@ -78,6 +78,8 @@ class GraspBenchArgs:
     #: PhysX position iterations per substep (the env's default 20; fewer are cheaper and
     #: let grasps slip: a study of the solver, not a setting for results)
     solver_iterations: int = 20
+    #: PhysX contact offset of every shape, m (the env's default 0.02; a study, as above)
+    contact_offset_m: float = 0.02
 
 
 def primitive_config_from(overrides: tuple[str, ...]):
@@ -143,6 +145,8 @@ def _check_args(args: GraspBenchArgs) -> None:
             raise ValueError(f"expected {what} a non-negative integer, got {v!r}")
     if not 1 <= args.solver_iterations <= 255:
         raise ValueError(f"expected solver_iterations in [1, 255], got {args.solver_iterations}")
+    if not (isinstance(args.contact_offset_m, (int, float)) and 0.0 < args.contact_offset_m <= 0.1):
+        raise ValueError(f"expected contact_offset_m in (0, 0.1] m, got {args.contact_offset_m!r}")
     primitive_config_from(args.set)
 
 
@@ -160,6 +164,7 @@ class BenchRunner:
                             object_seed=args.object_seed, depth_noise=args.depth_noise,
                             control_mode="pd_joint_pos",
                             solver_position_iterations=args.solver_iterations,
+                            contact_offset_m=float(args.contact_offset_m),
                             render_mode="rgb_array" if args.video else None)
         self.recorder = None
         if args.video:
@@ -322,7 +327,7 @@ def bench_markdown(summary: dict, grasps: tuple[str, ...]) -> str:
 
 
 #: Settings added after the first bench runs, with the value those runs had.
-_LEGACY_DEFAULTS = {"set": [], "solver_iterations": 20}
+_LEGACY_DEFAULTS = {"set": [], "solver_iterations": 20, "contact_offset_m": 0.02}
 
 
 def _read_done(path: Path) -> list[dict]:
@@ -410,6 +415,8 @@ def main(args: GraspBenchArgs) -> dict:
               f"{args.r_range_m[0]:.2f}-{args.r_range_m[1]:.2f} m")
     if args.solver_iterations != 20:
         header += f", PhysX position iterations {args.solver_iterations} (the env's default: 20)"
+    if args.contact_offset_m != 0.02:
+        header += f", PhysX contact offset {1e3 * args.contact_offset_m:g} mm (the env's default: 20 mm)"
     (out / "grasp_bench.md").write_text(header + "\n\n" + md + "\n")
     (out / "grasp_bench.json").write_text(json.dumps(dict(config=cfg, summary=summary), indent=1))
     return dict(summary=summary, markdown=header + "\n\n" + md, records=records,

@@ -38,6 +38,13 @@ ANGULAR_DAMPING = 1.0
 #: 10, plates 0/10 and sticks 2/10 (README, "Interactions").
 SOLVER_POSITION_ITERATIONS = 20
 
+#: PhysX contact offset of every collision shape, m (ManiSkill's default): shapes closer than
+#: the sum of their offsets get contact points before they touch. A smaller offset builds
+#: fewer contacts and splits the pile into more sleeping islands (at 10 mm an interaction is
+#: 1.3x faster), but the figures move: the heuristic needs 5.6 fewer actions a pile, the svm
+#: the same, and at 5 mm pushes end on the force limit (README, "Interactions").
+CONTACT_OFFSET_M = 0.02
+
 
 drop_lazy_spec(ENV_ID)  # the light spec of pile_task.registration gives way to the real one
 
@@ -68,7 +75,8 @@ class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
     ``camera_eye`` / ``camera_target`` (metres, world frame), ``layout`` (a pile layout
     name: "paper", "straddle", "far"), ``solver_position_iterations`` (PhysX TGS position
     iterations per substep, default 20: fewer are cheaper but let grasps slip, see
-    :data:`SOLVER_POSITION_ITERATIONS`). Reset option ``objects_in_play``: drop only these
+    :data:`SOLVER_POSITION_ITERATIONS`), ``contact_offset_m`` (PhysX contact offset of every
+    shape, default 0.02 m, :data:`CONTACT_OFFSET_M`). Reset option ``objects_in_play``: drop only these
     object indices.
 
     The graspable zone (the paper's white line): the annulus around the robot base where a
@@ -87,7 +95,8 @@ class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
                  camera_eye: tuple[float, float, float] | None = None,
                  camera_target: tuple[float, float, float] | None = None,
                  settle_max_s: float = 2.0, layout: str = "paper",
-                 solver_position_iterations: int = SOLVER_POSITION_ITERATIONS, **kwargs):
+                 solver_position_iterations: int = SOLVER_POSITION_ITERATIONS,
+                 contact_offset_m: float = CONTACT_OFFSET_M, **kwargs):
         if num_objects is not None and (not isinstance(num_objects, (int, np.integer)) or num_objects < 1):
             raise ValueError(f"expected num_objects to be a positive int or None, got {num_objects!r}")
         if not isinstance(objects, (str, Path)):
@@ -108,6 +117,10 @@ class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
             "solver_position_iterations", solver_position_iterations, 1)
         if self.solver_position_iterations > 255:  # PhysX's own limit
             raise ValueError(f"expected solver_position_iterations <= 255, got {solver_position_iterations!r}")
+        self.contact_offset_m = finite_number("contact_offset_m (m)", contact_offset_m)
+        # above the rest offset (0), and no wider than the hand's smallest links are thick
+        if not 0.0 < self.contact_offset_m <= 0.1:
+            raise ValueError(f"expected contact_offset_m in (0, 0.1] m, got {contact_offset_m!r}")
         cell = CellLayout()
         self.layout = CellLayout(
             camera_eye_m=tuple(camera_eye) if camera_eye is not None else cell.camera_eye_m,
@@ -163,6 +176,7 @@ class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
         return SimConfig(sim_freq=100, control_freq=20,
                          scene_config=SceneConfig(solver_position_iterations=self.solver_position_iterations,
                                                   solver_velocity_iterations=1,
+                                                  contact_offset=self.contact_offset_m,
                                                   enable_enhanced_determinism=True))
 
     @property

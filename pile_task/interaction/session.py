@@ -40,6 +40,8 @@ class SessionConfig:
     #: PhysX position iterations per substep (``PileClear-v1``'s ``solver_position_iterations``;
     #: fewer are cheaper, but grasps slip)
     solver_position_iterations: int = 20
+    #: PhysX contact offset of every shape, m (``PileClear-v1``'s ``contact_offset_m``)
+    contact_offset_m: float = 0.02
     #: render one video frame every this many control steps (CPU rendering is slow)
     video_every: int = 4
     primitive_config: PrimitiveConfig = field(default_factory=PrimitiveConfig)
@@ -68,6 +70,7 @@ class SimSession:
                            num_objects=config.num_objects, object_seed=config.object_seed,
                            depth_noise=config.depth_noise, layout=config.layout,
                            solver_position_iterations=config.solver_position_iterations,
+                           contact_offset_m=config.contact_offset_m,
                            render_mode="rgb_array" if config.video_dir else None)
         try:
             if own and config.video_dir:
@@ -207,7 +210,7 @@ class SimSession:
 
 def make_session(args) -> SimSession:
     """Session factory for ``eval.evaluate`` (reads ``objects``, ``num_objects``, ``layout``,
-    ``video``, ``out``)."""
+    ``contact_offset_m``, ``video``, ``out``)."""
     video_dir = None
     if getattr(args, "video", False):
         from pathlib import Path
@@ -215,4 +218,5 @@ def make_session(args) -> SimSession:
         video_dir = str(Path(args.out) / "videos")
     return SimSession(SessionConfig(objects=str(args.objects), num_objects=args.num_objects,
                                     layout=str(getattr(args, "layout", "paper")),
+                                    contact_offset_m=float(getattr(args, "contact_offset_m", 0.02)),
                                     video_dir=video_dir))

@@ -232,6 +232,40 @@ def test_session_with_another_layout_is_refused(tmp_path: Path) -> None:
                  make_agent)
 
 
+class _OtherOffsetEnv:
+    class pile_layout:  # noqa: N801
+        name = "paper"
+
+    contact_offset_m = 0.02
+
+
+def make_session_ignoring_offset(args: EvalArgs):
+    sess = make_fake_session(args)
+    sess.u = _OtherOffsetEnv()
+    return sess
+
+
+def test_contact_offset_is_a_result_setting(reference, tmp_path: Path) -> None:
+    """The contact offset changes the physics: config.json records it, resuming with another
+    is refused, a folder from before the setting resumes as 0.02 m, and a session factory
+    that ignores it is caught."""
+    ref, _ = reference
+    assert json.loads((ref / "config.json").read_text())["contact_offset_m"] == 0.02
+    out = tmp_path / "co"
+    shutil.copytree(ref, out)
+    with pytest.raises(ValueError, match="other settings.*contact_offset_m"):
+        _run(out, contact_offset_m=0.01)
+    cfg = json.loads((out / "config.json").read_text())
+    del cfg["contact_offset_m"]
+    (out / "config.json").write_text(json.dumps(cfg))
+    assert _run(out)["heuristic"]["n_trials"] == 3  # resumes as the default
+    from eval.evaluate import run_unit
+
+    with pytest.raises(ValueError, match="contact offset 0.01 m, got 0.02 m"):
+        run_unit(_args(tmp_path / "co2", trials=1, contact_offset_m=0.01), "heuristic", 0,
+                 make_session_ignoring_offset, make_agent)
+
+
 @pytest.mark.parametrize("kw, exc, match", [
     (dict(agents="heuristic,dancer"), ValueError, "unknown agent.*dancer"),
     (dict(agents="heuristic,heuristic"), ValueError, "once"),
@@ -243,6 +277,10 @@ def test_session_with_another_layout_is_refused(tmp_path: Path) -> None:
     (dict(stall_limit=-1), ValueError, "stall_limit"),
     (dict(num_objects=0), ValueError, "num-objects"),
     (dict(layout="nowhere"), ValueError, "pile layout in .*'paper'"),
+    (dict(contact_offset_m=0.0), ValueError, "contact-offset-m"),
+    (dict(contact_offset_m=float("nan")), ValueError, "contact-offset-m"),
+    (dict(contact_offset_m=True), ValueError, "contact-offset-m"),
+    (dict(agents="heuristic,human", contact_offset_m=0.01), ValueError, "recorded agents"),
     (dict(model=Path("/nonexistent/model.json")), FileNotFoundError, "model.json"),
     (dict(agents="heuristic,rl", policy=Path("/nonexistent/policy.json")), FileNotFoundError, "policy.json"),
     (dict(agents="heuristic", policy=Path(__file__)), ValueError, "--policy is for the rl agent"),

@@ -89,6 +89,9 @@ def test_bad_arguments_fail_before_any_work(tmp_path):
     for n in (0, 256):
         with pytest.raises(ValueError, match="solver_iterations"):
             main(GraspBenchArgs(solver_iterations=n, out=str(tmp_path)))
+    for co in (0.0, -0.01, 0.5, float("nan")):
+        with pytest.raises(ValueError, match="contact_offset_m"):
+            main(GraspBenchArgs(contact_offset_m=co, out=str(tmp_path)))
     with pytest.raises(ValueError, match="seed a non-negative integer"):
         main(GraspBenchArgs(seed=-1, out=str(tmp_path)))
     (tmp_path / "config.json").write_text("{not json")

@@ -162,6 +162,12 @@ def test_compare_refuses_other_piles_protocols_and_uneven_agents(tmp_path):
         compare(CompareArgs(runs=[a, c]))
     old = _run(tmp_path / "old", "rl", [0, 1], [9, 9])  # an older config without the keys
     assert compare(CompareArgs(runs=[a, old]))["seeds"] == [0, 1]
+    # another contact offset is other physics; a config without one ran at 0.02 m
+    fast = _run(tmp_path / "fast", "rl", [0, 1], [9, 9], contact_offset_m=0.01)
+    with pytest.raises(ValueError, match="one contact_offset_m"):
+        compare(CompareArgs(runs=[a, fast]))
+    same = _run(tmp_path / "same", "rl", [0, 1], [9, 9], contact_offset_m=0.02)
+    assert compare(CompareArgs(runs=[a, same]))["seeds"] == [0, 1]
     # one folder whose agents ran over different seeds (a reused folder)
     mixed = _run(tmp_path / "mixed", "heuristic", [0, 1], [20, 20])
     with open(mixed / "trials.jsonl", "a") as f:

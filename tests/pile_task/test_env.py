@@ -233,6 +233,29 @@ def test_solver_iterations_reach_physx(make_pile_env) -> None:
     assert counts(env) == (16, {16})
 
 
+@pytest.mark.parametrize("value", [0, -0.01, 0.2, float("nan"), "0.01", True])
+def test_bad_contact_offsets_are_refused(make_pile_env, value) -> None:
+    with pytest.raises(ValueError, match="contact_offset_m"):
+        make_pile_env(contact_offset_m=value)
+
+
+def test_contact_offset_reaches_physx(make_pile_env) -> None:
+    """Every collision shape of the arm, the hand and the objects gets the offset asked for
+    (0.02 m, ManiSkill's default, unless told otherwise)."""
+    from pile_task.envs.pile_clear import CONTACT_OFFSET_M
+
+    def offsets(env):
+        u = env.unwrapped
+        u.reset(seed=0)
+        bodies = list(u.scene.sub_scenes[0].physx_system.rigid_dynamic_components)
+        bodies += [link for link in u.agent.robot._objs[0].links]
+        return {round(float(s.contact_offset), 6) for b in bodies for s in b.collision_shapes}
+
+    assert CONTACT_OFFSET_M == 0.02
+    assert offsets(make_pile_env(objects="manmade", num_objects=2)) == {0.02}
+    assert offsets(make_pile_env(objects="manmade", num_objects=2, contact_offset_m=0.01)) == {0.01}
+
+
 @pytest.mark.parametrize("value", [5, "12", [1.7], [True], []])
 def test_bad_objects_in_play_are_refused(pile_env, value) -> None:
     """'12' was objects 1 and 2, [1.7] object 1, 5 a TypeError."""

@@ -1,0 +1,44 @@
+"""bench/contact_offset.py pairs two eval runs of other contact offsets by seed."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+_SPEC = importlib.util.spec_from_file_location(
+    "contact_offset_study", Path(__file__).resolve().parents[2] / "bench" / "contact_offset.py")
+study = importlib.util.module_from_spec(_SPEC)
+sys.modules[_SPEC.name] = study  # (its dataclass looks its module up there)
+_SPEC.loader.exec_module(study)
+
+
+def _run(folder: Path, actions, **config) -> str:
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"seed": 0, "action_cap": 50, "layout": "paper", **config}))
+    with open(folder / "trials.jsonl", "w") as f:
+        for s, a in enumerate(actions):
+            f.write(json.dumps({"agent": "svm", "seed": s, "trial": s, "actions": a, "cleared": True,
+                                "objects_in_bin": 10, "objects_total": 10, "grasp_attempts": 4,
+                                "grasp_successes": 2, "wall_s": 1.5}) + "\n")
+    return str(folder)
+
+
+def test_pairs_the_offsets_by_seed(tmp_path):
+    a = _run(tmp_path / "a", [20, 22, 24, 26])  # an older config: 20 mm
+    b = _run(tmp_path / "b", [10, 12, 14, 16], contact_offset_m=0.01)
+    res = study.main(study.StudyArgs(runs=(a, b)))
+    row = next(r for r in res["paired"] if r["metric"] == "actions_to_clear")
+    assert (row["a"], row["b"]) == ("svm@20mm", "svm@10mm") and row["diff_mean"] == 10.0
+    assert res["offsets"] == [0.02, 0.01] and res["unit_wall_s"] == [6.0, 6.0]
+    assert "svm@10mm" in res["markdown"]
+
+
+def test_refuses_runs_that_differ_in_more_than_the_offset(tmp_path):
+    a = _run(tmp_path / "a", [20, 22], contact_offset_m=0.02)
+    b = _run(tmp_path / "b", [10, 12], contact_offset_m=0.01, layout="far")
+    with pytest.raises(ValueError, match="also differ in \\['layout'\\]"):
+        study.main(study.StudyArgs(runs=(a, b)))
+    with pytest.raises(FileNotFoundError):
+        study.main(study.StudyArgs(runs=(a, str(tmp_path / "none"))))
