@@ -7,8 +7,10 @@
 * :mod:`eval.stats`: Table III rows from attempt logs, per-agent aggregates;
 * :mod:`eval.report`: ``table3.md``, ``summary.json`` / ``summary.md``, ``fig6.png``,
   ``fig7.png`` beside the paper's numbers;
-* :mod:`eval.evaluate`: :class:`~eval.evaluate.EvalArgs` and :func:`~eval.evaluate.main`, the
-  paired, resumable, multi-process comparison.
+* :mod:`eval.run_config`: :class:`~eval.run_config.EvalArgs`, the settings of a run, which of
+  them decide its results, and the checks of bad input;
+* :mod:`eval.evaluate`: :func:`~eval.evaluate.main` (``EvalArgs`` re-exported), the paired,
+  resumable, multi-process comparison.
 
 Submodules are imported on demand: ``import eval.evaluate``.
 """

@@ -26,19 +26,20 @@ run is repaired first); a unit with an attempt log but no trial line is rerun fr
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from .compare import check_trial, paired_report, with_repeats
-from .backends import cached_session, check_backend, close_cached_session, run_units
+from .backends import cached_session, close_cached_session, run_units
 from .episode import EpisodeConfig, TrialResult, run_episode
 from .logs import AttemptLog, JsonlWriter, dumps_record, read_json_object, read_jsonl, repair_jsonl
+from .run_config import (  # noqa: F401  (re-exported: the settings live in run_config)
+    _LEGACY_RESULT_VALUES, _RESULT_FIELDS, DEFAULT_KNOWN_AGENTS, RECORDED_AGENTS, EvalArgs, _known_agents,
+    _validate, config_differences, file_sha256)
 from .report import plot_fig6, plot_fig7, summary_markdown, write_summary, write_table3
 from .stats import summarize
 
@@ -46,131 +47,6 @@ __all__ = ["EvalArgs", "main", "DEFAULT_KNOWN_AGENTS", "default_session_factory"
            "default_agent_factory", "attempt_log_path", "run_unit"]
 
 log = logging.getLogger(__name__)
-
-#: Agent names accepted when the agents registry offers no ``known_agents()``.
-DEFAULT_KNOWN_AGENTS: tuple[str, ...] = (
-    "all_random", "random_grasp", "heuristic", "svm", "svm_online", "oracle", "rl",
-)
-
-#: Agents whose trials are recorded by another command into the run folder, never run by
-#: ``pile eval``: ``human`` (``pile operate --out`` the same folder, the same settings).
-RECORDED_AGENTS: tuple[str, ...] = ("human",)
-
-#: EvalArgs fields that change results; a resumed run must match them.
-_RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "layout", "action_cap",
-                                   "stall_limit", "model", "policy", "contact_offset_m")
-
-#: Values of result fields missing from a config.json written before the field existed:
-#: runs made before pile layouts placed their piles as the "far" layout does now, and runs
-#: made before ``policy`` existed used the shipped RL policy, and runs made before
-#: ``contact_offset_m`` existed ManiSkill's 0.02 m.
-_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None, "contact_offset_m": 0.02}
-
-
-@dataclass
-class EvalArgs:
-    """Settings of one evaluation run.
-
-    Attributes
-    ----------
-    agents : str
-        Comma-separated agent names, in report order.
-    trials : int
-        Trials (piles) per agent, >= 1; trial ``i`` uses the pile seed ``seed + i`` for every
-        agent.
-    seed : int
-        Seed of trial 0.
-    objects : str
-        Object set given to the session factory (``"paper10"``: the default 10 objects).
-    num_objects : int or None
-        Objects per pile (count); None: all of the object set.
-    layout : str
-        Pile layout (``pile_task.envs.layout.PILE_LAYOUTS``: "paper", the default, starts
-        every object inside the graspable zone; "straddle" a fifth beyond the line; "far"
-        the placement of runs made before layouts existed).
-    contact_offset_m : float
-        PhysX contact offset of every shape, m (``PileClear-v1``'s ``contact_offset_m``;
-        default 0.02, which every committed result used; at 0.01 an interaction is about
-        1.3x faster, but the heuristic's figures move: README, "Interactions").
-    workers : int
-        Worker processes (>= 1); 1 runs every unit in this process. With ``backend="ray"``
-        and no ``address``: the CPUs of the local Ray cluster started for the run.
-    backend : str
-        ``"process"`` (a pool of spawned processes) or ``"ray"`` (Ray tasks; ``pip install
-        -e .[ray]``). Results are the same either way.
-    address : str or None
-        Address of a running Ray cluster (``"auto"``, ``"ray://host:10001"``, ``"host:6379"``);
-        None: a local cluster is started and stopped by the run. Only with ``backend="ray"``.
-    out : Path
-        Results folder (created; reused for resume).
-    action_cap : int
-        Most actions (attempts, planning failures included) per trial; the paper: 50.
-    stall_limit : int or None
-        Stop a trial after more than this many consecutive failed actions (VPG: 10);
-        None: no such rule, as in the paper's own runs (use it to compare with Table III).
-    model : Path or None
-        Model file for the learning agents; must exist when given.
-    policy : Path or None
-        RL policy file (JSON, as ``pile train-rl --out`` writes it) for the ``rl`` agent;
-        None: the shipped ``assets/models/rl_policy.json``. Must exist when given.
-    video : bool
-        Ask the session factory to record videos (the simulator side writes them).
-    progress : bool
-        Show tqdm progress bars (one per agent).
-    """
-
-    agents: str = "all_random,random_grasp,heuristic,svm,oracle"
-    trials: int = 10
-    seed: int = 0
-    objects: str = "paper10"
-    num_objects: int | None = None
-    layout: str = "paper"
-    contact_offset_m: float = 0.02
-    workers: int = 1
-    backend: str = "process"
-    address: str | None = None
-    out: Path = Path("results/eval")
-    action_cap: int = 50
-    stall_limit: int | None = 10
-    model: Path | None = None
-    policy: Path | None = None
-    video: bool = False
-    progress: bool = True
-
-    def agent_list(self) -> list[str]:
-        """The agent names of ``agents``, stripped, in order."""
-        return [a.strip() for a in str(self.agents).split(",") if a.strip()]
-
-    def result_config(self) -> dict:
-        """The settings that determine results, as plain JSON values."""
-        d = {k: getattr(self, k) for k in _RESULT_FIELDS}
-        d["model"] = None if self.model is None else str(self.model)
-        d["policy"] = None if self.policy is None else str(self.policy)
-        # A path names a file, not its content: a model retrained into the same path must
-        # not resume a run begun with the old one.
-        d["model_sha256"] = file_sha256(self.model)
-        d["policy_sha256"] = file_sha256(self.policy)
-        return d
-
-
-def config_differences(have: dict, want: dict) -> dict:
-    """``{key: (stored, requested)}`` of the result settings that differ; a config written
-    before the file hashes were recorded is checked by path alone, one with them by content."""
-    # the same file content under another spelling of its path (relative, absolute) is the
-    # same model: the hash decides where both sides have one
-    same_content = {k for k in ("model", "policy")
-                    if have.get(f"{k}_sha256") is not None and have.get(f"{k}_sha256") == want.get(f"{k}_sha256")}
-    return {k: (have.get(k), v) for k, v in want.items()
-            if have.get(k) != v and (k in have or not k.endswith("_sha256")) and k not in same_content}
-
-
-def file_sha256(path: str | os.PathLike | None) -> str | None:
-    """SHA-256 of a file's bytes; None for no path or a missing file (which fails later with
-    its own error)."""
-    if path is None or not Path(path).is_file():
-        return None
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
 
 def default_session_factory(args: EvalArgs) -> Any:
     """The simulator session: ``pile_task.interaction.make_session(args)`` (imported lazily)."""
@@ -192,58 +68,9 @@ def default_agent_factory(name: str, args: EvalArgs) -> Any:
     return agents.make(name, **kwargs)
 
 
-def _known_agents() -> tuple[str, ...]:
-    try:
-        from agents.registry import known_agents
-    except (ImportError, AttributeError):
-        return DEFAULT_KNOWN_AGENTS
-    return tuple(known_agents())
-
-
 def attempt_log_path(out: Path, agent: str, trial: int) -> Path:
     """Where unit (agent, trial) writes its attempt log."""
     return Path(out) / "attempts" / f"{agent}-{int(trial):03d}.jsonl"
-
-
-def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
-    names = args.agent_list()
-    if not names:
-        raise ValueError(f"expected at least one agent name in --agents, got {args.agents!r}")
-    dupes = sorted({a for a in names if names.count(a) > 1})
-    if dupes:
-        raise ValueError(f"expected each agent once in --agents, got {dupes} more than once")
-    known = (tuple(known_agents) if known_agents is not None else _known_agents()) + RECORDED_AGENTS
-    unknown = [a for a in names if a not in known]
-    if unknown:
-        raise ValueError(f"unknown agent(s) {unknown}; known agents: {', '.join(known)}")
-    if isinstance(args.trials, bool) or int(args.trials) < 1:
-        raise ValueError(f"expected --trials >= 1, got {args.trials}")
-    # pile seeds seed .. seed + trials - 1 go to numpy's seeding: checked here, not per unit
-    if isinstance(args.seed, bool) or not 0 <= int(args.seed) <= 2**32 - int(args.trials):
-        raise ValueError(f"expected --seed in [0, 2**32 - trials], got {args.seed}")
-    if int(args.workers) < 1:
-        raise ValueError(f"expected --workers >= 1, got {args.workers}")
-    check_backend(args.backend, args.address)
-    if args.num_objects is not None and int(args.num_objects) < 1:
-        raise ValueError(f"expected --num-objects >= 1 (or None), got {args.num_objects}")
-    from pile_task.envs.layout import pile_layout
-
-    pile_layout(args.layout)  # an unknown name fails here, listing the known ones
-    co = args.contact_offset_m
-    if isinstance(co, bool) or not isinstance(co, (int, float)) or not 0.0 < co <= 0.1:
-        raise ValueError(f"expected --contact-offset-m in (0, 0.1] m, got {co!r}")
-    if co != 0.02 and any(a in RECORDED_AGENTS for a in names):
-        raise ValueError(f"expected the default --contact-offset-m 0.02 with recorded agents "
-                         f"({', '.join(RECORDED_AGENTS)}): pile operate records at the default, got {co!r}")
-    EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)  # checks both
-    if args.model is not None and not Path(args.model).is_file():
-        raise FileNotFoundError(f"model file not found: {args.model}")
-    if args.policy is not None:
-        if "rl" not in names:
-            raise ValueError(f"--policy is for the rl agent, which is not in --agents ({args.agents!r})")
-        if not Path(args.policy).is_file():
-            raise FileNotFoundError(f"policy file not found: {args.policy}")
-    return names
 
 
 def run_unit(args: EvalArgs, agent_name: str, trial: int,
