@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import gc
-import math
 from pathlib import Path
 from typing import Any
 
@@ -13,17 +12,16 @@ import torch
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import sapien_utils
-from mani_skill.utils.building.ground import build_ground
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from pile_task.config_checks import finite_number, integer_at_least
 from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
+from pile_task.envs.cell import CellBuilding
 from pile_task.envs.kinect import KinectFrames
 from pile_task.envs.pile_building import PileBuilding, PileExplodedError, _exploded  # noqa: F401  (re-exported)
 from pile_task.envs.render import default_render_backend, skip_brdf_lut
-from pile_task.envs.rim import inner_rim_segments, rim_points, rim_segments
 from pile_task.objects import build_actor, load_object_set
 from pile_task.robot.kinematics import graspable_radii_cached
 from pile_task.types import pose_fingerprint
@@ -50,7 +48,7 @@ drop_lazy_spec(ENV_ID)  # the light spec of pile_task.registration gives way to 
 
 
 @register_env(ENV_ID, max_episode_steps=MAX_EPISODE_STEPS)
-class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
+class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
     """**Task:** clear a pile of unknown objects from the table into the bin beside it, with a
     Barrett WAM arm and a BarrettHand, seeing the scene through a Kinect-like RGB-D camera.
 
@@ -195,91 +193,13 @@ class PileClearEnv(PileBuilding, KinectFrames, BaseEnv):
     def _load_agent(self, options: dict):
         super()._load_agent(options, sapien.Pose(p=list(self.layout.robot_base_m)))
 
-    def _static_box(self, name, half, pos, color):
-        b = self.scene.create_actor_builder()
-        b.add_box_collision(half_size=half)
-        b.add_box_visual(half_size=half, material=sapien.render.RenderMaterial(base_color=color))
-        b.initial_pose = sapien.Pose(p=pos)
-        return b.build_static(name=name)
-
     def _load_scene(self, options: dict):
-        L = self.layout
-        self.ground = build_ground(self.scene, altitude=-L.table_height_m)
-        x0, x1, y0, y1 = L.table_xy_m
-        th = L.table_height_m
-        self.table = self._static_box(
-            "table", [(x1 - x0) / 2, (y1 - y0) / 2, th / 2],
-            [(x0 + x1) / 2, (y0 + y1) / 2, -th / 2], [0.78, 0.72, 0.62, 1])
-        self.pedestal = self._static_box("pedestal", [0.12, 0.12, th / 2], [0, 0, -th / 2],
-                                         [0.3, 0.3, 0.32, 1])
-        # The white line (visual only): where top-down grasps stop being reachable.
-        arc = self.scene.create_actor_builder()
-        for a in np.linspace(-0.45, 0.45, 19):
-            r = self.grasp_r_max_m
-            arc.add_box_visual(sapien.Pose(p=[r * math.cos(a), r * math.sin(a), 0.0005],
-                                           q=[math.cos(a / 2), 0, 0, math.sin(a / 2)]),
-                               half_size=[0.004, r * 0.027, 0.0005],
-                               material=sapien.render.RenderMaterial(base_color=[1, 1, 1, 1]))
-        arc.initial_pose = sapien.Pose()  # its parts are placed in world coordinates
-        self.white_line = arc.build_static(name="white_line")
-        self.reach_rim = self._build_reach_rim() if self.pile_layout.reach_rim else None
-        self._build_bin()
+        self._build_cell()
         self.objs = [build_actor(self.scene, spec, name=f"obj{i}_{spec.name}")
                      for i, spec in enumerate(self.object_specs)]
         for o in self.objs:
             # PhysX has no rolling resistance: without damping, cans and balls roll forever.
             o._bodies[0].angular_damping = ANGULAR_DAMPING
-
-    def reach_rim_segments(self) -> list[tuple[np.ndarray, float, float]]:
-        """The reach rim's wall segments (:func:`pile_task.envs.rim.rim_segments`); empty
-        without a rim."""
-        return rim_segments(self.layout) if self.pile_layout.reach_rim else []
-
-    def inner_rim_segments(self) -> list[tuple[np.ndarray, float, float]]:
-        """The inner rim's wall segments (:func:`pile_task.envs.rim.inner_rim_segments`);
-        empty without a rim."""
-        return inner_rim_segments(self.layout) if self.pile_layout.reach_rim else []
-
-    def _build_reach_rim(self):
-        L = self.layout
-        t, h = L.reach_rim_thickness_m, L.reach_rim_height_m
-        b = self.scene.create_actor_builder()
-        mat = sapien.render.RenderMaterial(base_color=[0.85, 0.45, 0.1, 1])  # the paper's orange
-        for c, a, half_len in self.reach_rim_segments() + self.inner_rim_segments():
-            pose = sapien.Pose(p=[float(v) for v in c], q=[math.cos(a / 2), 0, 0, math.sin(a / 2)])
-            b.add_box_collision(pose, half_size=[t / 2, half_len, h / 2])
-            b.add_box_visual(pose, half_size=[t / 2, half_len, h / 2], material=mat)
-        b.initial_pose = sapien.Pose()  # its parts are placed in world coordinates
-        return b.build_static(name="reach_rim")
-
-    def cell_obstacle_points(self, spacing_m: float = 0.01) -> np.ndarray:
-        """(M, 3) points on the cell's fixed parts that the camera view leaves out of the scene
-        cloud (world, m): the reach rim, self-filtered from the frames like the robot (it is
-        the robot's own cell, not an object), is given back to the planner and to freeSpace
-        as points on the tops and the faces toward the pile of both rims. (0, 3) without a
-        rim."""
-        return rim_points(self.layout, spacing_m) if self.pile_layout.reach_rim else np.zeros((0, 3))
-
-    def _build_bin(self):
-        L = self.layout
-        cx, cy = L.bin_center_xy_m
-        ix, iy = L.bin_inner_m[0] / 2, L.bin_inner_m[1] / 2
-        t, h, z0 = 0.01, L.bin_wall_height_m, L.bin_floor_z_m
-        b = self.scene.create_actor_builder()
-        mat = sapien.render.RenderMaterial(base_color=[0.2, 0.35, 0.7, 1])
-        parts = [([ix + t, iy + t, t / 2], [cx, cy, z0 - t / 2]),
-                 ([t / 2, iy + t, h / 2], [cx - ix - t / 2, cy, z0 + h / 2]),
-                 ([t / 2, iy + t, h / 2], [cx + ix + t / 2, cy, z0 + h / 2]),
-                 ([ix, t / 2, h / 2], [cx, cy - iy - t / 2, z0 + h / 2]),
-                 ([ix, t / 2, h / 2], [cx, cy + iy + t / 2, z0 + h / 2])]
-        for half, pos in parts:
-            b.add_box_collision(sapien.Pose(p=pos), half_size=half)
-            b.add_box_visual(sapien.Pose(p=pos), half_size=half, material=mat)
-        b.initial_pose = sapien.Pose()  # its parts are placed in world coordinates
-        self.bin = b.build_static(name="bin")
-        # A stand under the bin, down to the floor.
-        self._static_box("bin_stand", [ix, iy, (L.table_height_m + z0 - t) / 2],
-                         [cx, cy, (-L.table_height_m + z0 - t) / 2], [0.35, 0.35, 0.35, 1])
 
     # ---- episode ------------------------------------------------------------------------
     @property
