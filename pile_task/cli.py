@@ -225,6 +225,8 @@ def demo(args: DemoArgs) -> dict:
     """
     if args.steps < 1:
         raise ValueError(f"expected steps >= 1, got {args.steps}")
+    if not 0 <= args.seed < 2**32:  # numpy's seeding refuses it, after the env was built
+        raise ValueError(f"expected seed in [0, 2**32), got {args.seed}")
     import gymnasium as gym
     import numpy as np
     from mani_skill.utils.wrappers import RecordEpisode

@@ -136,9 +136,13 @@ class PileDecisionEnv(gym.Env):
                         ("invalid_penalty", invalid_penalty)):
             finite_number(name, v)
         if seed_range is not None:
-            lo, hi = (int(v) for v in seed_range)
-            if not 0 <= lo < hi:
-                raise ValueError(f"expected seed_range (low, high) with 0 <= low < high, got {seed_range}")
+            # integers only (2.7 was truncated to 2), and seeds numpy can seed a pile with
+            ok = (np.shape(seed_range) == (2,) and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+                                                       for v in seed_range))
+            lo, hi = (int(v) for v in seed_range) if ok else (0, 0)
+            if not ok or not 0 <= lo < hi <= 2**32:
+                raise ValueError(f"expected seed_range (low, high), integers with 0 <= low < high <= 2**32, "
+                                 f"got {seed_range!r}")
             seed_range = (lo, hi)
         self.seed_range = seed_range
         self.ranker = ranker
@@ -159,6 +163,7 @@ class PileDecisionEnv(gym.Env):
         self.action_space = spaces.Discrete(self.k)
         self._pairs: list = []
         self._excluded: set = set()
+        self._mask = np.zeros(self.k, bool)  # no candidate before the first reset
         self._ended = True  # until the first reset
 
     def _observe(self, fresh: bool) -> np.ndarray:

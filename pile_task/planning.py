@@ -69,6 +69,10 @@ class PlannerConfig:
         check_non_negative(self, ("base_filter_radius_m",))
         for name in ("ik_restarts", "rrt_seed"):
             integer_at_least(f"PlannerConfig.{name}", getattr(self, name), 0)
+        # A straight path is checked for collisions only at its samples: at 0.1 rad a point
+        # of the hand 1 m out moves 10 cm between two of them (at 5 rad, one sample in all).
+        if self.straight_step_rad > 0.1:
+            raise ValueError(f"expected PlannerConfig.straight_step_rad <= 0.1 rad, got {self.straight_step_rad!r}")
 
 
 @contextlib.contextmanager
@@ -291,6 +295,37 @@ class MotionPlanner:
             out.append(q)
         return out
 
+    # ---- input checks (pinocchio aborts the process on a NaN or short configuration) ------
+    def _qpos(self, what: str, q) -> np.ndarray:
+        """``q`` as a finite full configuration (one value per planner joint), else ValueError."""
+        n = len(self._planner.user_joint_names)
+        a = np.asarray(q, float)
+        if a.shape != (n,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"expected {what} as {n} finite joint values, got shape {a.shape}"
+                             + ("" if a.shape != (n,) else " with non-finite values"))
+        return a
+
+    def _arm_within_limits(self, what: str, q: np.ndarray) -> None:
+        lo = np.array([a for a, _ in desc.WAM_LIMITS])
+        hi = np.array([b for _, b in desc.WAM_LIMITS])
+        arm = q[: self.n_arm]
+        if np.any(arm < lo - 1e-3) or np.any(arm > hi + 1e-3):
+            raise ValueError(f"expected {what} within the arm's joint limits, got {np.round(arm, 3).tolist()}")
+
+    @staticmethod
+    def _pose(T) -> np.ndarray:
+        """``T`` as a rigid (4, 4) pose; a scaled, skewed or mirrored frame is refused (its
+        quaternion would be normalised silently into another orientation)."""
+        T = np.asarray(T, float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ValueError(f"expected a finite (4, 4) TCP pose, got {T.shape}")
+        R = T[:3, :3]
+        if (np.max(np.abs(R.T @ R - np.eye(3))) > 1e-4 or np.linalg.det(R) < 0
+                or np.max(np.abs(T[3] - [0.0, 0.0, 0.0, 1.0])) > 1e-9):
+            raise ValueError("expected a rigid TCP pose (orthonormal rotation, det +1, last row 0 0 0 1), "
+                             f"got {np.round(T, 4).tolist()}")
+        return T
+
     def ik(self, tcp_pose_world: np.ndarray, qpos_full: np.ndarray, use_obstacles: bool = True,
            reference_qpos: np.ndarray | None = None) -> tuple[np.ndarray | None, str]:
         """A collision-free joint configuration (full qpos, hand joints kept) reaching
@@ -298,9 +333,9 @@ class MotionPlanner:
         nearest ``reference_qpos`` (default: the current configuration ``qpos_full``; the
         reference is also tried as a start). A pose whose wrist centre lies beyond the arm's
         reach (:data:`~pile_task.robot.kinematics.MAX_WRIST_REACH_M`) is refused at once."""
-        T = np.asarray(tcp_pose_world, float)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            raise ValueError(f"expected a finite (4, 4) TCP pose, got {T.shape}")
+        T = self._pose(tcp_pose_world)
+        q0 = self._qpos("qpos_full", qpos_full)
+        ref = q0 if reference_qpos is None else self._qpos("reference_qpos", reference_qpos)
         T_base = np.linalg.inv(self.base_pose_world) @ T
         # Out of reach, every start would run the IK's 1000 iterations for nothing (3 ms
         # each; three quarters of the IK time in bench_interaction went there). The bound
@@ -313,8 +348,6 @@ class MotionPlanner:
         index = pl.link_name_2_idx[pl.move_group]
         n = len(pl.user_joint_names)
         mask = [False] * self.n_arm + [True] * (n - self.n_arm)  # the hand keeps its shape
-        q0 = np.asarray(qpos_full, float)
-        ref = q0 if reference_qpos is None else np.asarray(reference_qpos, float)
         starts = self._seeds(q0, goal)
         if not np.array_equal(ref[: self.n_arm], q0[: self.n_arm]):
             r = q0.copy()
@@ -345,6 +378,7 @@ class MotionPlanner:
                      use_obstacles: bool = True) -> PlanResult:
         """Plan from ``qpos_full`` to a TCP pose; a planning failure says why."""
         t0 = time.perf_counter()
+        self._arm_within_limits("the start", self._qpos("qpos_full", qpos_full))
         goal_q, why = self.ik(tcp_pose_world, qpos_full, use_obstacles)
         if goal_q is None:
             return PlanResult(False, reason=why, plan_s=time.perf_counter() - t0)
@@ -355,8 +389,8 @@ class MotionPlanner:
     def straight_path(self, goal_qpos_full: np.ndarray, qpos_full: np.ndarray,
                       use_obstacles: bool = True) -> np.ndarray | None:
         """The straight joint-space path (arm joints) if every sample is collision-free."""
-        q0 = np.asarray(qpos_full, float)
-        q1 = np.asarray(goal_qpos_full, float)
+        q0 = self._qpos("qpos_full", qpos_full)
+        q1 = self._qpos("goal_qpos_full", goal_qpos_full)
         span = float(np.max(np.abs(q1[: self.n_arm] - q0[: self.n_arm])))
         n = max(2, int(math.ceil(span / self.config.straight_step_rad)) + 1)
         path = []
@@ -373,6 +407,10 @@ class MotionPlanner:
         """A straight joint-space path when it is free, else RRT-Connect, seeded with
         ``config.rrt_seed`` (both deterministic, unless RRT-Connect runs out of time)."""
         t0 = time.perf_counter()
+        goal_qpos_full = self._qpos("goal_qpos_full", goal_qpos_full)
+        qpos_full = self._qpos("qpos_full", qpos_full)
+        self._arm_within_limits("the goal", goal_qpos_full)
+        self._arm_within_limits("the start", qpos_full)
         pl = self._planner
         use_pc = bool(use_obstacles and self._has_cloud)
         straight = self.straight_path(goal_qpos_full, qpos_full, use_obstacles)
@@ -415,7 +453,7 @@ class MotionPlanner:
         """Names of colliding pairs at ``qpos_full`` (self and, optionally, the point cloud)."""
         pl = self._planner
         pl.planning_world.set_use_point_cloud(bool(use_obstacles and self._has_cloud))
-        pl.robot.set_qpos(np.asarray(qpos_full, float), True)
+        pl.robot.set_qpos(self._qpos("qpos_full", qpos_full), True)
         out = []
         for c in pl.planning_world.collide_full():
             out.append(f"{c.link_name1}-{c.link_name2}")

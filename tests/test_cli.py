@@ -103,6 +103,14 @@ def test_main_runs_a_registered_command(monkeypatch, capsys) -> None:
     assert capsys.readouterr().out.strip() == "said hello"
 
 
+def test_demo_refuses_a_bad_seed_before_building_anything(tmp_path) -> None:
+    from pile_task.cli import DemoArgs, demo
+
+    with pytest.raises(ValueError, match="seed in"):
+        demo(DemoArgs(seed=-1, out=str(tmp_path / "demo")))
+    assert not (tmp_path / "demo").exists()
+
+
 @pytest.mark.slow
 def test_demo_writes_a_video(tmp_path) -> None:
     import sapien

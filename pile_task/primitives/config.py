@@ -121,6 +121,14 @@ class PrimitiveConfig:
         check_bool(self, _FLAGS)
         check_order(self, "preshape_min_rad", "preshape_max_rad")
         check_order(self, "tip_clearance_min_m", "tip_clearance_m")
+        # Angles in radians: a value in degrees (20 for 20 degrees) would pass every other check.
+        for names, hi, what in ((_DIRECTION_ANGLES, math.pi / 2, "pi/2"), (("grasp_wall_min_rad",), math.pi, "pi"),
+                                (_FLEXIONS, desc.PROXIMAL_LIMIT_RAD, "the finger joints' limit"),
+                                (("release_spread_rad",), desc.SPREAD_LIMIT_RAD, "the spread limit")):
+            for name in names:
+                if getattr(self, name) > hi + 1e-12:
+                    raise ValueError(f"expected PrimitiveConfig.{name} in radians, at most {what} "
+                                     f"({hi:.3f}), got {getattr(self, name)!r}")
         if self.pull_contact_far_frac > 1 or self.grasp_tip_max_frac > 1:
             raise ValueError("expected pull_contact_far_frac and grasp_tip_max_frac in [0, 1], got "
                              f"{self.pull_contact_far_frac!r}, {self.grasp_tip_max_frac!r}")
@@ -142,6 +150,10 @@ _POSITIVE = (
     "lift_height_m", "lift_speed_m_s", "release_time_s", "rest_speed_m_s", "blowup_speed_m_s",
 )
 _FLAGS = ("tip_hold", "park_over_bin")
+#: Angles between directions (a tilt from the vertical, a descent below the horizontal, a cone).
+_DIRECTION_ANGLES = ("push_max_descent_rad", "push_flat_facet_rad", "grasp_level_max_rad", "grasp_cone_rad")
+#: Finger flexions, bounded by the proximal joints' limit.
+_FLEXIONS = ("preshape_min_rad", "preshape_max_rad", "fist_flex_rad", "closed_flex_rad")
 
 
 class PhysicsBlowUp(RuntimeError):

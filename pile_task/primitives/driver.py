@@ -38,14 +38,22 @@ def tcp_pose_and_jacobian(q: np.ndarray, base_world: np.ndarray) -> tuple[np.nda
 def rotation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Axis-angle vector (world) rotating R onto R_des."""
     Re = R_des @ R.T
-    c = max(-1.0, min(1.0, (np.trace(Re) - 1) / 2))
+    tr = float(np.trace(Re))
+    if not math.isfinite(tr):  # (min/max below would read NaN as "no error")
+        raise ValueError("expected finite rotations, got non-finite values")
+    c = max(-1.0, min(1.0, (tr - 1) / 2))
     ang = math.acos(c)
     if ang < 1e-9:
         return np.zeros(3)
     axis = np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
     s = np.linalg.norm(axis)
     if s < 1e-9:
-        return np.zeros(3)
+        # a half turn: the antisymmetric part vanishes; the axis is the column of
+        # (Re + I) / 2 = a a^T with the largest diagonal entry
+        B = (Re + np.eye(3)) / 2
+        k = int(np.argmax(np.diag(B)))
+        axis = B[:, k] / math.sqrt(max(B[k, k], 1e-12))
+        return axis / np.linalg.norm(axis) * ang
     return axis / s * ang
 
 
@@ -103,6 +111,7 @@ class ArmDriver:
         self.log = MotionLog()
         self._t = 0.0
         self._physics_only = _only_passive_wrappers(env)
+        self._articulation = self.agent.robot._objs[0]  # the SAPIEN articulation (numpy qpos, 2 us)
 
     # ---- low level ----------------------------------------------------------------------
     def qpos_full(self) -> np.ndarray:
@@ -130,6 +139,11 @@ class ArmDriver:
 
     def step(self) -> np.ndarray:
         """One control step; returns the wrist wrench (6,) after it."""
+        if not (np.all(np.isfinite(self.q_cmd)) and np.all(np.isfinite(self.flex)) and math.isfinite(self.spread)):
+            # (env.step refuses NaN actions; the direct path must too, or PhysX turns the
+            # robot's state into NaN and every force check after it reads False)
+            raise ValueError(f"expected finite arm and hand commands, got q_cmd {self.q_cmd.tolist()}, "
+                             f"flex {self.flex.tolist()}, spread {self.spread!r}")
         if self._physics_only:
             self._physics_step(self.action())
         else:
@@ -144,6 +158,8 @@ class ArmDriver:
         speeds = self.u.object_speeds()
         if not np.all(np.isfinite(speeds)) or speeds.max() > self.config.blowup_speed_m_s:
             raise PhysicsBlowUp(f"object speed {float(np.nanmax(speeds)):.1f} m/s")
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(self._articulation.get_qpos()))):
+            raise PhysicsBlowUp("the robot's joint state or wrist wrench is no longer finite")
         return w
 
     def _physics_step(self, action: np.ndarray) -> None:
@@ -185,6 +201,11 @@ class ArmDriver:
     def move_joints(self, q_goal: np.ndarray, speed_rad_s: float = 1.0) -> None:
         """Straight joint-space interpolation (used where no obstacle can be in the way)."""
         q0 = self.q_cmd.copy()
+        q_goal = np.asarray(q_goal, float)
+        if q_goal.shape != q0.shape or not np.all(np.isfinite(q_goal)):
+            raise ValueError(f"expected {q0.shape[0]} finite arm joint values, got {q_goal.tolist()}")
+        if not (math.isfinite(speed_rad_s) and speed_rad_s > 0):
+            raise ValueError(f"expected a finite speed_rad_s > 0, got {speed_rad_s!r}")
         n = max(2, int(math.ceil(np.max(np.abs(q_goal - q0)) / (speed_rad_s * self.dt))))
         for s in np.linspace(0, 1, n + 1)[1:]:
             self.q_cmd = q0 + s * (q_goal - q0)
@@ -207,6 +228,8 @@ class ArmDriver:
         """Advance the commanded TCP by ``v_world * dt`` (orientation held at ``R_des``)."""
         T, J = tcp_pose_and_jacobian(self.q_cmd, self.base_world)
         v = np.asarray(v_world, float).copy()
+        if v.shape != (3,) or not np.all(np.isfinite(v)):  # an infinite speed clips to a joint limit
+            raise ValueError(f"expected a finite TCP velocity (3,) in m/s, got {v.tolist()}")
         # Never command the TCP into the table.
         z_next = T[2, 3] + v[2] * self.dt
         z_min = self.config.min_tcp_height_m

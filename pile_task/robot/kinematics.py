@@ -87,6 +87,12 @@ def graspable_radii(z_low_m: float = 0.03, z_high_m: float = 0.25, tol_m: float 
     interval in r, so each boundary is found by bisection to ``tol_m`` from r = 0.55 m,
     which is reachable.
     """
+    vals = (z_low_m, z_high_m, tol_m)
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in vals):
+        raise ValueError(f"expected finite z_low_m, z_high_m and tol_m, got {vals!r}")
+    if not z_low_m < z_high_m or not 1e-6 <= tol_m <= 0.1:
+        # tol 0 (or below) bisected for ever
+        raise ValueError(f"expected z_low_m < z_high_m and tol_m in [1e-6, 0.1] m, got {vals!r}")
     heights = (z_low_m, (z_low_m + z_high_m) / 2, z_high_m)
     mid = 0.55
     if not _grasp_reachable(mid, heights):

@@ -156,6 +156,15 @@ class WamBHand(BaseAgent):
         self._sensed_bodies = {self.robot.links_map[n]._bodies[0] for n in SENSED_LINKS}
         self._finger_of_body = {self.robot.links_map[n]._bodies[0]: n for n in desc.FINGER_LINKS}
 
+    def set_action(self, action):
+        # ManiSkill refuses NaN on the CPU; an infinite target drove the arm into a joint
+        # limit as if it had been asked for it.
+        if not self.scene.gpu_sim_enabled:
+            a = np.asarray(action.cpu() if hasattr(action, "cpu") else action, dtype=np.float64)
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"expected a finite action, got {a.tolist()}")
+        super().set_action(action)
+
     # ---- direct drive targets ------------------------------------------------------------
     def set_joint_targets(self, action: np.ndarray) -> None:
         """Set the PD drive targets of ``pd_joint_pos`` for one action (7 arm joints, 4 hand

@@ -127,6 +127,17 @@ def test_seed_range_keeps_training_piles_apart():
         assert 100_000 <= env.pile_seed < 100_010
     with pytest.raises(ValueError, match="seed_range"):
         make(seed_range=(5, 5))
+    # beyond numpy's seeds (failed at the first reset), fractions (truncated), not a pair
+    for bad in ((0, 2**40), (0.5, 10.7), (1, 2, 3), (True, 5)):
+        with pytest.raises(ValueError, match="seed_range"):
+            make(seed_range=bad)
+
+
+def test_action_masks_before_the_first_reset():
+    """action_masks() raised AttributeError before a reset; now no row holds a candidate,
+    so all are allowed (the next step ends the episode, as with an empty pile)."""
+    env = make(k=4)
+    assert env.action_masks().tolist() == [True] * 4
 
 
 @pytest.mark.parametrize("action", [1.7, -0.5, 2.9, np.float32(0.25)])

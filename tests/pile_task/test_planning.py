@@ -152,6 +152,7 @@ def test_ik_refuses_a_pose_beyond_reach_and_solves_one_just_within():
     (dict(joint_vel_rad_s=0.0), "joint_vel_rad_s > 0"),
     (dict(ik_restarts=-1), "ik_restarts an integer >= 0"),
     (dict(ik_restarts=2.5), "ik_restarts an integer >= 0"),
+    (dict(straight_step_rad=5.0), "straight_step_rad <= 0.1"),  # one sample: no collision check
 ])
 def test_bad_planner_settings_are_refused(kw, match) -> None:
     """voxel_m = 0 merged the whole obstacle cloud into one point; a zero step divided by 0."""
@@ -198,3 +199,50 @@ def test_mplib_writes_nothing_on_the_console(capfd, caplog):
         planner.plan_to_qpos(q1, q0)
     assert capfd.readouterr().out == ""
     assert any("invalid start state" in r.getMessage() for r in caplog.records)
+
+
+def test_bad_configurations_and_poses_raise_instead_of_aborting() -> None:
+    """pinocchio's IK aborted the whole process (an assertion in C++) on a NaN or short
+    configuration; a mirrored or scaled pose was normalised into another orientation and
+    solved; a goal beyond the joint limits was planned to."""
+    planner = _standalone_planner()
+    n = len(planner._planner.user_joint_names)
+    q0 = np.zeros(n)
+    q0[:7] = [0.0, -0.5, 0.0, 2.0, 0.0, 0.3, 0.0]
+    T = _tcp_base(planner, q0[:7])
+    bad_q = q0.copy()
+    bad_q[2] = np.nan
+    for q, match in ((bad_q, "non-finite"), (q0[:7], f"{n} finite joint values")):
+        with pytest.raises(ValueError, match=match):
+            planner.ik(T, q, use_obstacles=False)
+        with pytest.raises(ValueError, match=match):
+            planner.plan_to_pose(T, q, use_obstacles=False)
+        with pytest.raises(ValueError, match=match):
+            planner.plan_to_qpos(q0, q, use_obstacles=False)
+        with pytest.raises(ValueError, match=match):
+            planner.in_collision(q)
+    with pytest.raises(ValueError, match="reference_qpos"):
+        planner.ik(T, q0, use_obstacles=False, reference_qpos=bad_q)
+    mirrored = T.copy()
+    mirrored[:3, 2] *= -1
+    scaled = T.copy()
+    scaled[:3, :3] *= 0.01
+    last_row = T.copy()
+    last_row[3] = [1, 2, 3, 4]
+    for P in (mirrored, scaled, last_row):
+        with pytest.raises(ValueError, match="rigid TCP pose"):
+            planner.ik(P, q0, use_obstacles=False)
+    beyond = q0.copy()
+    beyond[0] = 5.0  # J1's limit is 2.6 rad
+    with pytest.raises(ValueError, match="the goal within the arm's joint limits"):
+        planner.plan_to_qpos(beyond, q0, use_obstacles=False)
+    q, why = planner.ik(T, q0, use_obstacles=False)  # the good input still solves
+    assert q is not None, why
+
+
+def test_graspable_radii_refuses_a_tolerance_that_never_ends() -> None:
+    from pile_task.robot.kinematics import graspable_radii
+
+    for kw in (dict(tol_m=0.0), dict(tol_m=-1.0), dict(tol_m=float("nan")), dict(z_low_m=0.3, z_high_m=0.1)):
+        with pytest.raises(ValueError, match="expected"):
+            graspable_radii(**kw)

@@ -268,6 +268,26 @@ def test_rotation_error():
         assert np.linalg.norm(e) == pytest.approx(ang, abs=1e-7)
         assert np.allclose(rot(e, np.linalg.norm(e)) @ R, R_des, atol=1e-7)
     assert np.allclose(rotation_error(np.eye(3), np.eye(3)), 0)
+    # a half turn read as no error at all (the antisymmetric part vanishes there)
+    for axis in ((0, 0, 1), (1, 0, 0), (1, 1, 0), (0.3, -0.2, 0.9)):
+        R_des = rot(np.array(axis, float), np.pi)
+        e = rotation_error(R_des, np.eye(3))
+        assert np.linalg.norm(e) == pytest.approx(np.pi)
+        assert np.allclose(rot(e, np.linalg.norm(e)), R_des, atol=1e-7)
+    with pytest.raises(ValueError, match="finite rotations"):
+        rotation_error(np.full((3, 3), np.nan), np.eye(3))
+
+
+@pytest.mark.parametrize("field, value", [
+    ("push_max_descent_rad", 20.0), ("grasp_cone_rad", 35.0), ("fist_flex_rad", 110.0),
+    ("closed_flex_rad", 3 * np.pi), ("preshape_max_rad", 70.0), ("release_spread_rad", 90.0),
+    ("grasp_wall_min_rad", 55.0),
+])
+def test_angles_in_degrees_are_refused(field, value):
+    """A value in degrees passed every check: a 20 "rad" push descent let pushes go 45
+    degrees down."""
+    with pytest.raises(ValueError, match=f"{field} in radians"):
+        PrimitiveConfig(**{field: value})
 
 
 def test_tcp_jacobian_matches_finite_differences():

@@ -356,3 +356,30 @@ def test_the_zone_cache_is_recomputed_when_its_assumptions_change() -> None:
     finally:
         if good is not None and good.get("key"):
             cache.write_text(json.dumps(good))
+
+
+def test_non_finite_commands_are_refused_before_physx(pile_env) -> None:
+    """The arm driver set NaN drive targets straight on PhysX (env.step refuses NaN, the
+    direct path did not): the robot's state became NaN, the wrench NaN, and every force
+    check after it read False. An infinite action drove the arm into a joint limit."""
+    from pile_task.primitives.driver import ArmDriver
+
+    drv = ArmDriver(pile_env)
+    q = drv.q_cmd.copy()
+    q[3] = np.nan
+    with pytest.raises(ValueError, match="finite arm and hand commands"):
+        drv.follow(np.array([q]))
+    drv.q_cmd = np.nan_to_num(drv.q_cmd, nan=0.5)
+    with pytest.raises(ValueError, match="finite arm and hand commands"):
+        drv.set_hand(float("nan"))
+    drv.flex = np.zeros(3)
+    with pytest.raises(ValueError, match="finite TCP velocity"):
+        drv.cartesian_step(np.array([np.inf, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="finite arm joint values"):
+        drv.move_joints(np.full(7, np.nan))
+    drv.step()  # good commands still run, and the state stayed finite
+    assert np.all(np.isfinite(drv.qpos_full()))
+    a = pile_env.action_space.sample()
+    a[0] = np.inf
+    with pytest.raises(ValueError, match="finite action"):
+        pile_env.step(a)
