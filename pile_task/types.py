@@ -43,7 +43,7 @@ assert N_FEATURES == 41
 
 def check_action(action: str) -> str:
     """Return ``action`` if it is one of :data:`ACTIONS`, else raise ``ValueError``."""
-    if action not in ACTIONS:
+    if not isinstance(action, str) or action not in ACTIONS:  # (an array made `in` ambiguous)
         raise ValueError(f"expected an action in {ACTIONS}, got {action!r}")
     return action
 

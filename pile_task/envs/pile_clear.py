@@ -124,11 +124,21 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
             camera_eye_m=tuple(camera_eye) if camera_eye is not None else cell.camera_eye_m,
             camera_target_m=tuple(camera_target) if camera_target is not None else cell.camera_target_m,
         )
-        if np.linalg.norm(np.subtract(self.layout.camera_eye_m, self.layout.camera_target_m)) < 0.3:
+        view = np.subtract(self.layout.camera_target_m, self.layout.camera_eye_m)
+        if np.linalg.norm(view) < 0.3:
             raise ValueError("expected the camera eye at least 0.3 m from its target")
+        if np.linalg.norm(view[:2]) < 1e-3 * np.linalg.norm(view):
+            # look_at's "up" is +z: straight down it gives no left axis and a pose that is
+            # not a rotation (the back-projected table came out 0.75 m low)
+            raise ValueError(f"expected a camera that does not look straight down (a horizontal offset between "
+                             f"eye and target), got eye {self.layout.camera_eye_m} and target "
+                             f"{self.layout.camera_target_m}")
         # Load (and validate) the object set before the scene exists: bad input fails early.
         self.object_specs = load_object_set(str(objects), seed=object_seed, num_objects=num_objects)
         self.objects_option = str(objects)
+        self.object_seed = int(object_seed)  # (load_object_set checked it)
+        if not isinstance(depth_noise, (bool, np.bool_)):  # bool("false") is True
+            raise ValueError(f"expected depth_noise True or False, got {depth_noise!r}")
         self.depth_noise = bool(depth_noise)
         self.settle_max_s = float(settle_max_s)
         self.grasp_r_min_m, self.grasp_r_max_m = graspable_radii_cached()

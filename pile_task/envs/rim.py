@@ -61,6 +61,8 @@ def _arc(cell: CellLayout, R: float, rc: float, a0: float, a1: float,
 def rim_points(cell: CellLayout, spacing_m: float = 0.01) -> np.ndarray:
     """(M, 3) points on the faces of both rims toward the pile (the outer rim's inner face,
     the inner rim's outer face) and on their tops (world, m), ``spacing_m`` apart."""
+    if not (isinstance(spacing_m, (int, float)) and math.isfinite(spacing_m) and spacing_m > 0):
+        raise ValueError(f"expected spacing_m > 0 m, got {spacing_m!r}")  # (negative: no points at all)
     t, h = cell.reach_rim_thickness_m, cell.reach_rim_height_m
     pts = []
     for side, segs in ((-1.0, rim_segments(cell)), (1.0, inner_rim_segments(cell))):

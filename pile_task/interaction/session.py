@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pile_task.config_checks import finite_number, integer_at_least
 from pile_task.planning import PlannerConfig
 from pile_task.primitives import PrimitiveConfig
 from pile_task.types import PLANNING_FAILURE, CandidateSet, Facet, Frame, Outcome, check_action
@@ -33,9 +34,8 @@ class SessionConfig:
     cloud_stride: int = 2
     #: facets whose COG is outside the table top (grown by this margin) are not candidates:
     #: the robot knows its table; the bin and its own mount are not to be manipulated
+    #: (the robot's own pixels never reach the facets: the self-filter zeroes their depth)
     workspace_margin_m: float = 0.0
-    #: facets with more than this share of pixels on the robot are dropped
-    max_robot_share: float = 0.3
     video_dir: str | None = None
     #: PhysX position iterations per substep (``PileClear-v1``'s ``solver_position_iterations``;
     #: fewer are cheaper, but grasps slip)
@@ -46,6 +46,18 @@ class SessionConfig:
     video_every: int = 4
     primitive_config: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     planner_config: PlannerConfig = field(default_factory=PlannerConfig)
+
+    def __post_init__(self):
+        # (the env checks its own options: objects, layout, the PhysX settings)
+        for name in ("cloud_stride", "video_every"):
+            integer_at_least(f"SessionConfig.{name}", getattr(self, name), 1)
+        if finite_number("SessionConfig.workspace_margin_m", self.workspace_margin_m) < 0:
+            raise ValueError(f"expected SessionConfig.workspace_margin_m >= 0 m, got {self.workspace_margin_m!r}")
+        if not isinstance(self.depth_noise, (bool, np.bool_)):
+            raise ValueError(f"expected SessionConfig.depth_noise True or False, got {self.depth_noise!r}")
+        for name, cls in (("primitive_config", PrimitiveConfig), ("planner_config", PlannerConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"expected SessionConfig.{name} a {cls.__name__}, got {getattr(self, name)!r}")
 
 
 class SimSession:
@@ -91,6 +103,9 @@ class SimSession:
         self._frame: Frame | None = None
         self._points: np.ndarray | None = None
         self._previous: list | None = None
+        #: whether the scene was rebuilt from the current state since it last changed (see
+        #: :meth:`lookahead`)
+        self._rebuilt = False
         self.timings: dict[str, list[float]] = {"render": [], "perceive": [], "execute": []}
 
     # ---- PileSession ------------------------------------------------------------------------
@@ -112,11 +127,13 @@ class SimSession:
         self.env.reset(seed=int(seed), options=dict(reconfigure=True))
         self._candidates = self._frame = self._points = None
         self._previous = None
+        self._rebuilt = False
 
     def observe(self) -> CandidateSet:
         from pile_task.perception import facet_features
 
         t0 = time.perf_counter()
+        self._rebuilt = False  # (whatever changed the scene since, a new frame follows it)
         frame = self.u.capture_frame()
         t1 = time.perf_counter()
         facets, depth = frame_facets(frame)
@@ -151,7 +168,8 @@ class SimSession:
             raise RuntimeError("execute() needs a current observation: call observe() first, and again "
                                "after every executed attempt (the scene has changed)")
         n = len(self._candidates)
-        if not isinstance(facet_index, (int, np.integer)) or not 0 <= facet_index < n:
+        if (isinstance(facet_index, (bool, np.bool_)) or not isinstance(facet_index, (int, np.integer))
+                or not 0 <= facet_index < n):  # (True was facet 1)
             raise ValueError(f"expected a facet index in [0, {n}), got {facet_index!r}")
         return self._candidates.facets[int(facet_index)]
 
@@ -165,6 +183,7 @@ class SimSession:
             # executed: the scene changed, so the facets of the last frame are stale (moveMatch
             # still compares the next frame's facets with them)
             self._candidates = None
+            self._rebuilt = False
         return out
 
     def pile_fingerprint(self) -> str:
@@ -193,9 +212,20 @@ class SimSession:
         return self.lookahead(facet_index, action).success
 
     def lookahead(self, facet_index: int, action: str) -> Outcome:
+        """Run ``(facet_index, action)`` from an exact copy of the current state, judge it,
+        put the state back; the next :meth:`execute` of the same pair gives this outcome.
+
+        A rebuilt scene and the live one it was taken of hold the same state but not the same
+        PhysX caches (contact manifolds, the robot's sleep), and an attempt can end otherwise
+        in each (a push: 1.1 cm against 52 cm). Every lookahead therefore starts from a scene
+        rebuilt from the state, as the execute after it does (the lookahead's restore rebuilt
+        it): the first lookahead after a change rebuilds the scene before it tries."""
         facet = self._facet(facet_index)
         check_action(action)
         snap = snapshot(self.env)
+        if not self._rebuilt:
+            restore(self.env, snap)
+            self._rebuilt = True
         out = None
         try:
             # Step the bare env so a video recorder does not film the lookahead.

@@ -6,6 +6,8 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass, field
 
+import numpy as np
+
 
 @dataclass
 class Snapshot:
@@ -19,12 +21,20 @@ class Snapshot:
     sleeping: tuple[bool, ...] = ()
     #: the env it was taken of (:func:`env_identity`); empty: not checked
     identity: tuple = ()
+    #: the robot's joint drive targets (a rebuilt scene starts them at zero)
+    drive_targets: tuple[float, ...] = ()
+    #: the episode's bookkeeping that a state load does not touch: the objects in play, those
+    #: that started beyond the line and their count (None: not recorded)
+    in_play: tuple[int, ...] | None = None
+    beyond_line: tuple[int, ...] | None = None
+    start_beyond_line: int | None = None
 
 
 def env_identity(u) -> tuple:
     """What an env must share with another for a snapshot of one to be restored into the
     other: the object set and its actors, the pile layout and the cell's rims, the camera."""
-    return (str(getattr(u, "objects_option", "")),
+    # (the object seed draws the shapes behind the same actor names)
+    return (str(getattr(u, "objects_option", "")), getattr(u, "object_seed", None),
             tuple(o.name for o in getattr(u, "objs", [])),
             getattr(getattr(u, "pile_layout", None), "name", None),
             tuple(getattr(getattr(u, "layout", None), "camera_eye_m", ())),
@@ -36,17 +46,29 @@ def _object_bodies(u) -> list:
 
 
 def _describe(identity: tuple) -> str:
-    objects, names, layout, eye, target = identity
-    return f"objects {objects!r} ({len(names)} actors), layout {layout!r}, camera {eye} -> {target}"
+    objects, object_seed, names, layout, eye, target = identity
+    return (f"objects {objects!r} (object seed {object_seed}, {len(names)} actors), layout {layout!r}, "
+            f"camera {eye} -> {target}")
+
+
+def _robot_joints(u) -> list:
+    agent = getattr(u, "agent", None)
+    return [] if agent is None else list(agent.robot._objs[0].get_active_joints())
 
 
 def snapshot(env) -> Snapshot:
     u = env.unwrapped
     state = {k: (v.clone() if hasattr(v, "clone") else copy.deepcopy(v))
              for k, v in _flatten(u.get_state_dict()).items()}
+    in_play = getattr(u, "_in_play", None)
+    beyond = getattr(u, "_beyond_line_set", None)
     return Snapshot(seed=u.episode_seed, state=_unflatten(state), frame_counter=u._frame_counter,
                     sleeping=tuple(bool(b.is_sleeping) for b in _object_bodies(u)),
-                    identity=env_identity(u))
+                    identity=env_identity(u),
+                    drive_targets=tuple(float(np.asarray(j.drive_target).reshape(-1)[0]) for j in _robot_joints(u)),
+                    in_play=None if in_play is None else tuple(int(i) for i in in_play),
+                    beyond_line=None if beyond is None else tuple(sorted(int(i) for i in beyond)),
+                    start_beyond_line=getattr(u, "start_beyond_line", None))
 
 
 def restore(env, snap: Snapshot) -> None:
@@ -63,8 +85,22 @@ def restore(env, snap: Snapshot) -> None:
         # rebuilt with some of the snapshot's poses
         raise ValueError(f"expected a snapshot of an env like this one ({_describe(env_identity(u))}), "
                          f"got one of {_describe(snap.identity)}")
+    # The reset reseeds ManiSkill's main generator: put it back, so that a later reset
+    # without a seed draws as it would have without this restore.
+    # (the reset makes new generator objects: the old ones are kept as they are)
+    main = {k: getattr(u, k) for k in ("_main_seed", "_main_rng", "_batched_main_rng") if hasattr(u, k)}
     u.reset(seed=snap.seed, options=dict(reconfigure=True, reset_to_env_states=dict(env_states=snap.state)))
+    for k, v in main.items():
+        setattr(u, k, v)
     u._frame_counter = snap.frame_counter
+    if snap.in_play is not None:  # the state load keeps what the env's last reset left
+        u._in_play = list(snap.in_play)
+        u._beyond_line_set = set(snap.beyond_line or ())
+        u.start_beyond_line = snap.start_beyond_line
+    joints = _robot_joints(u)
+    if len(snap.drive_targets) == len(joints):
+        for j, t in zip(joints, snap.drive_targets):
+            j.set_drive_target(t)
     bodies = _object_bodies(u)
     if len(snap.sleeping) == len(bodies):
         for b, asleep in zip(bodies, snap.sleeping):

@@ -233,6 +233,16 @@ def test_solver_iterations_reach_physx(make_pile_env) -> None:
     assert counts(env) == (16, {16})
 
 
+def test_a_camera_looking_straight_down_and_a_string_flag_are_refused(make_pile_env) -> None:
+    """Straight down, look_at gave a pose that is not a rotation (the table came out 0.75 m
+    low); depth_noise="false" turned the noise on."""
+    with pytest.raises(ValueError, match="straight down"):
+        make_pile_env(camera_eye=(0.62, 0.0, 1.5), camera_target=(0.62, 0.0, 0.0))
+    with pytest.raises(ValueError, match="depth_noise"):
+        make_pile_env(depth_noise="false")
+    make_pile_env(objects="manmade", num_objects=1, camera_eye=(0.63, 0.0, 1.5), camera_target=(0.62, 0.0, 0.0))
+
+
 @pytest.mark.parametrize("value", [0, -0.01, 0.2, float("nan"), "0.01", True])
 def test_bad_contact_offsets_are_refused(make_pile_env, value) -> None:
     with pytest.raises(ValueError, match="contact_offset_m"):

@@ -228,6 +228,97 @@ def test_a_snapshot_is_refused_by_another_kind_of_env(make_pile_env):
     assert twin.unwrapped.pile_fingerprint() == a.unwrapped.pile_fingerprint()
 
 
+def test_a_lookahead_predicts_the_execute_after_it():
+    """The first lookahead after a reset ran in the live scene, the execute after it in a
+    rebuilt one (other PhysX caches): a push predicted to succeed ended on the force limit
+    (pile 0 of two manmade objects, found by a review). Now both start from a rebuilt scene."""
+    from pile_task.interaction import SessionConfig, SimSession
+
+    s = SimSession(SessionConfig(objects="manmade", num_objects=3, depth_noise=False))
+    try:
+        for seed in (0, 9):
+            s.reset(seed)
+            s.observe()
+            fp = s.pile_fingerprint()
+            seen = s.lookahead(0, "push")
+            assert s.pile_fingerprint() == fp
+            done = s.execute(0, "push")
+            assert (seen.status, seen.failure) == (done.status, done.failure), seed
+            assert seen.displacement_m == pytest.approx(done.displacement_m, abs=1e-9), seed
+    finally:
+        s.close()
+
+
+def test_restore_puts_back_what_a_state_load_does_not(make_pile_env):
+    """A restore zeroed the arm's drive targets (raw physics then swung the arm to zero),
+    kept the objects in play of the env's last reset (a parked object counted as fallen),
+    reseeded ManiSkill's main generator (later unseeded resets drew other piles), and took a
+    snapshot of another object seed (other shapes behind the same actor names)."""
+    from pile_task.interaction import restore, snapshot
+
+    env = make_pile_env(objects="manmade", num_objects=2)
+    u = env.unwrapped
+    u.reset(seed=5, options=dict(objects_in_play=[1]))
+    joints = u.agent.robot._objs[0].get_active_joints()
+    for j, t in zip(joints, np.linspace(0.1, 0.5, len(joints))):
+        j.set_drive_target(float(t))
+    targets = [float(np.asarray(j.drive_target).reshape(-1)[0]) for j in joints]
+    partial = snapshot(env)
+    counts = u.counts()
+    u.reset(seed=6)  # both objects in play
+    restore(env, partial)
+    assert u.counts() == counts and u._in_play == [1]
+    assert [float(np.asarray(j.drive_target).reshape(-1)[0])
+            for j in u.agent.robot._objs[0].get_active_joints()] == pytest.approx(targets, abs=1e-6)
+
+    def unseeded_draws(with_restore: bool) -> list[int]:
+        u.reset(seed=5)
+        if with_restore:
+            restore(env, snapshot(env))
+        draws = []
+        for _ in range(2):
+            u.reset()
+            draws.append(u.episode_seed)
+        return draws
+
+    assert unseeded_draws(False) == unseeded_draws(True)
+    other = make_pile_env(objects="manmade", num_objects=2, object_seed=1)
+    other.reset(seed=5)
+    with pytest.raises(ValueError, match="object seed 0"):
+        restore(other, snapshot(env))
+
+
+def test_bad_facet_indices_and_actions_are_refused():
+    from pile_task.interaction import SessionConfig, SimSession
+
+    s = SimSession(SessionConfig(objects="manmade", num_objects=2, depth_noise=False))
+    try:
+        s.reset(0)
+        s.observe()
+        with pytest.raises(ValueError, match="facet index"):
+            s.execute(True, "push")  # was facet 1
+        with pytest.raises(ValueError, match="expected an action"):
+            s.execute(0, np.array(["push", "pull"]))  # was "truth value ... ambiguous"
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(workspace_margin_m=float("nan")), "workspace_margin_m"),
+    (dict(workspace_margin_m=-1.0), "workspace_margin_m"),
+    (dict(cloud_stride=0), "cloud_stride"),
+    (dict(video_every=2.5), "video_every"),
+    (dict(depth_noise="false"), "depth_noise"),
+    (dict(primitive_config={}), "primitive_config"),
+])
+def test_bad_session_settings_are_refused(kw, match):
+    """A NaN or negative margin gave no candidates at all, without an error."""
+    from pile_task.interaction import SessionConfig
+
+    with pytest.raises(ValueError, match=match):
+        SessionConfig(**kw)
+
+
 @pytest.mark.parametrize("seed", [1.5, -1, 2**32 + 5, True, "3"])
 def test_a_bad_pile_seed_is_refused_before_the_env_resets(seed):
     """1.5 and 2**32 + 5 failed inside numpy's Mersenne Twister, from ManiSkill's reset."""

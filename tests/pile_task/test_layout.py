@@ -98,6 +98,9 @@ def test_rim_segments_follow_the_cell() -> None:
     r = np.hypot(pts[:, 0], pts[:, 1])
     assert r[r > 0.5].min() >= 0.85 - 0.005 and pts[:, 2].max() <= 0.03 + 1e-9
     assert r[r < 0.5].max() <= cell.reach_rim_inner_radius_m + 0.005
+    for bad in (0.0, -0.01, float("nan")):  # -0.01 gave no points, 0 a ZeroDivisionError
+        with pytest.raises(ValueError, match="spacing_m"):
+            rim_points(cell, spacing_m=bad)
 
 
 def test_inner_rim_closes_the_near_side() -> None:
