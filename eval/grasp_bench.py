@@ -146,8 +146,9 @@ def _check_args(args: GraspBenchArgs) -> None:
             raise ValueError(f"expected {what} a non-negative integer, got {v!r}")
     if not 1 <= args.solver_iterations <= 255:
         raise ValueError(f"expected solver_iterations in [1, 255], got {args.solver_iterations}")
-    if not (isinstance(args.contact_offset_m, (int, float)) and 0.0 < args.contact_offset_m <= 0.1):
-        raise ValueError(f"expected contact_offset_m in (0, 0.1] m, got {args.contact_offset_m!r}")
+    from pile_task.config_checks import contact_offset
+
+    contact_offset("contact_offset_m", args.contact_offset_m)
     primitive_config_from(args.set)
 
 

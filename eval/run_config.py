@@ -171,9 +171,9 @@ def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
     from pile_task.envs.layout import pile_layout
 
     pile_layout(args.layout)  # an unknown name fails here, listing the known ones
-    co = args.contact_offset_m
-    if isinstance(co, bool) or not isinstance(co, (int, float)) or not 0.0 < co <= 0.1:
-        raise ValueError(f"expected --contact-offset-m in (0, 0.1] m, got {co!r}")
+    from pile_task.config_checks import contact_offset
+
+    co = contact_offset("--contact-offset-m", args.contact_offset_m)
     if co != 0.02 and any(a in RECORDED_AGENTS for a in names):
         raise ValueError(f"expected the default --contact-offset-m 0.02 with recorded agents "
                          f"({', '.join(RECORDED_AGENTS)}): pile operate records at the default, got {co!r}")

@@ -16,6 +16,15 @@ def finite_number(what: str, value) -> float:
     return float(value)
 
 
+def contact_offset(what: str, value) -> float:
+    """A PhysX contact offset, m: a finite number in (0, 0.1] (above the rest offset, 0, and
+    no wider than the hand's smallest links are thick)."""
+    v = finite_number(f"{what} (m)", value)
+    if not 0.0 < v <= 0.1:
+        raise ValueError(f"expected {what} in (0, 0.1] m, got {value!r}")
+    return v
+
+
 def integer_at_least(what: str, value, low: int) -> int:
     """``value`` as an int >= ``low``; a bool or a float (2.5, and 2.0 too) is refused."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:

@@ -15,7 +15,7 @@ from mani_skill.utils import sapien_utils
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
-from pile_task.config_checks import finite_number, integer_at_least
+from pile_task.config_checks import contact_offset, finite_number, integer_at_least
 from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
 from pile_task.envs.cell import CellBuilding
@@ -115,10 +115,7 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
             "solver_position_iterations", solver_position_iterations, 1)
         if self.solver_position_iterations > 255:  # PhysX's own limit
             raise ValueError(f"expected solver_position_iterations <= 255, got {solver_position_iterations!r}")
-        self.contact_offset_m = finite_number("contact_offset_m (m)", contact_offset_m)
-        # above the rest offset (0), and no wider than the hand's smallest links are thick
-        if not 0.0 < self.contact_offset_m <= 0.1:
-            raise ValueError(f"expected contact_offset_m in (0, 0.1] m, got {contact_offset_m!r}")
+        self.contact_offset_m = contact_offset("contact_offset_m", contact_offset_m)
         cell = CellLayout()
         self.layout = CellLayout(
             camera_eye_m=tuple(camera_eye) if camera_eye is not None else cell.camera_eye_m,
