@@ -169,9 +169,10 @@ class OperateConfig:
     stall_limit: int | None = None
 
     def result_config(self) -> dict:
+        # (the operated session always runs at the env's default contact offset)
         return {"seed": int(self.seed), "objects": self.objects, "num_objects": self.num_objects,
                 "layout": self.layout, "action_cap": int(self.action_cap),
-                "stall_limit": self.stall_limit, "model": None}
+                "stall_limit": self.stall_limit, "model": None, "contact_offset_m": 0.02}
 
 
 @dataclass
@@ -213,7 +214,8 @@ class OperatorSession:
         path = self.out / "config.json"
         want = self.config.result_config()
         if path.exists():
-            have = json.loads(path.read_text(encoding="utf-8"))
+            # a folder from before the contact offset was a setting ran at 0.02 m
+            have = {"contact_offset_m": 0.02, **json.loads(path.read_text(encoding="utf-8"))}
             diff = {k: (have.get(k), v) for k, v in want.items() if have.get(k) != v}
             if diff:
                 raise ValueError(f"{self.out} holds an operated run with other settings {diff} "

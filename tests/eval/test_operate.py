@@ -218,6 +218,21 @@ def test_other_settings_in_the_same_folder_are_refused(tmp_path):
         OperatorSession(OperateConfig(out=tmp_path / "op", seed=9, trials=2), _fake)
 
 
+def test_a_folder_of_another_contact_offset_is_refused(tmp_path):
+    """A pile eval folder made at 0.01 m took human trials simulated at 0.02 m."""
+    from eval.run_config import EvalArgs
+
+    folder = tmp_path / "co"
+    folder.mkdir()
+    cfg = EvalArgs(agents="heuristic", stall_limit=None, contact_offset_m=0.01).result_config()
+    (folder / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match="contact_offset_m"):
+        OperatorSession(OperateConfig(out=folder), _fake)
+    cfg.pop("contact_offset_m")  # an older folder: 0.02 m, accepted
+    (folder / "config.json").write_text(json.dumps(cfg))
+    OperatorSession(OperateConfig(out=folder), _fake).close()
+
+
 def test_the_operator_can_end_a_trial_and_it_is_scored(client, tmp_path):
     st = _start(client)
     client.post("/api/act", json={"frame_id": st["frame_id"], "facet": 0, "action": "pull"})
