@@ -106,7 +106,7 @@ def main(args: BenchArgs) -> dict:
 
     # (older code has no such option; its default is 20)
     kw = {} if args.solver_iterations == 20 else dict(solver_position_iterations=args.solver_iterations)
-    if args.contact_offset_m != 0.02:
+    if args.contact_offset_m != 0.02:  # (older code has no such option; its offset is 0.02)
         kw["contact_offset_m"] = args.contact_offset_m
     s = SimSession(SessionConfig(objects=args.objects, depth_noise=True, **kw))
     u = s.u

@@ -37,14 +37,17 @@ def main(args: StudyArgs) -> dict:
         cfg = read_json_object(Path(run) / "config.json", "run config", "pass a finished pile eval folder")
         configs.append(cfg)
         trials.append(list(read_jsonl(Path(run) / "trials.jsonl")))
+    from pile_task.registration import CONTACT_OFFSET_M
+
+    # (a config from before the setting ran at the default)
+    configs = [{"contact_offset_m": CONTACT_OFFSET_M, **c} for c in configs]
     differ = {k for k in set(configs[0]) | set(configs[1])
-              if configs[0].get(k, 0.02 if k == "contact_offset_m" else None)
-              != configs[1].get(k, 0.02 if k == "contact_offset_m" else None)} - {"contact_offset_m"}
+              if configs[0].get(k) != configs[1].get(k)} - {"contact_offset_m"}
     if differ:
         raise ValueError(f"expected runs that differ only in contact_offset_m, they also differ in {sorted(differ)}")
     caps = {int(c.get("action_cap", 50)) for c in configs}
     cap = caps.pop()
-    offsets = [float(c.get("contact_offset_m", 0.02)) for c in configs]
+    offsets = [float(c["contact_offset_m"]) for c in configs]
     tagged = [{**t, "agent": f"{t['agent']}@{1e3 * co:g}mm"} for co, ts in zip(offsets, trials) for t in ts]
     agents = sorted({t["agent"] for ts in trials for t in ts})
     pairs = [(f"{a}@{1e3 * offsets[0]:g}mm", f"{a}@{1e3 * offsets[1]:g}mm") for a in agents]

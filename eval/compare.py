@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pile_task.registration import CONTACT_OFFSET_M
+
 from .logs import read_json_object, read_jsonl
 from .paired import agent_intervals, paired_markdown, paired_table, repeated_failures
 
@@ -149,7 +151,7 @@ def main(args: CompareArgs) -> dict:
     # protocol only for the same stall rule (keys an older config lacks are not compared).
     for key in ("objects", "num_objects", "layout", "stall_limit", "contact_offset_m"):
         # (runs made before the contact offset was a setting ran at ManiSkill's 0.02 m)
-        values = {str(r): c.get(key, 0.02) if key == "contact_offset_m" else c[key]
+        values = {str(r): c.get(key, CONTACT_OFFSET_M) if key == "contact_offset_m" else c[key]
                   for r, c, _ in loaded if key in c or key == "contact_offset_m"}
         if len({json.dumps(v) for v in values.values()}) > 1:
             raise ValueError(f"expected runs with one {key}, got {values}: the same seed would "

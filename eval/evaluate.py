@@ -33,6 +33,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from pile_task.registration import CONTACT_OFFSET_M
+
 from .compare import check_trial, paired_report, with_repeats
 from .backends import cached_session, close_cached_session, run_units
 from .episode import EpisodeConfig, TrialResult, run_episode
@@ -115,7 +117,7 @@ def _session_key(args: EvalArgs, factory: Callable[[EvalArgs], Any]) -> tuple:
             bool(args.video), str(args.out))
 
 
-def _check_session_layout(session: Any, layout: str, contact_offset_m: float = 0.02) -> None:
+def _check_session_layout(session: Any, layout: str, contact_offset_m: float = CONTACT_OFFSET_M) -> None:
     # A session factory that ignores args.layout (or the contact offset) would label results
     # with settings they were not made with.
     u = getattr(session, "u", None)

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pile_task.registration import CONTACT_OFFSET_M
 from pile_task.types import FAILURE_KINDS, GRASPS
 
 from .grasp_bench_summary import bench_markdown, summarize_bench  # noqa: F401  (re-exported)
@@ -80,7 +81,7 @@ class GraspBenchArgs:
     #: let grasps slip: a study of the solver, not a setting for results)
     solver_iterations: int = 20
     #: PhysX contact offset of every shape, m (the env's default 0.02; a study, as above)
-    contact_offset_m: float = 0.02
+    contact_offset_m: float = CONTACT_OFFSET_M
 
 
 def primitive_config_from(overrides: tuple[str, ...]):
@@ -276,7 +277,7 @@ def _close_runner() -> None:
 
 
 #: Settings added after the first bench runs, with the value those runs had.
-_LEGACY_DEFAULTS = {"set": [], "solver_iterations": 20, "contact_offset_m": 0.02}
+_LEGACY_DEFAULTS = {"set": [], "solver_iterations": 20, "contact_offset_m": CONTACT_OFFSET_M}
 
 
 def _read_done(path: Path) -> list[dict]:
@@ -364,7 +365,7 @@ def main(args: GraspBenchArgs) -> dict:
               f"{args.r_range_m[0]:.2f}-{args.r_range_m[1]:.2f} m")
     if args.solver_iterations != 20:
         header += f", PhysX position iterations {args.solver_iterations} (the env's default: 20)"
-    if args.contact_offset_m != 0.02:
+    if args.contact_offset_m != CONTACT_OFFSET_M:
         header += f", PhysX contact offset {1e3 * args.contact_offset_m:g} mm (the env's default: 20 mm)"
     (out / "grasp_bench.md").write_text(header + "\n\n" + md + "\n")
     (out / "grasp_bench.json").write_text(json.dumps(dict(config=cfg, summary=summary), indent=1))

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pile_task.registration import CONTACT_OFFSET_M
+
 from .backends import check_backend
 from .episode import EpisodeConfig
 
@@ -31,7 +33,7 @@ _RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "layout", "
 #: runs made before pile layouts placed their piles as the "far" layout does now, and runs
 #: made before ``policy`` existed used the shipped RL policy, and runs made before
 #: ``contact_offset_m`` existed ManiSkill's 0.02 m.
-_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None, "contact_offset_m": 0.02}
+_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None, "contact_offset_m": CONTACT_OFFSET_M}
 
 
 @dataclass
@@ -92,7 +94,7 @@ class EvalArgs:
     objects: str = "paper10"
     num_objects: int | None = None
     layout: str = "paper"
-    contact_offset_m: float = 0.02
+    contact_offset_m: float = CONTACT_OFFSET_M
     workers: int = 1
     backend: str = "process"
     address: str | None = None
@@ -174,8 +176,8 @@ def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
     from pile_task.config_checks import contact_offset
 
     co = contact_offset("--contact-offset-m", args.contact_offset_m)
-    if co != 0.02 and any(a in RECORDED_AGENTS for a in names):
-        raise ValueError(f"expected the default --contact-offset-m 0.02 with recorded agents "
+    if co != CONTACT_OFFSET_M and any(a in RECORDED_AGENTS for a in names):
+        raise ValueError(f"expected the default --contact-offset-m {CONTACT_OFFSET_M} with recorded agents "
                          f"({', '.join(RECORDED_AGENTS)}): pile operate records at the default, got {co!r}")
     EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)  # checks both
     if args.model is not None and not Path(args.model).is_file():

@@ -266,8 +266,7 @@ class MotionPlanner:
         pitch = math.atan2(horiz, float(z[2]))
         if pitch < -0.5 * math.pi:  # facing down and back toward the robot: past pi, not -pi
             pitch += 2.0 * math.pi
-        lo = np.array([a for a, _ in desc.WAM_LIMITS])
-        hi = np.array([b for _, b in desc.WAM_LIMITS])
+        lo, hi = desc.WAM_LOWER_RAD, desc.WAM_UPPER_RAD
         out = []
         for j2, j4 in ((0.5, 1.3), (0.9, 1.9), (0.3, 2.2), (1.2, 1.0)):
             j6 = pitch - j2 - j4
@@ -282,8 +281,7 @@ class MotionPlanner:
         generator)."""
         if not hasattr(self, "_seed_bank"):
             rng = np.random.default_rng(12345)
-            lo = np.array([a for a, _ in desc.WAM_LIMITS])
-            hi = np.array([b for _, b in desc.WAM_LIMITS])
+            lo, hi = desc.WAM_LOWER_RAD, desc.WAM_UPPER_RAD
             self._seed_bank = rng.uniform(lo, hi, size=(self.config.ik_restarts, self.n_arm))
         out = [np.asarray(qpos_full, float).copy()]
         bank = list(self._seed_bank)
@@ -306,8 +304,7 @@ class MotionPlanner:
         return a
 
     def _arm_within_limits(self, what: str, q: np.ndarray) -> None:
-        lo = np.array([a for a, _ in desc.WAM_LIMITS])
-        hi = np.array([b for _, b in desc.WAM_LIMITS])
+        lo, hi = desc.WAM_LOWER_RAD, desc.WAM_UPPER_RAD
         arm = q[: self.n_arm]
         if np.any(arm < lo - 1e-3) or np.any(arm > hi + 1e-3):
             raise ValueError(f"expected {what} within the arm's joint limits, got {np.round(arm, 3).tolist()}")

@@ -12,12 +12,21 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "register_lazily", "make_pile_clear",
+__all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "CONTACT_OFFSET_M", "register_lazily", "make_pile_clear",
            "drop_lazy_spec"]
 
 ENV_ID = "PileClear-v1"
 #: ManiSkill's time limit of PileClear-v1 (control steps); an episode is ended by the harness
 MAX_EPISODE_STEPS = 100_000
+
+#: PhysX contact offset of every collision shape, m (ManiSkill's default): shapes closer than
+#: the sum of their offsets get contact points before they touch. A smaller offset builds
+#: fewer contacts and splits the pile into more sleeping islands (at 10 mm an interaction is
+#: 1.3x faster), but the figures move: the heuristic needs 5.6 fewer actions a pile, the svm
+#: the same, and at 5 mm pushes end on the force limit (README, "Interactions"). Here, not in
+#: the env's module, so that commands and run records use it without importing ManiSkill;
+#: runs made before it was a setting ran at this value.
+CONTACT_OFFSET_M = 0.02
 
 
 def make_pile_clear(**kwargs: Any):

@@ -27,6 +27,7 @@ from typing import Any, Callable
 import numpy as np
 
 from agents.base import Agent, Pair
+from pile_task.registration import CONTACT_OFFSET_M
 from pile_task.types import ACTIONS, CandidateSet, Outcome
 
 from ..episode import EpisodeConfig, run_episode
@@ -172,7 +173,7 @@ class OperateConfig:
         # (the operated session always runs at the env's default contact offset)
         return {"seed": int(self.seed), "objects": self.objects, "num_objects": self.num_objects,
                 "layout": self.layout, "action_cap": int(self.action_cap),
-                "stall_limit": self.stall_limit, "model": None, "contact_offset_m": 0.02}
+                "stall_limit": self.stall_limit, "model": None, "contact_offset_m": CONTACT_OFFSET_M}
 
 
 @dataclass
@@ -214,8 +215,8 @@ class OperatorSession:
         path = self.out / "config.json"
         want = self.config.result_config()
         if path.exists():
-            # a folder from before the contact offset was a setting ran at 0.02 m
-            have = {"contact_offset_m": 0.02, **json.loads(path.read_text(encoding="utf-8"))}
+            # a folder from before the contact offset was a setting ran at the default
+            have = {"contact_offset_m": CONTACT_OFFSET_M, **json.loads(path.read_text(encoding="utf-8"))}
             diff = {k: (have.get(k), v) for k, v in want.items() if have.get(k) != v}
             if diff:
                 raise ValueError(f"{self.out} holds an operated run with other settings {diff} "

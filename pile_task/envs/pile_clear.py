@@ -16,7 +16,7 @@ from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from pile_task.config_checks import contact_offset, finite_number, integer_at_least
-from pile_task.registration import ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
+from pile_task.registration import CONTACT_OFFSET_M, ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
 from pile_task.envs.cell import CellBuilding
 from pile_task.envs.kinect import KinectFrames
@@ -36,12 +36,6 @@ ANGULAR_DAMPING = 1.0
 #: 10, plates 0/10 and sticks 2/10 (README, "Interactions").
 SOLVER_POSITION_ITERATIONS = 20
 
-#: PhysX contact offset of every collision shape, m (ManiSkill's default): shapes closer than
-#: the sum of their offsets get contact points before they touch. A smaller offset builds
-#: fewer contacts and splits the pile into more sleeping islands (at 10 mm an interaction is
-#: 1.3x faster), but the figures move: the heuristic needs 5.6 fewer actions a pile, the svm
-#: the same, and at 5 mm pushes end on the force limit (README, "Interactions").
-CONTACT_OFFSET_M = 0.02
 
 
 drop_lazy_spec(ENV_ID)  # the light spec of pile_task.registration gives way to the real one

@@ -10,9 +10,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pile_task.config_checks import finite_number, integer_at_least
+from pile_task.config_checks import check_bool, finite_number, integer_at_least
 from pile_task.planning import PlannerConfig
 from pile_task.primitives import PrimitiveConfig
+from pile_task.registration import CONTACT_OFFSET_M
 from pile_task.types import PLANNING_FAILURE, CandidateSet, Facet, Frame, Outcome, check_action
 
 from .execution import execute, make_context
@@ -41,7 +42,7 @@ class SessionConfig:
     #: fewer are cheaper, but grasps slip)
     solver_position_iterations: int = 20
     #: PhysX contact offset of every shape, m (``PileClear-v1``'s ``contact_offset_m``)
-    contact_offset_m: float = 0.02
+    contact_offset_m: float = CONTACT_OFFSET_M
     #: render one video frame every this many control steps (CPU rendering is slow)
     video_every: int = 4
     primitive_config: PrimitiveConfig = field(default_factory=PrimitiveConfig)
@@ -53,8 +54,7 @@ class SessionConfig:
             integer_at_least(f"SessionConfig.{name}", getattr(self, name), 1)
         if finite_number("SessionConfig.workspace_margin_m", self.workspace_margin_m) < 0:
             raise ValueError(f"expected SessionConfig.workspace_margin_m >= 0 m, got {self.workspace_margin_m!r}")
-        if not isinstance(self.depth_noise, (bool, np.bool_)):
-            raise ValueError(f"expected SessionConfig.depth_noise True or False, got {self.depth_noise!r}")
+        check_bool(self, ("depth_noise",))
         for name, cls in (("primitive_config", PrimitiveConfig), ("planner_config", PlannerConfig)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"expected SessionConfig.{name} a {cls.__name__}, got {getattr(self, name)!r}")
@@ -248,5 +248,5 @@ def make_session(args) -> SimSession:
         video_dir = str(Path(args.out) / "videos")
     return SimSession(SessionConfig(objects=str(args.objects), num_objects=args.num_objects,
                                     layout=str(getattr(args, "layout", "paper")),
-                                    contact_offset_m=float(getattr(args, "contact_offset_m", 0.02)),
+                                    contact_offset_m=float(getattr(args, "contact_offset_m", CONTACT_OFFSET_M)),
                                     video_dir=video_dir))

@@ -239,8 +239,7 @@ class ArmDriver:
         twist = np.concatenate([v, w])
         lam = 0.02
         dq = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(6), twist) * self.dt
-        lo = np.array([a for a, _ in desc.WAM_LIMITS])
-        hi = np.array([b for _, b in desc.WAM_LIMITS])
+        lo, hi = desc.WAM_LOWER_RAD, desc.WAM_UPPER_RAD
         self.q_cmd = np.clip(self.q_cmd + dq, lo, hi)
         return self.step()
 

@@ -56,6 +56,10 @@ WAM_LIMITS: tuple[tuple[float, float], ...] = (
     (-1.5707, 1.5707),
     (-2.95, 2.95),
 )
+#: the same limits as arrays (7,), rad (read-only), for the planner and the control loop
+WAM_LOWER_RAD = np.array([a for a, _ in WAM_LIMITS])
+WAM_UPPER_RAD = np.array([b for _, b in WAM_LIMITS])
+WAM_LOWER_RAD.flags.writeable = WAM_UPPER_RAD.flags.writeable = False
 WAM_EFFORT_NM = (60.0, 60.0, 45.0, 20.0, 5.0, 5.0, 5.0)
 WAM_VELOCITY_RAD_S = (1.5, 1.5, 2.0, 2.0, 2.5, 2.5, 2.5)
 WAM_MASS_KG = (10.77, 3.87, 1.80, 2.17, 0.357, 0.409, 0.0755)
