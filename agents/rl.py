@@ -27,7 +27,7 @@ _ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0), "identity
 
 
 def export_policy(sb3_model, path, k: int, proposer_model: str | None, training: dict | None = None) -> Path:
-    """Write the actor of an SB3 ``MlpPolicy`` (flat observation) as JSON."""
+    """Write the actor of an SB3 ``MlpPolicy`` (flat observation) as JSON (:func:`write_policy`)."""
     import torch
 
     pol = sb3_model.policy
@@ -48,6 +48,13 @@ def export_policy(sb3_model, path, k: int, proposer_model: str | None, training:
     an = pol.action_net
     layers.append({"W": an.weight.detach().cpu().numpy().tolist(),
                    "b": an.bias.detach().cpu().numpy().tolist(), "act": "identity"})
+    return write_policy(layers, path, k, proposer_model, training)
+
+
+def write_policy(layers: list[dict], path, k: int, proposer_model: str | None,
+                 training: dict | None = None) -> Path:
+    """Write a policy of plain layers (``{"W", "b", "act"}``, flat observation in, K logits
+    out) as JSON, atomically; :func:`load_policy` reads it back."""
     doc = {"format": POLICY_FORMAT, "version": POLICY_VERSION, "k": int(k),
            "proposer_model": proposer_model, "layers": layers, "training": training or {}}
     path = Path(path)

@@ -178,6 +178,12 @@ class PileDecisionEnv(gym.Env):
         self._mask = mask
         return flat_observation(table, mask)
 
+    @property
+    def row_pairs(self) -> list[tuple[int, str]]:
+        """The (facet_index, action) of each valid row of the current table, row order (a
+        copy: for experts that look ahead on the session, e.g. :mod:`train.rl_imitation`)."""
+        return list(self._pairs)
+
     def action_masks(self) -> np.ndarray:
         """(K,) bool: the rows that hold a candidate (all True when none does: the next step
         then ends the episode whatever is chosen)."""

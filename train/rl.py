@@ -1,11 +1,14 @@
-"""Train the RL ordering agent (``pile train-rl``): sb3-contrib MaskablePPO.
+"""Train the RL ordering agent (``pile train-rl``): sb3-contrib MaskablePPO, or DAgger.
 
-Two environments (:mod:`train.rl_envs`), same observation and action (:mod:`pile_task.decision_env`):
+Three modes (:mod:`train.rl_envs`), same observation and action (:mod:`pile_task.decision_env`):
 
 - ``sim`` (default): ``PileDecisionEnv`` on the simulator itself, whole pile-clearing
   episodes on *training* pile seeds (``train_seed``, ``train_seed + 1``, ...: episode ``j``
   of env ``i`` gets ``train_seed + j * n_envs + i``; keep them apart from every evaluation
   seed). The ranker is the SVM agent of ``model`` (with its memory of failed pairs).
+- ``dagger``: the same simulator env, trained by imitation of the simulator's privileged
+  lookahead (DAgger, :mod:`train.rl_imitation`): no PPO, a row scorer fitted to the first row
+  that the lookahead finds to succeed, on the tables the policy itself meets.
 - ``offline``: scenes of the self-labelled dataset, where the outcome of every (facet,
   action) from the same simulator state is known; one decision per episode (a contextual
   bandit over simulator outcomes: fast, for tests and quick experiments).
@@ -66,7 +69,9 @@ class TrainRLArgs:
     model: Path | None = Path("assets/models/svm_default.json")
     """SVM model of the ranker (None: the heuristic ranks)"""
     mode: str = "sim"
-    """sim (whole episodes in the simulator) or offline (dataset scenes)"""
+    """sim (MaskablePPO on whole episodes in the simulator), dagger (imitation of the
+    simulator's lookahead on training piles, :mod:`train.rl_imitation`) or offline (dataset
+    scenes)"""
     timesteps: int = 1536
     """environment steps (attempts) in all"""
     k: int = 8
@@ -98,6 +103,19 @@ class TrainRLArgs:
     progress: bool = False
     stop_after_updates: int | None = None
     """stop after this many PPO updates in this call (to test resuming)"""
+    dagger_iterations: int = 3
+    """dagger mode: iterations (the first follows the expert)"""
+    dagger_episodes: int = 32
+    """dagger mode: training piles per iteration"""
+    dagger_beta: float = 0.5
+    """dagger mode: iteration i follows the expert with probability beta ** i"""
+    dagger_hidden: int = 8
+    """dagger mode: hidden units per row of the row scorer (two tanh layers)"""
+    dagger_epochs: int = 300
+    dagger_lr: float = 1e-2
+    dagger_weight_decay: float = 1e-4
+    lookahead_budget: int = 8
+    """dagger mode: rows the expert looks ahead on per table, in the ranker's order"""
 
 
 def _quiet_logger(ppo) -> None:
@@ -207,6 +225,31 @@ def plot_training(episodes: list[dict], path: Path, window: int = 20) -> Path:
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    return path
+
+
+def plot_dagger(history: list[dict], path: Path) -> Path:
+    """Per DAgger iteration: actions and objects in the bin of its training piles, and how
+    often the student (fitted so far) chose the expert's row."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 3.6), dpi=110)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 3)
+    it = [h["iteration"] for h in history]
+    for ax, key, label in zip(axes, ("actions", "objects_in_bin", "student_agreement_on_play"),
+                              ("actions per training pile", "objects in the bin",
+                               "student's row = expert's row")):
+        y = [np.nan if h[key] is None else h[key] for h in history]
+        ax.plot(it, y, "o-")
+        ax.set_xlabel("DAgger iteration (beta = 0.5^i)" if key == "actions" else "DAgger iteration")
+        ax.set_ylabel(label)
+        ax.set_xticks(it)
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
@@ -388,15 +431,19 @@ def main(args: TrainRLArgs) -> dict:
         raise FileNotFoundError(f"no SVM model at {args.model} (train one with `pile train-svm`)")
     if args.mode == "offline":
         return train_offline(args)
-    if args.mode == "sim":
+    if args.mode in ("sim", "dagger"):
         if int(args.train_seed) < TRAIN_SEED:
             import logging
 
             logging.getLogger(__name__).warning(
                 "training pile seeds from %d overlap this project's evaluation seeds (< %d)",
                 args.train_seed, TRAIN_SEED)
+        if args.mode == "dagger":
+            from train.rl_imitation import train_dagger
+
+            return train_dagger(args)
         return train_sim(args)
-    raise ValueError(f"expected mode 'sim' or 'offline', got {args.mode!r}")
+    raise ValueError(f"expected mode 'sim', 'dagger' or 'offline', got {args.mode!r}")
 
 
 if __name__ == "__main__":
