@@ -39,8 +39,8 @@ import numpy as np
 
 from pile_task.decision_env import ROW_DIM
 
-__all__ = ["block_layers", "fit_row_scorer", "row_logits", "dagger_episode", "train_dagger",
-           "DAGGER_FIELDS"]
+__all__ = ["block_layers", "fit_row_scorer", "row_logits", "grouped_cv_agreement", "dagger_episode",
+           "train_dagger", "DAGGER_FIELDS"]
 
 #: Settings a resumed DAgger run must share.
 DAGGER_FIELDS = ("model", "k", "seed", "train_seed", "objects", "num_objects", "layout",
@@ -131,6 +131,29 @@ def block_layers(params: dict, k: int) -> list[dict]:
     return [{"W": L1.tolist(), "b": np.tile(b1, k).tolist(), "act": "tanh"},
             {"W": L2.tolist(), "b": np.tile(b2, k).tolist(), "act": "tanh"},
             {"W": L3.tolist(), "b": [b3] * k, "act": "identity"}]
+
+
+def grouped_cv_agreement(episodes: list[dict], k: int, folds: int = 5, **fit_kw) -> dict:
+    """How often the row scorer picks the expert's row on training piles it was not fitted
+    on (pile ``j`` in fold ``j % folds``), against the ranker's first row on the same tables:
+    a student that cannot beat row 0 here cannot order better than the ranker it reads."""
+    if not (isinstance(folds, int) and folds >= 2) or len(episodes) < folds:
+        raise ValueError(f"expected folds >= 2 and at least as many episodes, got {folds} and "
+                         f"{len(episodes)}")
+    hits = first = n = 0
+    for f in range(folds):
+        train = [e for j, e in enumerate(episodes) if j % folds != f]
+        test = [e for j, e in enumerate(episodes) if j % folds == f]
+        X, y = _training_set(train, k)
+        Xt, yt = _training_set(test, k)
+        if len(yt) == 0:
+            continue
+        p = fit_row_scorer(X, y, k, **fit_kw)
+        hits += int(np.sum(np.argmax(row_logits(p, Xt, k), axis=1) == yt))
+        first += int(np.sum(yt == 0))
+        n += len(yt)
+    return {"folds": folds, "tables": n, "student": hits / n if n else None,
+            "ranker_first_row": first / n if n else None}
 
 
 # ---- one training episode (in a worker) -------------------------------------------------
@@ -342,9 +365,14 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
                         "student_agreement_on_play": float(np.mean(agreement)) if agreement else None,
                         "labelled_tables_so_far": int(len(y)), "student_fit_accuracy": fit_acc,
                         "student_train_loss": student.get("train_loss")})
+    cv = (grouped_cv_agreement(all_episodes, k, hidden=int(args.dagger_hidden),
+                               epochs=int(args.dagger_epochs), lr=float(args.dagger_lr),
+                               weight_decay=float(args.dagger_weight_decay), seed=int(args.seed))
+          if len(all_episodes) >= 5 else None)
     wall = time.perf_counter() - t0
     fig = plot_dagger(history, run / "learning_curve.png")
-    training = {"mode": "dagger", **settings, "iterations": history, "train_wall_s_this_call": wall,
+    training = {"mode": "dagger", **settings, "iterations": history, "cross_validated": cv,
+                "train_wall_s_this_call": wall,
                 "train_seeds": [int(args.train_seed), int(args.train_seed) + len(history) * n_ep - 1]}
     write_policy(block_layers(student, k), Path(args.out), k,
                  None if args.model is None else str(args.model), training=training)
@@ -356,5 +384,9 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
                       f"{h['objects_in_bin']:.2f} in the bin"
                       + ("" if h["student_agreement_on_play"] is None
                          else f", student = expert on {100 * h['student_agreement_on_play']:.0f} %")
-                      for h in history) + f"; curve: {fig}")
+                      for h in history)
+          + ("" if cv is None else
+             f"; on held-out training piles ({cv['folds']}-fold) the student picks the expert's row on "
+             f"{100 * cv['student']:.0f} % of the tables, the ranker's first row is it on "
+             f"{100 * cv['ranker_first_row']:.0f} %") + f"; curve: {fig}")
     return {**training, "out": str(args.out), "run_dir": str(run), "markdown": md}

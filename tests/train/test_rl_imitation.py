@@ -193,3 +193,21 @@ def test_dagger_on_the_simulator_writes_a_policy_the_rl_agent_runs(tmp_path):
     assert ep["objects_in_bin"] >= 1 and ep["lookaheads"] >= ep["actions"] - ep["labelled"]
     agent = RLAgent(policy_path=tmp_path / "p.json")
     assert agent.k == 8
+
+
+def test_cross_validated_agreement_holds_piles_out():
+    from train.rl_imitation import grouped_cv_agreement
+
+    k = 4
+    episodes = []
+    for j in range(6):
+        obs, y = _tables(30, k, seed=j)
+        episodes.append({"samples": [{"obs": o.tolist(), "label": int(t)} for o, t in zip(obs, y)]
+                         + [{"obs": obs[0].tolist(), "label": None}]})
+    cv = grouped_cv_agreement(episodes, k, folds=3, epochs=150)
+    assert cv["tables"] == 180
+    assert cv["ranker_first_row"] == pytest.approx(
+        np.mean([s["label"] == 0 for e in episodes for s in e["samples"] if s["label"] is not None]))
+    assert cv["student"] > cv["ranker_first_row"] + 0.2  # the rule is learnable across piles
+    with pytest.raises(ValueError, match="folds"):
+        grouped_cv_agreement(episodes[:2], k, folds=3)
