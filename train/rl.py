@@ -247,7 +247,8 @@ def plot_dagger(history: list[dict], path: Path) -> Path:
         y = [np.nan if h[key] is None else h[key] for h in history]
         ax.plot(it, y, "o-", label="student (fitted so far)" if key.startswith("student") else None)
         if key.startswith("student"):  # what the ranker's own first row would score
-            ax.plot(it, [h["expert_row0_share"] for h in history], "s--", label="ranker's first row")
+            ax.plot(it, [np.nan if h["expert_row0_share"] is None else h["expert_row0_share"]
+                         for h in history], "s--", label="ranker's first row")
             ax.legend(fontsize=8)
         ax.set_xlabel("DAgger iteration (beta = 0.5^i)" if key == "actions" else "DAgger iteration")
         ax.set_ylabel(label)

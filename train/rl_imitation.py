@@ -31,6 +31,7 @@ PRIVILEGED at training time only: the exported policy never looks ahead.
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -79,11 +80,17 @@ def fit_row_scorer(obs: np.ndarray, labels: np.ndarray, k: int, hidden: int = 8,
         raise ValueError(f"expected integer labels of shape ({len(rows)},), got {y.dtype} {y.shape}")
     if len(y) == 0:
         raise ValueError("expected at least one labelled table, got none")
-    if (y < 0).any() or (y >= k).any() or not mask[np.arange(len(y)), y].all():
-        raise ValueError("expected every label to name a valid row of its table")
+    bad = np.flatnonzero((y < 0) | (y >= k))
+    if not len(bad):
+        bad = np.flatnonzero(~mask[np.arange(len(y)), y])
+    if len(bad):
+        i = int(bad[0])
+        raise ValueError(f"expected every label to name a valid row of its table, got label {int(y[i])} "
+                         f"for table {i} (valid rows {np.flatnonzero(mask[i]).tolist()})")
     for name, v in (("hidden", hidden), ("epochs", epochs)):
-        if not (isinstance(v, int) and v >= 1):
-            raise ValueError(f"expected {name} >= 1, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"expected {name} an integer >= 1, got {v!r}")
+    check_fit_rates(lr, weight_decay)
     gen = torch.Generator().manual_seed(int(seed))
     x = torch.as_tensor(rows, dtype=torch.float32)
     m = torch.as_tensor(mask)
@@ -105,11 +112,23 @@ def fit_row_scorer(obs: np.ndarray, labels: np.ndarray, k: int, hidden: int = 8,
         loss = torch.nn.functional.cross_entropy(z, t)
         loss.backward()
         opt.step()
+    if not all(bool(torch.isfinite(p).all()) for p in params) or not bool(torch.isfinite(loss)):
+        raise ValueError(f"the row scorer's fit diverged (loss {float(loss.detach())}, lr {lr}): lower the "
+                         "learning rate")
     out = {name: p.detach().numpy().astype(float).tolist()
            for name, p in zip(("W1", "b1", "W2", "b2", "w3"), params[:5])}
     out["b3"] = float(b3.detach())
     out["train_loss"] = float(loss.detach())
     return out
+
+
+def check_fit_rates(lr: float, weight_decay: float) -> None:
+    """``lr`` finite and > 0, ``weight_decay`` finite and >= 0 (ValueError otherwise)."""
+    for name, v, low_ok in (("lr", lr, False), ("weight_decay", weight_decay, True)):
+        ok = (isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+              and np.isfinite(v) and (v > 0 or (low_ok and v == 0)))
+        if not ok:
+            raise ValueError(f"expected {name} a finite number {'>= 0' if low_ok else '> 0'}, got {v!r}")
 
 
 def block_layers(params: dict, k: int) -> list[dict]:
@@ -258,6 +277,10 @@ def _training_set(episodes: list[dict], k: int) -> tuple[np.ndarray, np.ndarray]
     return np.asarray(obs, float).reshape(-1, k * ROW_DIM + k), np.asarray(y, dtype=np.int64)
 
 
+def _share(flags: list) -> float | None:
+    return float(np.mean(flags)) if flags else None
+
+
 def _read_student(path: Path) -> dict:
     from eval.logs import read_json_object
 
@@ -289,8 +312,16 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
             raise ValueError(f"expected {name} an integer >= 1, got {v!r}")
     if not 0.0 <= float(args.dagger_beta) <= 1.0:
         raise ValueError(f"expected dagger_beta in [0, 1], got {args.dagger_beta!r}")
+    # checked before anything is simulated or written: a bad rate found at the first fit
+    # would cost a whole iteration and leave a run folder that a corrected --resume refuses
+    check_fit_rates(args.dagger_lr, args.dagger_weight_decay)
+    for name in ("k", "action_cap"):
+        v = getattr(args, name)
+        if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
+            raise ValueError(f"expected {name} an integer >= 1, got {v!r}")
+    # not the sim mode's default folder: PPO checkpoints and DAgger files stay apart
     run = Path(args.run_dir) if args.run_dir is not None else Path(args.out).with_name(
-        Path(args.out).stem + "_run")
+        Path(args.out).stem + "_dagger_run")
     run.mkdir(parents=True, exist_ok=True)
     settings = {f: (str(getattr(args, f)) if isinstance(getattr(args, f), Path) else getattr(args, f))
                 for f in DAGGER_FIELDS}
@@ -317,8 +348,13 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
         beta = float(args.dagger_beta) ** it
         path = run / f"iter-{it:02d}.jsonl"
         done = _read_episodes(path)
-        # a line cut short by a kill is rewritten away before new lines are appended
-        path.write_text("".join(json.dumps(done[i]) + "\n" for i in sorted(done)), encoding="utf-8")
+        text = path.read_text(encoding="utf-8") if path.exists() else ""
+        if text and (not text.endswith("\n") or len(text.splitlines()) != len(done)):
+            # a line cut short by a kill goes before new lines are appended (through a
+            # temporary file: a kill now loses no finished episode)
+            tmp = path.with_name(path.name + ".tmp")
+            tmp.write_text("".join(json.dumps(done[i]) + "\n" for i in sorted(done)), encoding="utf-8")
+            os.replace(tmp, path)
         units = [(d, int(args.train_seed) + it * n_ep + j, beta, student,
                   int(args.seed) * 1_000_003 + it * n_ep + j, j) for j in range(n_ep) if j not in done]
         bar = tqdm(total=n_ep, initial=n_ep - len(units), desc=f"DAgger iteration {it}",
@@ -360,8 +396,8 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
                         "cleared": mean("cleared"), "return": mean("return"),
                         "lookaheads_per_action": float(sum(e["lookaheads"] for e in episodes)
                                                        / max(sum(e["actions"] for e in episodes), 1)),
-                        "expert_row0_share": float(np.mean([s["label"] == 0 for e in episodes
-                                                            for s in e["samples"] if s["label"] is not None])),
+                        "expert_row0_share": _share([s["label"] == 0 for e in episodes
+                                                     for s in e["samples"] if s["label"] is not None]),
                         "student_agreement_on_play": float(np.mean(agreement)) if agreement else None,
                         "labelled_tables_so_far": int(len(y)), "student_fit_accuracy": fit_acc,
                         "student_train_loss": student.get("train_loss")})

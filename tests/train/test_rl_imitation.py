@@ -144,7 +144,15 @@ def test_a_dagger_run_resumed_equals_an_uninterrupted_one(tmp_path):
         f.write('{"index": 2, "iter')  # a line cut by a kill
     with pytest.raises(ValueError, match="--resume"):
         train_dagger(_args(tmp_path, "cut"), unit=_fake_unit)
-    res = train_dagger(_args(tmp_path, "cut", resume=True), unit=_fake_unit)
+    played = []
+
+    def counting(fn, units, workers=1):  # finishes the units in reverse order
+        played.extend(u[-1] for u in units)
+        return reversed(list(run_units(fn, units, workers=workers)))
+
+    res = train_dagger(_args(tmp_path, "cut", resume=True), run_units=counting, unit=_fake_unit)
+    # only what the interruption left: iteration 1's episodes 1 and 2, then iteration 2's
+    assert played == [1, 2, 0, 1, 2]
     a = json.loads((tmp_path / "full.json").read_text())
     b = json.loads((tmp_path / "cut.json").read_text())
     assert a["layers"] == b["layers"]
@@ -162,6 +170,19 @@ def test_bad_dagger_settings(tmp_path):
         train_dagger(_args(tmp_path, "x", dagger_episodes=0), unit=_fake_unit)
     with pytest.raises(ValueError, match="dagger_beta"):
         train_dagger(_args(tmp_path, "y", dagger_beta=1.5), unit=_fake_unit)
+    # refused before anything is simulated or written
+    for kw, match in ((dict(dagger_lr=-0.01), "expected lr a finite number > 0"),
+                      (dict(dagger_weight_decay=float("nan")), "weight_decay"),
+                      (dict(k=0), "expected k an integer")):
+        with pytest.raises(ValueError, match=match):
+            train_dagger(_args(tmp_path, "w", **kw), unit=_fake_unit)
+        assert not (tmp_path / "w").exists()
+    obs, y = _tables(20, 4)
+    with pytest.raises(ValueError, match="diverged"):
+        fit_row_scorer(obs * 1e30, y, 4, lr=1e30, epochs=5)
+    with pytest.raises(ValueError, match="hidden an integer"):
+        fit_row_scorer(obs, y, 4, hidden=True)
+    assert fit_row_scorer(obs, y, 4, hidden=np.int64(2), epochs=2)["b3"] is not None
     (tmp_path / "z").mkdir()
     (tmp_path / "z" / "settings.json").write_text("{}")
     with pytest.raises(ValueError, match="other settings"):
@@ -193,6 +214,23 @@ def test_dagger_on_the_simulator_writes_a_policy_the_rl_agent_runs(tmp_path):
     assert ep["objects_in_bin"] >= 1 and ep["lookaheads"] >= ep["actions"] - ep["labelled"]
     agent = RLAgent(policy_path=tmp_path / "p.json")
     assert agent.k == 8
+    # the agent ranks a real frame's valid rows by the student's logits
+    from pile_task.decision_env import candidate_table, flat_observation, ranked_rows, scaled_features
+    from pile_task.interaction import SessionConfig, SimSession
+
+    student = json.loads((tmp_path / "run" / "policy-01.json").read_text())
+    session = SimSession(SessionConfig(num_objects=3))
+    try:
+        session.reset(900_010)
+        cands = session.observe()
+    finally:
+        session.close()
+    agent.reset(900_010)
+    table, mask, pairs = candidate_table(cands, ranked_rows(cands, agent.ranker),
+                                         scaled_features(agent.ranker, cands.features), agent.k)
+    logits = row_logits(student, flat_observation(table, mask)[None], agent.k)[0]
+    want = [pairs[r] for r in np.argsort(-logits, kind="stable") if mask[r] > 0]
+    assert len(want) >= 2 and agent.rank(cands)[: len(want)] == want
 
 
 def test_cross_validated_agreement_holds_piles_out():
