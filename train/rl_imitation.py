@@ -30,8 +30,6 @@ PRIVILEGED at training time only: the exported policy never looks ahead.
 
 from __future__ import annotations
 
-import json
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -248,23 +246,15 @@ def _dagger_unit(args_dict: dict, seed: int, beta: float, student: dict | None, 
 
 
 # ---- the run ----------------------------------------------------------------------------
-def _read_episodes(path: Path) -> dict[int, dict]:
-    """Finished episodes of one iteration file, by episode index (a line cut short by a kill
-    is dropped, and played again)."""
-    done: dict[int, dict] = {}
+def _read_episodes(path: Path, repair: bool = False) -> dict[int, dict]:
+    """Finished episodes of one iteration file, by episode index. A last line cut short by a
+    kill is dropped (and, with ``repair``, cut off the file, so that new lines can follow):
+    that episode is played again (:func:`eval.logs.read_jsonl`)."""
+    from eval.logs import read_jsonl
+
     if not path.exists():
-        return done
-    lines = path.read_text(encoding="utf-8").splitlines()
-    for n, line in enumerate(lines):
-        try:
-            doc = json.loads(line)
-        except json.JSONDecodeError:
-            if n == len(lines) - 1:
-                break  # the last line, cut by an interruption
-            raise ValueError(f"{path}: line {n + 1} is corrupt (not JSON); delete the run folder "
-                             "or the file to start this iteration again") from None
-        done[int(doc["index"])] = doc
-    return done
+        return {}
+    return {int(doc["index"]): doc for doc in read_jsonl(path, repair=repair)}
 
 
 def _training_set(episodes: list[dict], k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -301,6 +291,7 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
 
     from agents.rl import write_policy
     from eval.backends import run_units as _run_units
+    from eval.logs import JsonlWriter
     from train.rl import _settings, _write_json, plot_dagger
 
     run_units = run_units or _run_units
@@ -347,28 +338,20 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
     for it in range(int(args.dagger_iterations)):
         beta = float(args.dagger_beta) ** it
         path = run / f"iter-{it:02d}.jsonl"
-        done = _read_episodes(path)
-        text = path.read_text(encoding="utf-8") if path.exists() else ""
-        if text and (not text.endswith("\n") or len(text.splitlines()) != len(done)):
-            # a line cut short by a kill goes before new lines are appended (through a
-            # temporary file: a kill now loses no finished episode)
-            tmp = path.with_name(path.name + ".tmp")
-            tmp.write_text("".join(json.dumps(done[i]) + "\n" for i in sorted(done)), encoding="utf-8")
-            os.replace(tmp, path)
+        done = _read_episodes(path, repair=True)
         units = [(d, int(args.train_seed) + it * n_ep + j, beta, student,
                   int(args.seed) * 1_000_003 + it * n_ep + j, j) for j in range(n_ep) if j not in done]
         bar = tqdm(total=n_ep, initial=n_ep - len(units), desc=f"DAgger iteration {it}",
                    disable=not args.progress)
         errors = []
-        with open(path, "a", encoding="utf-8") as f:
+        with JsonlWriter(path) as log:
             for _, res, err in run_units(unit, units, workers=int(args.workers)):
                 if err is not None:
                     errors.append(err)
                     continue
                 j, ep = res
                 ep = {"index": j, "iteration": it, "beta": beta, **ep}
-                f.write(json.dumps(ep) + "\n")
-                f.flush()
+                log.write(ep)
                 done[j] = ep
                 bar.update(1)
         bar.close()

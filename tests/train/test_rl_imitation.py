@@ -194,9 +194,10 @@ def test_episode_files_drop_a_cut_last_line_and_refuse_a_corrupt_one(tmp_path):
 
     p = tmp_path / "iter-00.jsonl"
     p.write_text('{"index": 1}\n{"index": 0}\n{"ind')
-    assert sorted(_read_episodes(p)) == [0, 1]
+    assert sorted(_read_episodes(p, repair=True)) == [0, 1]
+    assert p.read_text() == '{"index": 1}\n{"index": 0}\n'  # safe to append to again
     p.write_text('{"index": 0}\nnot json\n{"index": 1}\n')
-    with pytest.raises(ValueError, match="line 2 is corrupt"):
+    with pytest.raises(ValueError, match="line 2: corrupt"):
         _read_episodes(p)
     assert _read_episodes(tmp_path / "none.jsonl") == {}
 
