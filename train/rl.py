@@ -171,9 +171,10 @@ _RESULT_FIELDS = ("model", "mode", "k", "seed", "workers", "n_steps", "batch_siz
                   "num_objects", "layout", "action_cap", "action_cost")
 
 
-def _settings(args: TrainRLArgs) -> dict:
+def _settings(args: TrainRLArgs, fields: tuple[str, ...] = _RESULT_FIELDS) -> dict:
+    """The ``fields`` of ``args`` (paths as text) and the SHA-256 of its model file."""
     out = {k: (str(getattr(args, k)) if isinstance(getattr(args, k), Path) else getattr(args, k))
-           for k in _RESULT_FIELDS}
+           for k in fields}
     # the model's content, not only its path: another model under the same name would leave
     # a policy half trained on each ranker
     from eval.evaluate import file_sha256

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from pile_task.config_checks import finite_number, integer_at_least
 from pile_task.decision_env import ROW_DIM
 
 __all__ = ["block_layers", "fit_row_scorer", "row_logits", "grouped_cv_agreement", "dagger_episode",
@@ -85,9 +86,7 @@ def fit_row_scorer(obs: np.ndarray, labels: np.ndarray, k: int, hidden: int = 8,
         i = int(bad[0])
         raise ValueError(f"expected every label to name a valid row of its table, got label {int(y[i])} "
                          f"for table {i} (valid rows {np.flatnonzero(mask[i]).tolist()})")
-    for name, v in (("hidden", hidden), ("epochs", epochs)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"expected {name} an integer >= 1, got {v!r}")
+    hidden, epochs = integer_at_least("hidden", hidden, 1), integer_at_least("epochs", epochs, 1)
     check_fit_rates(lr, weight_decay)
     gen = torch.Generator().manual_seed(int(seed))
     x = torch.as_tensor(rows, dtype=torch.float32)
@@ -122,11 +121,10 @@ def fit_row_scorer(obs: np.ndarray, labels: np.ndarray, k: int, hidden: int = 8,
 
 def check_fit_rates(lr: float, weight_decay: float) -> None:
     """``lr`` finite and > 0, ``weight_decay`` finite and >= 0 (ValueError otherwise)."""
-    for name, v, low_ok in (("lr", lr, False), ("weight_decay", weight_decay, True)):
-        ok = (isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-              and np.isfinite(v) and (v > 0 or (low_ok and v == 0)))
-        if not ok:
-            raise ValueError(f"expected {name} a finite number {'>= 0' if low_ok else '> 0'}, got {v!r}")
+    if finite_number("lr", lr) <= 0:
+        raise ValueError(f"expected lr a finite number > 0, got {lr!r}")
+    if finite_number("weight_decay", weight_decay) < 0:
+        raise ValueError(f"expected weight_decay a finite number >= 0, got {weight_decay!r}")
 
 
 def block_layers(params: dict, k: int) -> list[dict]:
@@ -296,27 +294,19 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
 
     run_units = run_units or _run_units
     unit = unit or _dagger_unit
+    # all checked before anything is simulated or written: a bad setting found at the first
+    # fit would cost a whole iteration and leave a run folder that a corrected --resume refuses
     for name in ("dagger_iterations", "dagger_episodes", "dagger_hidden", "dagger_epochs",
-                 "lookahead_budget"):
-        v = getattr(args, name)
-        if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
-            raise ValueError(f"expected {name} an integer >= 1, got {v!r}")
-    if not 0.0 <= float(args.dagger_beta) <= 1.0:
+                 "lookahead_budget", "k", "action_cap"):
+        integer_at_least(name, getattr(args, name), 1)
+    if not 0.0 <= finite_number("dagger_beta", args.dagger_beta) <= 1.0:
         raise ValueError(f"expected dagger_beta in [0, 1], got {args.dagger_beta!r}")
-    # checked before anything is simulated or written: a bad rate found at the first fit
-    # would cost a whole iteration and leave a run folder that a corrected --resume refuses
     check_fit_rates(args.dagger_lr, args.dagger_weight_decay)
-    for name in ("k", "action_cap"):
-        v = getattr(args, name)
-        if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
-            raise ValueError(f"expected {name} an integer >= 1, got {v!r}")
     # not the sim mode's default folder: PPO checkpoints and DAgger files stay apart
     run = Path(args.run_dir) if args.run_dir is not None else Path(args.out).with_name(
         Path(args.out).stem + "_dagger_run")
     run.mkdir(parents=True, exist_ok=True)
-    settings = {f: (str(getattr(args, f)) if isinstance(getattr(args, f), Path) else getattr(args, f))
-                for f in DAGGER_FIELDS}
-    settings["model_sha256"] = _settings(args).get("model_sha256")
+    settings = _settings(args, DAGGER_FIELDS)
     settings_path = run / "settings.json"
     if settings_path.exists():
         from eval.logs import read_json_object
@@ -360,16 +350,15 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
                                f"are kept; --resume plays the missing ones): {errors[0]!r}") from errors[0]
         episodes = [done[j] for j in range(n_ep)]
         all_episodes += episodes
+        obs, y = _training_set(all_episodes, k)
         student_path = run / f"policy-{it:02d}.json"
         if student_path.exists():
             student = _read_student(student_path)
         else:
-            obs, y = _training_set(all_episodes, k)
             student = fit_row_scorer(obs, y, k, hidden=int(args.dagger_hidden),
                                      epochs=int(args.dagger_epochs), lr=float(args.dagger_lr),
                                      weight_decay=float(args.dagger_weight_decay), seed=int(args.seed))
             _write_json(student_path, student)
-        obs, y = _training_set(all_episodes, k)
         fit_acc = float(np.mean(np.argmax(row_logits(student, obs, k), axis=1) == y)) if len(y) else None
         mean = lambda key: float(np.mean([e[key] for e in episodes]))  # noqa: E731
         agreement = [e["student_agreement"] for e in episodes if e["student_agreement"] is not None]
