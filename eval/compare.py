@@ -18,10 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pile_task.registration import CONTACT_OFFSET_M
-
 from .logs import read_json_object, read_jsonl
 from .paired import agent_intervals, paired_markdown, paired_table, repeated_failures
+from .run_config import _LEGACY_RESULT_VALUES
 
 __all__ = ["CompareArgs", "main", "load_run", "with_repeats", "paired_report"]
 
@@ -148,11 +147,12 @@ def main(args: CompareArgs) -> dict:
                          "uncleared piles would count differently")
     cap = caps.pop()
     # The same seed is the same pile only for the same objects and layout, and the same
-    # protocol only for the same stall rule (keys an older config lacks are not compared).
+    # protocol only for the same stall rule. A key an older config lacks takes the value runs
+    # made before it existed had (the "far" layout, ManiSkill's 0.02 m contact offset); other
+    # missing keys are not compared.
     for key in ("objects", "num_objects", "layout", "stall_limit", "contact_offset_m"):
-        # (runs made before the contact offset was a setting ran at ManiSkill's 0.02 m)
-        values = {str(r): c.get(key, CONTACT_OFFSET_M) if key == "contact_offset_m" else c[key]
-                  for r, c, _ in loaded if key in c or key == "contact_offset_m"}
+        values = {str(r): c.get(key, _LEGACY_RESULT_VALUES.get(key))
+                  for r, c, _ in loaded if key in c or key in _LEGACY_RESULT_VALUES}
         if len({json.dumps(v) for v in values.values()}) > 1:
             raise ValueError(f"expected runs with one {key}, got {values}: the same seed would "
                              "not be the same pile or protocol")

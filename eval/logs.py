@@ -2,9 +2,11 @@
 
 One record (a JSON object) per line. The writer flushes and ``os.fsync``-s after every line,
 so at most the line being written when the process died can be lost; that line is then a
-*truncated last line*, which :func:`read_jsonl` drops (and, with ``repair=True``, cuts off
-the file) instead of failing. A bad line anywhere else is real corruption and raises
-``ValueError`` naming the file and the line.
+*truncated last line*: unparseable and without its final newline (the newline is the last
+byte a write puts down). :func:`read_jsonl` drops it (and, with ``repair=True``, cuts it off
+the file) instead of failing. A bad line anywhere else, the last one included when it ends
+with its newline, is real corruption and raises ``ValueError`` naming the file and the line:
+a complete record is never cut off silently.
 
 Values are written as strict JSON: numpy scalars and arrays become plain numbers and lists,
 paths become strings, and non-finite floats (NaN, inf), which JSON cannot represent, become
@@ -106,7 +108,7 @@ def _scan(path: Path) -> tuple[list[dict], int | None, bool]:
         try:
             records.append(_parse_line(raw.decode("utf-8")))
         except (ValueError, UnicodeDecodeError) as err:
-            if i == last:
+            if i == last and not ends_with_newline:
                 return records, start, False
             raise ValueError(f"{path}: line {i + 1}: corrupt JSON-lines record: {err}") from err
     return records, None, not ends_with_newline
@@ -133,8 +135,8 @@ def read_jsonl(path: str | os.PathLike, repair: bool = False) -> list[dict]:
     FileNotFoundError
         If ``path`` does not exist.
     ValueError
-        If a line other than the last is not a JSON object (the message names file and
-        line).
+        If a line other than a truncated last one (no final newline) is not a JSON object
+        (the message names file and line).
     """
     path = Path(path)
     records, bad_offset, missing_newline = _scan(path)

@@ -116,10 +116,24 @@ class EvalArgs:
         d["model"] = None if self.model is None else str(self.model)
         d["policy"] = None if self.policy is None else str(self.policy)
         # A path names a file, not its content: a model retrained into the same path must
-        # not resume a run begun with the old one.
-        d["model_sha256"] = file_sha256(self.model)
-        d["policy_sha256"] = file_sha256(self.policy)
+        # not resume a run begun with the old one. Without a path the agents read the
+        # shipped files, which a retraining can overwrite just as well: their content counts.
+        d["model_sha256"] = file_sha256(self.model if self.model is not None else _default_file("model"))
+        d["policy_sha256"] = file_sha256(self.policy if self.policy is not None else _default_file("policy"))
         return d
+
+
+def _default_file(kind: str) -> Path | None:
+    """The shipped model (``kind="model"``) or RL policy the agents read when no path is
+    given; None where the agents package is not there to say."""
+    try:
+        if kind == "model":
+            from agents.registry import DEFAULT_MODEL_PATH as path
+        else:
+            from agents.rl import DEFAULT_POLICY_PATH as path
+    except ImportError:
+        return None
+    return Path(path)
 
 
 def config_differences(have: dict, want: dict) -> dict:
@@ -129,8 +143,11 @@ def config_differences(have: dict, want: dict) -> dict:
     # same model: the hash decides where both sides have one
     same_content = {k for k in ("model", "policy")
                     if have.get(f"{k}_sha256") is not None and have.get(f"{k}_sha256") == want.get(f"{k}_sha256")}
+    # a hash stored as None was not recorded (runs from before the shipped files were hashed,
+    # or a file that was missing): the path alone decides there
     return {k: (have.get(k), v) for k, v in want.items()
-            if have.get(k) != v and (k in have or not k.endswith("_sha256")) and k not in same_content}
+            if have.get(k) != v and k not in same_content
+            and (not k.endswith("_sha256") or have.get(k) is not None)}
 
 
 def file_sha256(path: str | os.PathLike | None) -> str | None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 from dataclasses import replace
@@ -363,7 +364,10 @@ def test_a_model_file_rewritten_in_place_does_not_resume_the_run(tmp_path):
     out = tmp_path / "run"
     _run(out, agents="heuristic", trials=1, model=model)
     cfg = json.loads((out / "config.json").read_text())
-    assert cfg["model_sha256"] and cfg["policy_sha256"] is None
+    from agents.rl import DEFAULT_POLICY_PATH
+    from eval.run_config import file_sha256
+
+    assert cfg["model_sha256"] and cfg["policy_sha256"] == file_sha256(DEFAULT_POLICY_PATH)
     _run(out, agents="heuristic", trials=2, model=model)  # the same file: resumes
     twin = tmp_path / "elsewhere" / "m.json"  # the same content under another path: resumes too
     twin.parent.mkdir()
@@ -377,6 +381,29 @@ def test_a_model_file_rewritten_in_place_does_not_resume_the_run(tmp_path):
         cfg.pop(k)
     (out / "config.json").write_text(json.dumps(cfg))
     _run(out, agents="heuristic", trials=3, model=model)
+
+
+def test_a_shipped_model_overwritten_between_runs_does_not_resume_the_run(tmp_path, monkeypatch):
+    """Without --model the agents read the shipped model; a retraining that overwrote it
+    resumed the run silently, half its trials on one model and half on another."""
+    import agents.registry
+    from agents.registry import DEFAULT_MODEL_PATH
+
+    shipped = tmp_path / "svm_default.json"
+    shutil.copy(DEFAULT_MODEL_PATH, shipped)
+    monkeypatch.setattr(agents.registry, "DEFAULT_MODEL_PATH", shipped)
+    out = tmp_path / "run"
+    _run(out, agents="heuristic", trials=1)
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["model"] is None and cfg["model_sha256"] == hashlib.sha256(shipped.read_bytes()).hexdigest()
+    _run(out, agents="heuristic", trials=2)  # unchanged: resumes
+    shutil.copy(DEFAULT_MODEL_PATH.with_name("svm_weak4.json"), shipped)
+    with pytest.raises(ValueError, match="model_sha256"):
+        _run(out, agents="heuristic", trials=3)
+    # a folder whose config recorded no hash for the shipped files resumes by path, as before
+    cfg["model_sha256"] = cfg["policy_sha256"] = None
+    (out / "config.json").write_text(json.dumps(cfg))
+    _run(out, agents="heuristic", trials=3)
 
 
 def test_a_folder_of_trials_without_its_config_is_not_adopted(tmp_path: Path) -> None:

@@ -103,3 +103,19 @@ def test_blank_lines_skipped_and_missing_file(tmp_path: Path) -> None:
     assert repair_jsonl(tmp_path / "absent.jsonl") == 0
     with pytest.raises(FileNotFoundError):
         read_jsonl(tmp_path / "absent.jsonl")
+
+
+def test_complete_bad_last_line_is_corruption_not_truncation(tmp_path: Path) -> None:
+    # A killed write never ends with its newline (the last byte written): a bad last line that
+    # has one is a damaged complete record, and cutting it off would lose it silently.
+    path = tmp_path / "log.jsonl"
+    path.write_text('{"i": 0}\n{"i": 1, "x": tru}\n')
+    before = path.read_bytes()
+    with pytest.raises(ValueError, match=r"log\.jsonl: line 2"):
+        read_jsonl(path, repair=True)
+    with pytest.raises(ValueError, match="line 2"):
+        JsonlWriter(path)
+    assert path.read_bytes() == before  # nothing cut off
+    path.write_text('{"i": 0}\n[1]\n')  # a complete line that is not an object
+    with pytest.raises(ValueError, match="line 2"):
+        read_jsonl(path)

@@ -168,6 +168,12 @@ def test_compare_refuses_other_piles_protocols_and_uneven_agents(tmp_path):
         compare(CompareArgs(runs=[a, fast]))
     same = _run(tmp_path / "same", "rl", [0, 1], [9, 9], contact_offset_m=0.02)
     assert compare(CompareArgs(runs=[a, same]))["seeds"] == [0, 1]
+    # a config without a layout placed its piles as "far" does: not the "paper" piles
+    paper = _run(tmp_path / "paper", "rl", [0, 1], [9, 9], layout="paper")
+    with pytest.raises(ValueError, match="one layout"):
+        compare(CompareArgs(runs=[old, paper]))
+    far = _run(tmp_path / "far", "rl", [0, 1], [9, 9], layout="far")
+    assert compare(CompareArgs(runs=[old, far]))["seeds"] == [0, 1]
     # one folder whose agents ran over different seeds (a reused folder)
     mixed = _run(tmp_path / "mixed", "heuristic", [0, 1], [20, 20])
     with open(mixed / "trials.jsonl", "a") as f:
