@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
+from pile_task.config_checks import all_json_numbers
 from pile_task.types import AFFORDANCES, FEATURE_NAMES
 
 from .affordance_svm import AffordanceSVM
@@ -102,9 +103,11 @@ def _reject_constant(token: str):
 
 
 def _numbers(value, shape: tuple[int, ...], what: str, path: Path) -> np.ndarray:
+    if not all_json_numbers(value):
+        raise ValueError(f"model file {path}: expected numbers for {what}, got {value!r:.80}")
     try:
         a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError):  # rows of unequal length
         raise ValueError(f"model file {path}: expected numbers for {what}, got {value!r:.80}") from None
     if a.shape != shape:
         raise ValueError(f"model file {path}: expected {what} of shape {shape}, got {a.shape}")
@@ -151,7 +154,7 @@ def load_model(
         raise ValueError(f"model file {path} is corrupt: expected a JSON object, got {type(doc).__name__}")
     if doc.get("format") != MODEL_FORMAT:
         raise ValueError(f"model file {path}: expected format {MODEL_FORMAT!r}, got {doc.get('format')!r}")
-    if doc.get("version") != MODEL_VERSION:
+    if doc.get("version") != MODEL_VERSION or isinstance(doc.get("version"), bool):
         raise ValueError(f"model file {path}: expected version {MODEL_VERSION}, got {doc.get('version')!r}")
     try:
         names = doc["feature_names"]

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pile_task.config_checks import all_json_numbers
 from pile_task.types import CandidateSet
 
 from .base import Agent, Pair
@@ -55,8 +56,13 @@ def write_policy(layers: list[dict], path, k: int, proposer_model: str | None,
                  training: dict | None = None) -> Path:
     """Write a policy of plain layers (``{"W", "b", "act"}``, flat observation in, K logits
     out) as JSON, atomically; :func:`load_policy` reads it back."""
+    # the ranker's model by content too: one retrained into the same path feeds the policy
+    # scores it was never trained on
+    own = None if proposer_model is None else _resolve_proposer(proposer_model)
     doc = {"format": POLICY_FORMAT, "version": POLICY_VERSION, "k": int(k),
-           "proposer_model": proposer_model, "layers": layers, "training": training or {}}
+           "proposer_model": proposer_model,
+           "proposer_model_sha256": None if own is None or not own.is_file() else _sha256(own),
+           "layers": layers, "training": training or {}}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
@@ -76,10 +82,11 @@ def load_policy(path) -> dict:
         doc = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"RL policy {path} is corrupt or truncated: {e}") from None
-    if not isinstance(doc, dict) or doc.get("format") != POLICY_FORMAT or doc.get("version") != POLICY_VERSION:
+    if (not isinstance(doc, dict) or doc.get("format") != POLICY_FORMAT or doc.get("version") != POLICY_VERSION
+            or isinstance(doc.get("version"), bool)):
         raise ValueError(f"{path} is not a {POLICY_FORMAT} v{POLICY_VERSION} file")
     k = doc.get("k")
-    if not isinstance(k, int) or k < 1:
+    if not isinstance(k, int) or isinstance(k, bool) or k < 1:
         raise ValueError(f"{path}: expected a positive int k, got {k!r}")
     layers = []
     n_in = k * ROW_DIM + k
@@ -90,6 +97,8 @@ def load_policy(path) -> dict:
         if not isinstance(L, dict):
             raise ValueError(f"{path}: layer {j}: expected an object with W, b and act, got {type(L).__name__}")
         try:
+            if not (all_json_numbers(L.get("W")) and all_json_numbers(L.get("b"))):
+                raise TypeError  # numpy reads "1" and true as numbers
             W, b = np.asarray(L.get("W"), float), np.asarray(L.get("b"), float)
         except (TypeError, ValueError):
             raise ValueError(f"{path}: layer {j}: expected numeric W (rows of equal length) and b") from None
@@ -106,6 +115,10 @@ def load_policy(path) -> dict:
     proposer = doc.get("proposer_model")
     if proposer is not None and not isinstance(proposer, str):
         raise ValueError(f"{path}: expected proposer_model a model path or null, got {proposer!r}")
+    digest = doc.get("proposer_model_sha256")  # absent in policies written before it was kept
+    if digest is not None and not (isinstance(digest, str) and len(digest) == 64
+                                   and all(c in "0123456789abcdef" for c in digest)):
+        raise ValueError(f"{path}: expected proposer_model_sha256 a SHA-256 hex digest or null, got {digest!r}")
     doc["_layers"] = layers
     return doc
 
@@ -135,10 +148,18 @@ class RLAgent(Agent):
 
         self.policy = load_policy(policy_path or DEFAULT_POLICY_PATH)
         proposer_model = model_path or self.policy.get("proposer_model")
-        if proposer_model is not None and not Path(proposer_model).is_absolute():
-            proposer_model = Path(__file__).resolve().parents[1] / proposer_model
+        if proposer_model is not None:
+            proposer_model = _resolve_proposer(proposer_model)
         #: the model file the ranker reads (None: the heuristic ranks)
-        self.proposer_model_path = None if proposer_model is None else Path(proposer_model)
+        self.proposer_model_path = proposer_model
+        digest = self.policy.get("proposer_model_sha256")
+        if (model_path is None and proposer_model is not None and digest is not None
+                and proposer_model.is_file() and _sha256(proposer_model) != digest):
+            raise ValueError(
+                f"expected the ranking model {str(proposer_model)!r} the rl policy "
+                f"{str(policy_path or DEFAULT_POLICY_PATH)!r} was trained with (sha256 {digest[:12]}...), "
+                f"got a file of other content (sha256 {_sha256(proposer_model)[:12]}...): it was "
+                "retrained or replaced since; restore it or train the policy again (pile train-rl)")
         if proposer_model is None:
             from .baselines import HeuristicAgent
 
@@ -170,11 +191,20 @@ class RLAgent(Agent):
         self.ranker.observe(candidates, facet_index, action, outcome)
 
 
-def _same_file_content(a: Path, b: Path) -> bool:
+def _resolve_proposer(path) -> Path:
+    """A policy's ranking model: a relative path is relative to the checkout, as written."""
+    path = Path(path)
+    return path if path.is_absolute() else Path(__file__).resolve().parents[1] / path
+
+
+def _sha256(path: Path) -> str:
     import hashlib
 
-    digest = [hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in (a, b)]
-    return digest[0] == digest[1]
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _same_file_content(a: Path, b: Path) -> bool:
+    return _sha256(a) == _sha256(b)
 
 
 def _make_rl(model_path=None, policy_path=None, **kwargs) -> Agent:

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pile_task.registration import CONTACT_OFFSET_M
+from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M
 from pile_task.types import FAILURE_KINDS, GRASPS
 
 from .grasp_bench_summary import bench_markdown, summarize_bench  # noqa: F401  (re-exported)
@@ -277,7 +277,7 @@ def _close_runner() -> None:
 
 
 #: Settings added after the first bench runs, with the value those runs had.
-_LEGACY_DEFAULTS = {"set": [], "solver_iterations": 20, "contact_offset_m": CONTACT_OFFSET_M}
+_LEGACY_DEFAULTS = {"set": [], "solver_iterations": 20, "contact_offset_m": LEGACY_CONTACT_OFFSET_M}
 
 
 def _read_done(path: Path) -> list[dict]:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pile_task.registration import CONTACT_OFFSET_M
+from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M
 
 from .backends import check_backend
 from .episode import EpisodeConfig
@@ -33,7 +33,7 @@ _RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "layout", "
 #: runs made before pile layouts placed their piles as the "far" layout does now, and runs
 #: made before ``policy`` existed used the shipped RL policy, and runs made before
 #: ``contact_offset_m`` existed ManiSkill's 0.02 m.
-_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None, "contact_offset_m": CONTACT_OFFSET_M}
+_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None, "contact_offset_m": LEGACY_CONTACT_OFFSET_M}
 
 
 @dataclass

@@ -16,6 +16,15 @@ def finite_number(what: str, value) -> float:
     return float(value)
 
 
+def all_json_numbers(value) -> bool:
+    """Whether ``value`` (a number or nested lists of them, as JSON decodes them) holds only
+    ints and floats: numpy turns the strings ``"0.5"`` and the booleans of a hand-edited or
+    damaged file into numbers without a word."""
+    if isinstance(value, list):
+        return all(all_json_numbers(v) for v in value)
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def contact_offset(what: str, value) -> float:
     """A PhysX contact offset, m: a finite number in (0, 0.1] (above the rest offset, 0, and
     no wider than the hand's smallest links are thick)."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "CONTACT_OFFSET_M", "register_lazily", "make_pile_clear",
+__all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "CONTACT_OFFSET_M", "LEGACY_CONTACT_OFFSET_M", "register_lazily", "make_pile_clear",
            "drop_lazy_spec"]
 
 ENV_ID = "PileClear-v1"
@@ -24,9 +24,12 @@ MAX_EPISODE_STEPS = 100_000
 #: fewer contacts and splits the pile into more sleeping islands (at 10 mm an interaction is
 #: 1.3x faster), but the figures move: the heuristic needs 5.6 fewer actions a pile, the svm
 #: the same, and at 5 mm pushes end on the force limit (README, "Interactions"). Here, not in
-#: the env's module, so that commands and run records use it without importing ManiSkill;
-#: runs made before it was a setting ran at this value.
+#: the env's module, so that commands and run records use it without importing ManiSkill.
 CONTACT_OFFSET_M = 0.02
+
+#: The contact offset of runs recorded before it was a setting (ManiSkill's 0.02 m), fixed
+#: apart from :data:`CONTACT_OFFSET_M` so that a new default never relabels old runs.
+LEGACY_CONTACT_OFFSET_M = 0.02
 
 
 def make_pile_clear(**kwargs: Any):

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pile_task.types import AFFORDANCES, FEATURE_NAMES, STATUSES, Outcome
+from pile_task.config_checks import all_json_numbers, integer_at_least
+from pile_task.types import ACTIONS, AFFORDANCES, FEATURE_NAMES, STATUSES, Outcome
 
 
 @dataclass
@@ -82,14 +83,24 @@ def read_attempts(paths) -> tuple[np.ndarray, np.ndarray, list[dict]]:
                 continue
             where = f"{f}: record {k + 1}"
             feats = rec.get("features")
-            out = rec.get("outcome") or {}
+            out = rec.get("outcome")
             action = rec.get("action")
             if not isinstance(feats, list) or len(feats) != len(FEATURE_NAMES):
                 raise ValueError(f"{where}: expected {len(FEATURE_NAMES)} features, got "
                                  f"{len(feats) if isinstance(feats, list) else type(feats).__name__}")
+            if not all_json_numbers(feats):  # numpy would read "1" as 1.0 and fail on "x" unnamed
+                raise ValueError(f"{where}: expected {len(FEATURE_NAMES)} numeric features, got "
+                                 f"{next(v for v in feats if not all_json_numbers(v))!r} among them")
             feats = np.asarray(feats, float)
             if not np.isfinite(feats).all():
                 raise ValueError(f"{where}: non-finite features")
+            if not isinstance(out, dict):
+                raise ValueError(f"{where}: expected an outcome object, got {type(out).__name__}")
+            if action not in ACTIONS:
+                raise ValueError(f"{where}: expected an action in {ACTIONS}, got {action!r}")
+            if out.get("action", action) != action:
+                raise ValueError(f"{where}: expected the outcome of the logged action {action!r}, "
+                                 f"got one of {out.get('action')!r}")
             if out.get("status") not in STATUSES:
                 raise ValueError(f"{where}: expected an outcome status in {STATUSES}, got {out.get('status')!r}")
             o = Outcome(status=out["status"], action=action)
@@ -115,9 +126,16 @@ def main(args: RetrainArgs, session_factory=None) -> dict:
     sessions, default the simulator)."""
     from agents.svm import AffordanceSVM, load_model, save_model
 
-    X, Y, meta = read_attempts(args.logs)
     if args.mode not in ("partial", "refit"):
         raise ValueError(f"expected mode 'partial' or 'refit', got {args.mode!r}")
+    integer_at_least("--epochs", args.epochs, 1)
+    integer_at_least("--eval-trials", args.eval_trials, 0)
+    if Path(args.out).resolve() == Path(args.model).resolve() and int(args.eval_trials) > 0:
+        # the start model would be overwritten before its own evaluation: the comparison
+        # would set the retrained model against itself
+        raise ValueError(f"expected --out other than --model with --eval-trials, got both {str(args.out)!r}: "
+                         "the starting model must survive to be evaluated against the retrained one")
+    X, Y, meta = read_attempts(args.logs)
     labelled_seeds: set[int] = set()
     if args.mode == "refit":
         if args.data is None:
@@ -131,7 +149,7 @@ def main(args: RetrainArgs, session_factory=None) -> dict:
     if args.mode == "partial":
         model = load_model(args.model)
         before = _agreement(model, X, Y)
-        for _ in range(max(1, int(args.epochs))):
+        for _ in range(int(args.epochs)):
             for i in range(len(X)):
                 model.partial_fit(X[i:i + 1], Y[i:i + 1])
     else:
@@ -143,7 +161,9 @@ def main(args: RetrainArgs, session_factory=None) -> dict:
     labelled = {name: int((~np.isnan(Y[:, c])).sum()) for c, name in enumerate(AFFORDANCES)}
     path = save_model(model, args.out, training={
         "retrained_from": str(args.model), "mode": args.mode, "attempts": len(X),
-        "labelled_per_class": labelled, "logs": sorted({m["file"] for m in meta})})
+        "labelled_per_class": labelled, "logs": sorted({m["file"] for m in meta}),
+        # the figures the command prints, kept with the model they describe
+        "agreement_before": before, "agreement_after": after})
     rows = ["| class | labelled attempts | agreement before | agreement after |", "|---|---|---|---|"]
     fmt = lambda v: "-" if v is None else f"{100 * v:.1f} %"  # noqa: E731
     for name in AFFORDANCES:

@@ -59,6 +59,10 @@ def test_rank_puts_the_highest_logit_row_first(tmp_path):
     (lambda d: d["layers"][0]["W"].__setitem__(0, [1.0]), "layer 0: expected numeric W"),
     (lambda d: d["layers"][0].update(act=["tanh"]), "unknown activation"),  # was TypeError: unhashable
     (lambda d: d.update(proposer_model=5), "proposer_model a model path"),  # failed later, in rank
+    (lambda d: d["layers"][0]["W"][0].__setitem__(0, "1"), "layer 0: expected numeric W"),  # read as 1.0
+    (lambda d: d["layers"][1]["b"].__setitem__(0, True), "layer 1: expected numeric W"),
+    (lambda d: d.update(version=True), "not a"),
+    (lambda d: d.update(k=True), "positive int k"),
 ])
 def test_bad_policy_files_are_refused(tmp_path, mutate, match):
     p = _policy(tmp_path / "p.json")
@@ -98,3 +102,31 @@ def test_a_model_for_the_run_must_be_the_policys_own(tmp_path):
     heuristic_policy = _policy(tmp_path / "h.json")
     with pytest.raises(ValueError, match="the heuristic"):
         agents.make("rl", policy_path=heuristic_policy, model_path=copy)
+
+
+def test_a_ranking_model_replaced_since_training_is_refused(tmp_path):
+    """The policy named its ranking model by path alone: one retrained into that path fed
+    the policy scores it was never trained on, without a word."""
+    import shutil
+
+    from agents.registry import DEFAULT_MODEL_PATH
+    from agents.rl import write_policy
+
+    model = tmp_path / "svm.json"
+    shutil.copy(DEFAULT_MODEL_PATH, model)
+    doc = json.loads(_policy(tmp_path / "p.json").read_text())
+    p = write_policy(doc["layers"], tmp_path / "p.json", doc["k"], str(model))
+    assert load_policy(p)["proposer_model_sha256"] == __import__("hashlib").sha256(model.read_bytes()).hexdigest()
+    assert RLAgent(policy_path=p).proposer_model_path == model
+    shutil.copy(DEFAULT_MODEL_PATH.with_name("svm_weak4.json"), model)
+    with pytest.raises(ValueError, match="retrained or replaced"):
+        RLAgent(policy_path=p)
+    bad = json.loads(p.read_text())
+    bad["proposer_model_sha256"] = "abc"
+    p.write_text(json.dumps(bad))
+    with pytest.raises(ValueError, match="SHA-256 hex digest"):
+        load_policy(p)
+    # a policy written before the digest was kept loads by path, as before
+    del bad["proposer_model_sha256"]
+    p.write_text(json.dumps(bad))
+    assert RLAgent(policy_path=p).proposer_model_path == model

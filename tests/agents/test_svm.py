@@ -514,6 +514,12 @@ def test_model_file_refusals(fitted, tmp_path):
         (lambda d: d["scaler"]["std"].__setitem__(0, 0.0), "positive scaler std"),
         (lambda d: d["classifiers"].pop("pull"), "expected classifiers"),
         (lambda d: d["classifiers"]["pull"].__setitem__("intercept", "x"), "expected numbers"),
+        # numpy reads these as numbers; a damaged file must not load as a model
+        (lambda d: d["classifiers"]["pull"].__setitem__("intercept", "3"), "expected numbers"),
+        (lambda d: d["classifiers"]["push"]["coef"].__setitem__(0, "0.5"), "expected numbers for push coef"),
+        (lambda d: d["classifiers"]["push"]["coef"].__setitem__(0, True), "expected numbers for push coef"),
+        (lambda d: d["scaler"]["std"].__setitem__(0, "2"), "expected numbers for scaler std"),
+        (lambda d: d.update(version=True), "expected version 1"),
         (lambda d: d.pop("scaler"), "missing key 'scaler'"),
         (lambda d: d["params"].__setitem__("C", -1), "bad params"),
         (lambda d: d.update(n_updates="x"), "expected n_updates to be a count"),

@@ -123,3 +123,32 @@ def test_closed_loop_refuses_labelled_scenes_and_logs_without_seeds(tmp_path):
     assert not (tmp_path / "r.json").exists()
     args.eval_trials = 0  # without an evaluation, seedless logs are fine
     assert main(args)["attempts"] == 1
+
+
+def test_bad_arguments_and_records_are_refused_by_name(tmp_path):
+    """--epochs 0 ran one epoch, --out equal to --model evaluated the retrained model
+    against itself, and malformed records failed inside numpy without naming the record."""
+    rng = np.random.default_rng(3)
+    m = _model(tmp_path, rng)
+    log = tmp_path / "log.jsonl"
+    _seeded_log(log, 3, [(rng.normal(size=41), "push", "success")])
+    for kw, match in (({"epochs": 0}, "--epochs an integer >= 1"),
+                      ({"eval_trials": -1}, "--eval-trials an integer >= 0"),
+                      ({"out": m, "eval_trials": 2, "eval_seed": 10}, "--out other than --model")):
+        with pytest.raises(ValueError, match=match):
+            main(RetrainArgs(logs=[log], model=m, **{"out": tmp_path / "o.json", **kw}))
+    assert not (tmp_path / "o.json").exists()
+    good = {"kind": "attempt", "seed": 3, "features": [0.0] * 41, "action": "push",
+            "outcome": {"status": "success", "action": "push"}}
+    for change, match in (({"outcome": [1]}, "record 1: expected an outcome object"),
+                          ({"features": ["x"] * 41}, "record 1: expected 41 numeric features"),
+                          ({"features": ["1"] * 41}, "numeric features"),
+                          ({"action": "shove"}, "record 1: expected an action in"),
+                          ({"outcome": {"status": "success", "action": "pull"}}, "outcome of the logged action")):
+        bad = tmp_path / "bad.jsonl"
+        bad.write_text(json.dumps({**good, **change}) + "\n")
+        with pytest.raises(ValueError, match=match):
+            read_attempts([bad])
+    res = main(RetrainArgs(logs=[log], model=m, out=tmp_path / "r.json"))
+    training = json.loads((tmp_path / "r.json").read_text())["training"]
+    assert training["agreement_after"] == res["after"] and training["agreement_before"] == res["before"]
