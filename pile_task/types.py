@@ -105,13 +105,26 @@ class CandidateSet:
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        bad = next((f for f in self.facets if not isinstance(f, Facet)), None) if isinstance(self.facets, list) else None
+        if not isinstance(self.facets, list) or bad is not None:
+            got = type(self.facets).__name__ if bad is None else f"a list holding a {type(bad).__name__}"
+            raise ValueError(f"expected facets a list of Facet, got {got}")
         self.features = np.asarray(self.features, dtype=np.float64)
         n = len(self.facets)
         if self.features.shape != (n, N_FEATURES):
             raise ValueError(
                 f"expected features of shape ({n}, {N_FEATURES}), got {self.features.shape}"
             )
-        self.in_graspable_zone = np.asarray(self.in_graspable_zone, dtype=bool)
+        if not np.isfinite(self.features).all():
+            # a NaN height ranked its facet last for the heuristic, first as inf, and failed
+            # deep inside scikit-learn for the SVM agents
+            r, c = map(int, np.argwhere(~np.isfinite(self.features))[0])
+            raise ValueError(f"expected finite features, got {self.features[r, c]} in row {r} "
+                             f"({FEATURE_NAMES[c]})")
+        zone = np.asarray(self.in_graspable_zone)
+        if zone.dtype.kind not in "biu" or (zone.dtype.kind != "b" and not np.isin(zone, (0, 1)).all()):
+            raise ValueError(f"expected in_graspable_zone booleans, got {zone.tolist()!r:.80}")
+        self.in_graspable_zone = zone.astype(bool)
         if self.in_graspable_zone.shape != (n,):
             raise ValueError(
                 f"expected in_graspable_zone of shape ({n},), got {self.in_graspable_zone.shape}"
