@@ -34,6 +34,7 @@ from pile_task.perception.surface import (  # noqa: F401  (re-exported: the pipe
     normals_to_image,
 )
 from pile_task.perception.colour import colour_edges
+from pile_task.perception.facet_config import FacetConfig  # noqa: F401  (re-exported)
 from pile_task.perception.facet_shape import axis_lengths, make_facet  # noqa: F401  (re-exported)
 from pile_task.perception.kernels import backproject_world, facet_masks, label_pixels, support_split
 from pile_task.perception.regions import (
@@ -49,126 +50,6 @@ from pile_task.perception.support import (  # noqa: F401  (fit_plane_ransac re-e
     fit_plane_ransac,
 )
 from pile_task.types import Facet
-
-
-@dataclass(frozen=True)
-class FacetConfig:
-    """Parameters of :func:`detect_facets`.
-
-    Attributes
-    ----------
-    discontinuity_m : float
-        A pixel whose depth differs from one of its 8 neighbours by more than this (metres)
-        is a depth discontinuity (the paper's 2 cm).
-    scale : int
-        Normals and mean-shift run on an image ``scale`` times smaller per side (1 = full).
-    normal_window_px : int
-        Side of the square neighbourhood of the plane fit, in working-resolution pixels
-        (odd). At ``scale`` 2 and 1 m, 5 px cover about 2 cm.
-    normal_min_fraction : float
-        A normal needs at least this fraction of its neighbourhood with valid depth.
-    meanshift_spatial_px : int
-        Spatial window radius of ``cv2.pyrMeanShiftFiltering`` (working pixels).
-    meanshift_colour : float
-        Colour window radius of the mean shift, in 8-bit levels (1 level = 180/255 deg).
-    colour_edge_levels : int
-        Neighbouring pixels of the filtered image whose colours differ by more than this
-        (largest channel difference, 8-bit levels) are separated; smaller steps are
-        continuous surface, so gently curved facets stay whole.
-    support_distance_m : float
-        Points closer than this to the support plane, or below it, are support (metres).
-    ransac_iterations : int
-        Plane hypotheses tried when no support plane is given.
-    ransac_threshold_m : float
-        Inlier distance of a RANSAC plane hypothesis (metres).
-    ransac_sample_points : int
-        Points scored per hypothesis (a random subset of the valid points).
-    ransac_max_range_m : float
-        Only points closer than this to the camera (metres) take part in the RANSAC fit,
-        so a far floor or wall cannot win over the table.
-    ransac_stride_px : int
-        The RANSAC fit sees every ``ransac_stride_px``-th pixel per row and column.
-    ransac_seed : int
-        Seed of the RANSAC generator (the result is deterministic).
-    support_candidates : int
-        Without a given support plane, up to this many large planes are fitted one after
-        another (RANSAC on what the earlier ones left), ...
-    support_min_share : float
-        ... each holding at least this share of the sampled points, and the support is the
-        one with the most points standing on it: between ``support_distance_m`` and
-        ``support_stand_height_m`` above it (a floor seen beside a table holds more points
-        than the table, but nothing stands on it within a table's height).
-    support_stand_height_m : float
-        See ``support_min_share``.
-    min_pixels : int
-        Facets with fewer full-resolution pixels are dropped.
-    sliver_pixels : int
-        Colour regions smaller than this (working pixels) are unlabelled before the labels
-        grow back, so their larger neighbours absorb them: blurred normals along a crease
-        make such slivers.
-    regrow_px : int
-        Full-resolution pixels by which labels grow back into unlabelled, non-blocked pixels
-        (region borders lost at the coarse resolution).
-    regrow_plane_m : float
-        A pixel regrows into a label only within this distance of the label's plane
-        (metres).
-    residual_min_pixels : int
-        Unlabelled, non-blocked regions (full-resolution pixels) at least this large whose
-        border touches facets on at most ``residual_max_contact`` of its length become facets
-        of their own: thin curved objects, whose colour regions are all slivers (0 disables).
-    residual_max_contact : float
-        See ``residual_min_pixels``.
-    axis_tolerance_m : float
-        A point is "on" an axis when its in-plane distance to the axis line through the COG
-        is below this (metres); the axis length is the span of those points.
-    planarity_ratio : float
-        A facet whose smallest point variance is below this fraction of the middle one is
-        planar and takes its PCA normal; otherwise the mean of its pixel normals.
-    use_colour_edges : bool
-        When an RGB image is given, also separate facets along long colour edges
-        (:func:`pile_task.perception.colour.colour_edges`): touching objects of different
-        colours split where depth and normals run on smoothly. Not in the paper (depth only).
-    colour_edge_delta_e : float
-        Colour difference (Lab, lightness weighted by ``colour_edge_lightness_weight``) of
-        an edge.
-    colour_edge_min_px : int
-        Shorter edges (connected pixels) are texture and are dropped.
-    colour_edge_lightness_weight : float
-        See ``colour_edge_delta_e``.
-    """
-
-    discontinuity_m: float = 0.02
-    scale: int = 2
-    normal_window_px: int = 5
-    normal_min_fraction: float = 0.5
-    meanshift_spatial_px: int = 4
-    # Tuned on simulated paper10 piles (6 seeds, Kinect noise): coverage of objects by a pure
-    # facet 62 % -> 93 %, under-segmented facets 2 % -> 6 %; curved surfaces (balls, cans)
-    # stay whole with the wider colour window and steps.
-    meanshift_colour: float = 12.0
-    colour_edge_levels: int = 45
-    support_distance_m: float = 0.006
-    ransac_iterations: int = 200
-    ransac_threshold_m: float = 0.01
-    ransac_sample_points: int = 3000
-    ransac_max_range_m: float = 2.5
-    ransac_stride_px: int = 4
-    ransac_seed: int = 0
-    support_candidates: int = 3
-    support_min_share: float = 0.05
-    support_stand_height_m: float = 0.3
-    min_pixels: int = 80
-    sliver_pixels: int = 8
-    regrow_px: int = 7
-    regrow_plane_m: float = 0.008
-    residual_min_pixels: int = 150
-    residual_max_contact: float = 0.25
-    axis_tolerance_m: float = 0.005
-    planarity_ratio: float = 0.05
-    use_colour_edges: bool = True
-    colour_edge_delta_e: float = 20.0
-    colour_edge_min_px: int = 60
-    colour_edge_lightness_weight: float = 0.5
 
 
 @dataclass
@@ -249,11 +130,8 @@ def segment_scene(
     ):
         got = f"shape {rgb.shape} dtype {rgb.dtype}" if isinstance(rgb, np.ndarray) else type(rgb).__name__
         raise ValueError(f"expected rgb as ({depth.shape[0]}, {depth.shape[1]}, 3) uint8, got {got}")
-    if config.scale < 1 or config.normal_window_px < 3 or config.normal_window_px % 2 == 0:
-        raise ValueError(
-            f"expected scale >= 1 and an odd normal_window_px >= 3, got {config.scale}, "
-            f"{config.normal_window_px}"
-        )
+    if not isinstance(config, FacetConfig):  # a FacetConfig checks its fields when made
+        raise ValueError(f"expected config a FacetConfig, got {type(config).__name__}")
     H, W = depth.shape
     s = config.scale
     if min(H, W) < 3 * s:

@@ -32,6 +32,7 @@ from scipy.optimize import linear_sum_assignment
 
 from pile_task.perception.checks import check_cam2world, check_depth, check_K, check_plane
 from pile_task.perception.checks import check_points
+from pile_task.config_checks import check_non_negative, check_positive, integer_at_least
 from pile_task.perception.kernels import backproject_world, cylinder_counts, hull_candidates
 from pile_task.types import N_FEATURES, Facet
 
@@ -75,6 +76,18 @@ class FeatureConfig:
     match_size_log: float = 0.25
     match_min_score: float = 0.3
     moved_m: float = 0.01
+
+    def __post_init__(self) -> None:
+        check_positive(self, ("cylinder_radius_m", "cylinder_spacing_m", "match_position_m", "match_angle_rad",
+                              "match_size_log"))
+        check_non_negative(self, ("cylinder_below_m", "cylinder_above_m", "match_min_score", "moved_m"))
+        if self.cylinder_radius_m < 1e-3:  # the grid of cylinder cells grows as 1 / radius^2
+            raise ValueError(f"expected FeatureConfig.cylinder_radius_m >= 0.001 m, got {self.cylinder_radius_m!r}")
+        if self.match_min_score > 1:
+            raise ValueError(f"expected FeatureConfig.match_min_score a similarity <= 1, got {self.match_min_score!r}")
+        if integer_at_least("FeatureConfig.n_cylinders", self.n_cylinders, 1) * 4 != N_FEATURES - 9:
+            raise ValueError(f"expected FeatureConfig.n_cylinders {(N_FEATURES - 9) // 4} (Table I's 4 x "
+                             f"{(N_FEATURES - 9) // 4} freeSpace features), got {self.n_cylinders}")
 
 
 def scene_points_from_depth(
