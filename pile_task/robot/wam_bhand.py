@@ -158,11 +158,22 @@ class WamBHand(BaseAgent):
 
     def set_action(self, action):
         # ManiSkill refuses NaN on the CPU; an infinite target drove the arm into a joint
-        # limit as if it had been asked for it.
+        # limit as if it had been asked for it. Other bad actions failed inside ManiSkill or
+        # torch (an int array: "Index put requires the source and destination dtypes match";
+        # a wrong length: an assert, gone under -O).
         if not self.scene.gpu_sim_enabled:
-            a = np.asarray(action.cpu() if hasattr(action, "cpu") else action, dtype=np.float64)
+            raw = action.cpu().numpy() if hasattr(action, "cpu") else action
+            space = self.single_action_space
+            if not isinstance(raw, np.ndarray) or raw.dtype.kind not in "iuf":
+                raise ValueError(f"expected an action as a numeric array of shape {space.shape}, "
+                                 f"got {type(raw).__name__}{'' if not isinstance(raw, np.ndarray) else ' of ' + str(raw.dtype)}")
+            if raw.shape not in (space.shape, (1, *space.shape)):
+                raise ValueError(f"expected an action of shape {space.shape}, got {raw.shape}")
+            a = raw.astype(np.float64)
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"expected a finite action, got {a.tolist()}")
+            if raw.dtype.kind != "f":  # ManiSkill's controllers index-put into float32
+                action = action.float() if hasattr(action, "float") else raw.astype(np.float32)
         super().set_action(action)
 
     # ---- direct drive targets ------------------------------------------------------------

@@ -383,3 +383,17 @@ def test_non_finite_commands_are_refused_before_physx(pile_env) -> None:
     a[0] = np.inf
     with pytest.raises(ValueError, match="finite action"):
         pile_env.step(a)
+
+
+def test_actions_of_another_shape_or_type_are_refused_by_name(pile_env) -> None:
+    """An int array failed inside torch ("Index put requires the source and destination
+    dtypes match"), a wrong length on a ManiSkill assert (gone under python -O)."""
+    a = pile_env.action_space.sample()
+    for bad, match in ((a[:10], r"shape \(11,\), got \(10,\)"), (np.zeros((2, 11)), r"got \(2, 11\)"),
+                       (np.zeros(11, bool), "numeric array")):
+        with pytest.raises(ValueError, match=match):
+            pile_env.step(bad)
+    q = pile_env.unwrapped.agent.robot.get_qpos()[0].numpy()
+    whole = np.concatenate([np.round(q[:7]), np.zeros(4)]).astype(np.int64)
+    pile_env.step(whole)  # integer joint targets are numbers: taken as float32
+    pile_env.step(a[None])  # a batch of one, as ManiSkill gives them
