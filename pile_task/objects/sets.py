@@ -68,6 +68,9 @@ def load_object_set(
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"expected the object seed as an integer >= 0, got {seed!r}")
+    if not isinstance(objects, str) or not objects.strip():  # "" is the current folder to Path
+        raise ValueError(f"expected objects a set name ({', '.join(OBJECT_SETS)}) or a folder of meshes, "
+                         f"got {objects!r}")
     if objects in OBJECT_SETS:
         kinds = _take(list(OBJECT_SETS[objects]), num_objects)
         return [generate_object(k, np.random.default_rng([int(seed), i]), cache_dir, name=f"{k}_{i}")

@@ -83,8 +83,11 @@ def check_cam2world(cam2world, tol: float = 1e-5) -> np.ndarray:
 
 def check_plane(plane, name: str = "support_plane") -> np.ndarray:
     """Return a plane ``[nx, ny, nz, d]`` (``n . x + d = 0``) as float64 with ``n`` unit."""
-    p = np.asarray(plane, dtype=np.float64) if not isinstance(plane, np.ndarray) else plane
-    if p.shape != (4,) or not np.all(np.isfinite(p)):
+    try:
+        p = np.asarray(plane, dtype=np.float64) if not isinstance(plane, np.ndarray) else plane
+    except (TypeError, ValueError):  # "abc": numpy's "could not convert string to float"
+        raise ValueError(f"expected {name} as a finite (4,) [nx, ny, nz, d], got {plane!r:.60}") from None
+    if p.shape != (4,) or p.dtype.kind not in "iuf" or not np.all(np.isfinite(p)):
         raise ValueError(f"expected {name} as a finite (4,) [nx, ny, nz, d], got {_describe(p)}")
     p = p.astype(np.float64)
     norm = np.linalg.norm(p[:3])

@@ -100,7 +100,10 @@ def _ransac_support(depth, K, use, T, config: FacetConfig) -> np.ndarray:
                              (np.arange(h) * stride - K[1, 2]) / K[1, 1],
                              np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
     if len(cand) < 3:
-        raise ValueError(f"expected at least 3 valid depth pixels for a plane, got {len(cand)}")
+        raise ValueError(f"expected at least 3 valid depth pixels on the RANSAC grid (every "
+                         f"{stride}th pixel per row and column) for a support plane, got {len(cand)} of "
+                         f"{int(np.count_nonzero(depth > 0))} valid pixels; pass support_plane, or a smaller "
+                         "FacetConfig.ransac_stride_px")
     return find_support_plane(
         cand, T[:3, 3], np.random.default_rng(config.ransac_seed),
         max_planes=config.support_candidates, min_share=config.support_min_share,

@@ -131,14 +131,18 @@ def _plane_basis(n: np.ndarray) -> np.ndarray:
 
 def _check_facets(facets) -> list:
     if not isinstance(facets, (list, tuple)) or not all(isinstance(f, Facet) for f in facets):
-        raise ValueError(f"expected a list of Facet, got {type(facets).__name__}")
+        bad = (next((f for f in facets if not isinstance(f, Facet)), None)
+               if isinstance(facets, (list, tuple)) else None)
+        got = type(facets).__name__ if bad is None else f"a {type(facets).__name__} holding a {type(bad).__name__}"
+        raise ValueError(f"expected a list of Facet, got {got}")
     for i, f in enumerate(facets):
         # the geometry the features read: a NaN COG or a flat (2,) one fails deep inside
         for name, shape in (("cog", (3,)), ("normal", (3,)), ("axes", (2, 3)), ("lengths", (2,))):
             a = np.asarray(getattr(f, name))
             if a.shape != shape or not np.issubdtype(a.dtype, np.number) or not np.isfinite(a).all():
-                raise ValueError(f"expected facet {i} with a finite {name} of shape {shape}, got "
-                                 f"shape {a.shape}")
+                what = ("non-finite values" if a.shape == shape and np.issubdtype(a.dtype, np.number)
+                        else f"shape {a.shape} dtype {a.dtype}")
+                raise ValueError(f"expected facet {i} with a finite {name} of shape {shape}, got {what}")
         # the area and the extent come from these points: all NaN crashed inside OpenCV, and
         # one NaN row silently changed the area
         p = np.asarray(f.points_world)
@@ -353,9 +357,13 @@ def facet_features(
     facets = _check_facets(facets)
     # non-finite rows need no copy without them: freeSpace's pass never counts them
     pts = check_points(scene_points_world, "scene_points_world", drop_nonfinite=False)
-    base = np.asarray(robot_base_world, dtype=np.float64)
-    if base.shape != (3,) or not np.all(np.isfinite(base)):
-        raise ValueError(f"expected robot_base_world as a finite (3,) array, got {base!r}")
+    try:
+        base = np.asarray(robot_base_world, dtype=np.float64)
+        ok = base.shape == (3,) and bool(np.all(np.isfinite(base)))
+    except (TypeError, ValueError):  # a string, a ragged list: numpy's own message named neither
+        ok = False
+    if not ok:
+        raise ValueError(f"expected robot_base_world as a finite (3,) array, got {robot_base_world!r:.80}")
     plane = check_plane(support_plane)
     if previous is not None:
         previous = _check_facets(previous)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pile_task.config_checks import finite_number, integer_at_least
 from pile_task.perception.kernels import plane_inlier_counts, plane_inlier_scatter
 
 __all__ = ["fit_plane_ransac", "support_plane_candidates", "choose_support_plane", "find_support_plane"]
@@ -32,6 +33,18 @@ def fit_plane_ransac(
     inlier_fraction : float
         Fraction of ``points`` within ``threshold_m`` of the refined plane.
     """
+    # checked, not converted: the fit runs in the points' own precision
+    if not isinstance(points, np.ndarray) or points.ndim != 2 or points.shape[1:] != (3,) or points.dtype.kind != "f":
+        got = f"shape {points.shape} dtype {points.dtype}" if isinstance(points, np.ndarray) else type(points).__name__
+        raise ValueError(f"expected points as an (M, 3) float array, got {got}")
+    if not np.isfinite(points).all():  # a NaN row would score as no one's inlier, unseen
+        raise ValueError("expected finite points for a plane fit, got NaN or inf rows")
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"expected rng a numpy Generator (np.random.default_rng(seed)), got {type(rng).__name__}")
+    integer_at_least("iterations", iterations, 1)
+    integer_at_least("sample_points", sample_points, 3)
+    if finite_number("threshold_m (m)", threshold_m) <= 0:
+        raise ValueError(f"expected threshold_m > 0 m, got {threshold_m!r}")
     M = len(points)
     if M < 3:
         raise ValueError(f"expected at least 3 points for a plane fit, got {M}")

@@ -6,7 +6,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from pile_task.perception.checks import check_K
+from pile_task.config_checks import finite_number, integer_at_least
+from pile_task.perception.checks import _describe, check_K
 from pile_task.perception.kernels import (cell_points_2x2, discontinuity_masks, neighbourhood_cubic,
                                          neighbourhood_normals)
 
@@ -49,6 +50,9 @@ def compute_discontinuities(depth_m: np.ndarray, threshold_m: float = 0.02) -> n
     (H, W) bool
     """
     _check_zero_filled(depth_m)
+    # a NaN threshold found no discontinuity, a negative one marked every pixel
+    if finite_number("threshold_m (m)", threshold_m) <= 0:
+        raise ValueError(f"expected threshold_m > 0 m, got {threshold_m!r}")
     near, far = discontinuity_sides(depth_m, threshold_m)
     return near | far
 
@@ -153,6 +157,16 @@ def estimate_normals(
     """
     _check_zero_filled(depth_m)
     K = check_K(K)
+    integer_at_least("scale", scale, 1)
+    if integer_at_least("window_px", window_px, 3) % 2 == 0:
+        raise ValueError(f"expected an odd window_px, got {window_px}")
+    if not 0 <= finite_number("min_fraction", min_fraction) <= 1:
+        raise ValueError(f"expected min_fraction in [0, 1], got {min_fraction!r}")
+    h, w = depth_m.shape[0] // scale, depth_m.shape[1] // scale
+    for name, mask, shape in (("exclude", exclude, depth_m.shape), ("where", where, (h, w))):
+        if mask is not None and (not isinstance(mask, np.ndarray) or mask.dtype != bool or mask.shape != shape):
+            raise ValueError(f"expected {name} as a {shape} bool array, got "
+                             f"{_describe(mask) if isinstance(mask, np.ndarray) else type(mask).__name__}")
     if cells is None:
         valid = depth_m > 0
         if exclude is not None:
@@ -200,7 +214,17 @@ def normals_to_image(
     -------
     (h, w, 3) uint8
     """
+    if not isinstance(normals_cam, np.ndarray) or normals_cam.ndim != 3 or normals_cam.shape[2] != 3:
+        raise ValueError(f"expected normals_cam as an (h, w, 3) array, got "
+                         f"{_describe(normals_cam) if isinstance(normals_cam, np.ndarray) else type(normals_cam).__name__}")
+    for name, mask in (("valid", valid), ("blocked", blocked)):
+        if mask is not None and (not isinstance(mask, np.ndarray) or mask.dtype != bool
+                                 or mask.shape != normals_cam.shape[:2]):
+            raise ValueError(f"expected {name} as a {normals_cam.shape[:2]} bool array, got "
+                             f"{_describe(mask) if isinstance(mask, np.ndarray) else type(mask).__name__}")
     on = valid if blocked is None else (valid & ~blocked)
+    if not np.isfinite(normals_cam[on]).all():  # NaN normals came out black, as if invalid
+        raise ValueError("expected finite normals at the valid pixels, got NaN or inf")
     img = np.zeros(normals_cam.shape, np.uint8)
     # the angles of the lit pixels only (a pile covers a small part of the frame)
     ang = np.arccos(np.clip(normals_cam[on], -1.0, 1.0))
