@@ -22,7 +22,6 @@ treats as unlabelled.
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 
@@ -81,6 +80,13 @@ def _label_value(v, where: str) -> int:
     return int(v)
 
 
+#: No feature of a facet comes near this (the largest, cloudSize, counts pixels of a frame);
+#: a larger value is a damaged record, whose square overflowed the scaler and gave a model of
+#: NaN weights (refused only when it was saved), and a JSON integer of 400 digits overflowed
+#: ``math.isfinite`` without naming the record. ``abs(v) < limit`` is False for NaN too.
+FEATURE_LIMIT = 1e9
+
+
 def validate_record(rec: dict, where: str, n_features: int = len(FEATURE_NAMES)) -> dict:
     """Check one facet record's keys, types and sizes; return it.
 
@@ -101,8 +107,8 @@ def validate_record(rec: dict, where: str, n_features: int = len(FEATURE_NAMES))
     if not isinstance(f, list) or len(f) != n_features:
         got = len(f) if isinstance(f, list) else type(f).__name__
         raise ValueError(f"{where}: expected {n_features} features, got {got}")
-    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in f):
-        raise ValueError(f"{where}: expected finite numeric features")
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) < FEATURE_LIMIT for v in f):
+        raise ValueError(f"{where}: expected finite numeric features of magnitude below {FEATURE_LIMIT:g}")
     labels = rec["labels"]
     if not isinstance(labels, dict) or sorted(labels) != sorted(AFFORDANCES):
         got = sorted(labels) if isinstance(labels, dict) else labels

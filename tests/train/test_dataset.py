@@ -221,6 +221,20 @@ def test_write_refuses_bad_records(tmp_path, change, match):
     assert len(lines(p)) == 1  # nothing but the header was written
 
 
+@pytest.mark.parametrize("value", [1e308, 10**400, -2e9])
+def test_features_beyond_any_facet_are_refused_by_line(tmp_path, value):
+    """1e308 passed, fitted to NaN weights and was refused only when the model was saved,
+    naming no record; an integer of 400 digits overflowed inside math.isfinite."""
+    p = tmp_path / "data.jsonl"
+    write(p, [0])
+    text = lines(p)
+    rec = json.loads(text[1])
+    text[1] = json.dumps(rec).replace(json.dumps(rec["features"][0]), str(value), 1)
+    p.write_text("\n".join(text) + "\n")
+    with pytest.raises(ValueError, match=r":2: expected finite numeric features of magnitude below 1e\+09"):
+        load_dataset(p)
+
+
 def test_nan_token_in_file_is_corrupt(tmp_path):
     p = tmp_path / "data.jsonl"
     write(p, [0])
