@@ -50,10 +50,14 @@ def main(args: DemoArgs) -> dict:
                                        layout=args.layout,
                                        video_dir=str(out / "video") if args.video else None,
                                        video_every=args.video_every))
+    # a demo starts afresh: a longer earlier episode left its later step pictures beside
+    # this one's
+    for old in (out / "steps").glob("step_*.png"):
+        old.unlink()
     pictures = PictureSession(session, out / "steps")
     log_path = out / "attempts.jsonl"
     if log_path.exists():
-        log_path.unlink()  # a demo starts afresh
+        log_path.unlink()
     t0 = time.perf_counter()
     with JsonlWriter(log_path) as log:
         trial = run_episode(pictures, agent, seed=args.seed,

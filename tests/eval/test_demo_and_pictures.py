@@ -10,6 +10,8 @@ import pytest
 def test_demo_runs_one_short_episode(tmp_path):
     from eval.demo import DemoArgs, main
 
+    (tmp_path / "steps").mkdir()
+    (tmp_path / "steps" / "step_031.png").write_bytes(b"")  # an earlier, longer demo's picture
     out = main(DemoArgs(agent="heuristic", seed=3, out=tmp_path, action_cap=2, video=False))
     rec = out["trial"]
     assert rec["actions"] <= 2 and rec["objects_total"] == 10
