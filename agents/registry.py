@@ -121,7 +121,7 @@ def make(name: str, **kwargs) -> Agent:
     ----------
     name : str
         One of :func:`available`: ``all_random``, ``random_grasp``, ``heuristic``,
-        ``svm``, ``svm_online``, ``oracle``, ``rl`` (once ``agents/rl.py`` exists) and any
+        ``svm``, ``svm_online``, ``oracle``, ``rl`` and any
         name added with :func:`register`.
     **kwargs
         Passed to the agent's factory: ``seed`` for the random agents; ``model_path``

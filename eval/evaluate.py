@@ -40,12 +40,12 @@ from .backends import cached_session, close_cached_session, run_units
 from .episode import EpisodeConfig, TrialResult, run_episode
 from .logs import AttemptLog, JsonlWriter, dumps_record, read_json_object, read_jsonl, repair_jsonl
 from .run_config import (  # noqa: F401  (re-exported: the settings live in run_config)
-    _LEGACY_RESULT_VALUES, _RESULT_FIELDS, DEFAULT_KNOWN_AGENTS, RECORDED_AGENTS, EvalArgs, _known_agents,
+    _LEGACY_RESULT_VALUES, _RESULT_FIELDS, RECORDED_AGENTS, EvalArgs, _known_agents,
     _validate, config_differences, file_sha256)
 from .report import plot_fig6, plot_fig7, summary_markdown, write_summary, write_table3
 from .stats import summarize
 
-__all__ = ["EvalArgs", "main", "DEFAULT_KNOWN_AGENTS", "default_session_factory",
+__all__ = ["EvalArgs", "main", "default_session_factory",
            "default_agent_factory", "attempt_log_path", "run_unit"]
 
 log = logging.getLogger(__name__)
@@ -216,8 +216,7 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
         ``agent_factory(name, args) -> agent``, picklable; default
         :func:`default_agent_factory`.
     known_agents : sequence of str, optional
-        Accepted agent names; default: ``agents.registry.known_agents()`` if the registry has
-        it, else :data:`DEFAULT_KNOWN_AGENTS`.
+        Accepted agent names; default: ``agents.registry.known_agents()``.
 
     Returns
     -------

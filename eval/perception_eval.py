@@ -15,7 +15,6 @@ Per frame (definitions after ``reference/benchmarks.md``):
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,11 +27,19 @@ class PerceptionEvalArgs:
     """Arguments of ``pile perception-eval``."""
 
     piles: int = 20
+    """piles (frames) per depth kind: the first frame of each"""
     seed: int = 0
+    """pile seed of the first pile; pile k has seed + k"""
     objects: str = "paper10"
+    """object set (a set name or a folder of meshes)"""
     purity_min: float = 0.9
+    """a facet whose pixels belong to one object at less than this share is under-segmented"""
     min_object_px: int = 500
+    """objects with fewer visible pixels are left out of the coverage"""
     tolerance_px: int = 2
+    """a boundary pixel within this distance of a true boundary counts as found"""
+    colour_edges: bool = True
+    """use colour edges as a discontinuity cue (FacetConfig.use_colour_edges; the paper: off)"""
     out: Path | None = None
     """folder for figures of the first pile (Figure 3 and 4 style); none when unset"""
     progress: bool = True
@@ -97,18 +104,19 @@ def main(args: PerceptionEvalArgs) -> dict:
     from tqdm import tqdm
 
     from pile_task.interaction import SessionConfig, SimSession
+    from pile_task.perception import FacetConfig
 
     if args.piles < 1:
         raise ValueError(f"expected piles >= 1, got {args.piles}")
     results = {}
+    facet_config = FacetConfig(use_colour_edges=args.colour_edges)
     for noise in (False, True):
-        sess = SimSession(SessionConfig(objects=args.objects, depth_noise=noise))
+        sess = SimSession(SessionConfig(objects=args.objects, depth_noise=noise, facet_config=facet_config))
         rows = []
         times = []
         for k in tqdm(range(args.piles), desc=f"piles (noise {'on' if noise else 'off'})",
                       disable=not args.progress):
             sess.reset(args.seed + k)
-            t0 = time.perf_counter()
             cands = sess.observe()
             times.append(sess.timings["perceive"][-1])
             frame = cands.extra["frame"]
@@ -123,7 +131,6 @@ def main(args: PerceptionEvalArgs) -> dict:
                 draw_figure3(frame.rgb, frame.depth_m, frame.K, frame.cam2world, cands.facets,
                              out / f"fig3_{tag}.png")
                 draw_figure4(frame.rgb, cands.facets, frame.K, frame.cam2world, out / f"fig4_{tag}.png")
-            del t0
         sess.close()
         agg = {key: float(np.mean([r[key] for r in rows])) for key in rows[0]}
         agg["perceive_median_s"] = float(np.median(times))
@@ -135,6 +142,8 @@ def main(args: PerceptionEvalArgs) -> dict:
                      f"{100 * a['under_segmented']:.1f} % | {100 * a['coverage']:.1f} % | "
                      f"{a['boundary_precision']:.2f} | {a['boundary_recall']:.2f} | {a['boundary_f']:.2f} |")
     md = "\n".join(lines) + f"\n\n{args.piles} piles of {args.objects}, seeds {args.seed}..{args.seed + args.piles - 1}"
+    if not args.colour_edges:
+        md += ", without the colour edges"
     return {"results": results, "markdown": md}
 
 

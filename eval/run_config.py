@@ -16,11 +16,6 @@ from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M
 from .backends import check_backend
 from .episode import EpisodeConfig
 
-#: Agent names accepted when the agents registry offers no ``known_agents()``.
-DEFAULT_KNOWN_AGENTS: tuple[str, ...] = (
-    "all_random", "random_grasp", "heuristic", "svm", "svm_online", "oracle", "rl",
-)
-
 #: Agents whose trials are recorded by another command into the run folder, never run by
 #: ``pile eval``: ``human`` (``pile operate --out`` the same folder, the same settings).
 RECORDED_AGENTS: tuple[str, ...] = ("human",)
@@ -159,10 +154,10 @@ def file_sha256(path: str | os.PathLike | None) -> str | None:
 
 
 def _known_agents() -> tuple[str, ...]:
-    try:
-        from agents.registry import known_agents
-    except (ImportError, AttributeError):
-        return DEFAULT_KNOWN_AGENTS
+    # no fallback list: a broken agents package must fail here, by its own error, not
+    # hide behind names that no longer match what it registers
+    from agents.registry import known_agents
+
     return tuple(known_agents())
 
 

@@ -200,15 +200,16 @@ def info(args: InfoArgs) -> str:
 # ---- pile demo -----------------------------------------------------------------------------
 @dataclass
 class DemoArgs:
-    """A short random-action episode of PileClear-v1, recorded as a video (a placeholder for
-    the real pile-clearing demo)."""
+    """A short random-action episode of PileClear-v1, recorded as a video: the quick check
+    that the simulator, the renderer and the recorder work, with no model (``pile demo`` is
+    the pile-clearing episode)."""
 
     steps: int = 60
     """control steps (20 Hz) of random arm joint deltas and hand commands"""
     seed: int = 0
     """episode seed: the pile and the random actions"""
-    out: Path = Path("results/demo")
-    """folder for the video"""
+    out: Path = Path("results/random_demo")
+    """folder for the video (its own: results/demo holds the committed pile-clearing demo)"""
     objects: str = "paper10"
     """object set name or a folder of meshes"""
     num_objects: int | None = None

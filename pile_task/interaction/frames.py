@@ -8,16 +8,18 @@ import numpy as np
 from pile_task.types import Facet, Frame
 
 
-def frame_facets(frame: Frame) -> tuple[list[Facet], np.ndarray]:
+def frame_facets(frame: Frame, config=None) -> tuple[list[Facet], np.ndarray]:
     """The facets of a frame as the robot perceives it: its own pixels self-filtered from the
-    depth first. Returns (facets, the filtered depth, m)."""
-    from pile_task.perception import detect_facets
+    depth first (``config``: a :class:`~pile_task.perception.FacetConfig`, default the
+    pipeline's). Returns (facets, the filtered depth, m)."""
+    from pile_task.perception import FacetConfig, detect_facets
 
     depth = frame.depth_m.copy()
     if frame.robot_mask is not None:
         depth[frame.robot_mask] = 0.0  # the robot self-filter
     facets = detect_facets(depth, frame.K, frame.cam2world, rgb=frame.rgb,
-                           support_plane=frame.support_plane, frame_id=frame.frame_id)
+                           support_plane=frame.support_plane, frame_id=frame.frame_id,
+                           config=FacetConfig() if config is None else config)
     return facets, depth
 
 

@@ -47,6 +47,10 @@ class SessionConfig:
     video_every: int = 4
     primitive_config: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     planner_config: PlannerConfig = field(default_factory=PlannerConfig)
+    #: the facet pipeline's settings (a ``pile_task.perception.FacetConfig``; None: its
+    #: defaults; ``pile perception-eval --no-colour-edges`` changes one). Not imported here:
+    #: the perception package loads numba, which a command that only builds settings skips.
+    facet_config: object | None = None
 
     def __post_init__(self):
         # (the env checks its own options: objects, layout, the PhysX settings)
@@ -58,6 +62,11 @@ class SessionConfig:
         for name, cls in (("primitive_config", PrimitiveConfig), ("planner_config", PlannerConfig)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"expected SessionConfig.{name} a {cls.__name__}, got {getattr(self, name)!r}")
+        if self.facet_config is not None:
+            from pile_task.perception.facet_config import FacetConfig
+
+            if not isinstance(self.facet_config, FacetConfig):
+                raise ValueError(f"expected SessionConfig.facet_config a FacetConfig or None, got {self.facet_config!r}")
 
 
 class SimSession:
@@ -136,7 +145,7 @@ class SimSession:
         self._rebuilt = False  # (whatever changed the scene since, a new frame follows it)
         frame = self.u.capture_frame()
         t1 = time.perf_counter()
-        facets, depth = frame_facets(frame)
+        facets, depth = frame_facets(frame, self.config.facet_config)
         x0, x1, y0, y1 = self.u.layout.table_xy_m
         m = self.config.workspace_margin_m
         keep = []

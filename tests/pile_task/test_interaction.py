@@ -310,6 +310,7 @@ def test_bad_facet_indices_and_actions_are_refused():
     (dict(video_every=2.5), "video_every"),
     (dict(depth_noise="false"), "depth_noise"),
     (dict(primitive_config={}), "primitive_config"),
+    (dict(facet_config={"scale": 2}), "facet_config a FacetConfig or None"),
 ])
 def test_bad_session_settings_are_refused(kw, match):
     """A NaN or negative margin gave no candidates at all, without an error."""
