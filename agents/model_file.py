@@ -11,6 +11,7 @@ import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
 from pile_task.config_checks import all_json_numbers
+from pile_task.files import package_version
 from pile_task.types import AFFORDANCES, FEATURE_NAMES
 
 from .affordance_svm import AffordanceSVM
@@ -21,16 +22,6 @@ __all__ = ["MODEL_FORMAT", "MODEL_VERSION", "save_model", "load_model", "package
 #: Name and version written into, and required from, every model file.
 MODEL_FORMAT = "pile-task-affordance-svm"
 MODEL_VERSION = 1
-
-
-def package_version() -> str:
-    """Installed version of ``pile-task``, or ``"unknown"`` when it is not installed."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("pile-task")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 def _finite_list(a) -> list[float]:

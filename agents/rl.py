@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from pile_task.config_checks import all_json_numbers
+from pile_task.files import file_sha256
 from pile_task.types import CandidateSet
 
 from .base import Agent, Pair
@@ -61,7 +62,7 @@ def write_policy(layers: list[dict], path, k: int, proposer_model: str | None,
     own = None if proposer_model is None else _resolve_proposer(proposer_model)
     doc = {"format": POLICY_FORMAT, "version": POLICY_VERSION, "k": int(k),
            "proposer_model": proposer_model,
-           "proposer_model_sha256": None if own is None or not own.is_file() else _sha256(own),
+           "proposer_model_sha256": None if own is None or not own.is_file() else file_sha256(own),
            "layers": layers, "training": training or {}}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -154,11 +155,11 @@ class RLAgent(Agent):
         self.proposer_model_path = proposer_model
         digest = self.policy.get("proposer_model_sha256")
         if (model_path is None and proposer_model is not None and digest is not None
-                and proposer_model.is_file() and _sha256(proposer_model) != digest):
+                and proposer_model.is_file() and file_sha256(proposer_model) != digest):
             raise ValueError(
                 f"expected the ranking model {str(proposer_model)!r} the rl policy "
                 f"{str(policy_path or DEFAULT_POLICY_PATH)!r} was trained with (sha256 {digest[:12]}...), "
-                f"got a file of other content (sha256 {_sha256(proposer_model)[:12]}...): it was "
+                f"got a file of other content (sha256 {file_sha256(proposer_model)[:12]}...): it was "
                 "retrained or replaced since; restore it or train the policy again (pile train-rl)")
         if proposer_model is None:
             from .baselines import HeuristicAgent
@@ -197,14 +198,8 @@ def _resolve_proposer(path) -> Path:
     return path if path.is_absolute() else Path(__file__).resolve().parents[1] / path
 
 
-def _sha256(path: Path) -> str:
-    import hashlib
-
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def _same_file_content(a: Path, b: Path) -> bool:
-    return _sha256(a) == _sha256(b)
+    return file_sha256(a) == file_sha256(b)
 
 
 def _make_rl(model_path=None, policy_path=None, **kwargs) -> Agent:

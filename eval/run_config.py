@@ -4,13 +4,12 @@ any work starts."""
 
 from __future__ import annotations
 
-import hashlib
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pile_task.files import file_sha256
 from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M
 
 from .backends import check_backend
@@ -143,14 +142,6 @@ def config_differences(have: dict, want: dict) -> dict:
     return {k: (have.get(k), v) for k, v in want.items()
             if have.get(k) != v and k not in same_content
             and (not k.endswith("_sha256") or have.get(k) is not None)}
-
-
-def file_sha256(path: str | os.PathLike | None) -> str | None:
-    """SHA-256 of a file's bytes; None for no path or a missing file (which fails later with
-    its own error)."""
-    if path is None or not Path(path).is_file():
-        return None
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _known_agents() -> tuple[str, ...]:

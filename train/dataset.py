@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pile_task.files import package_version
 from pile_task.types import AFFORDANCES, FEATURE_NAMES
 
 DATASET_FORMAT = "pile-task-affordance-dataset"
@@ -34,15 +35,6 @@ DATASET_VERSION = 1
 
 #: Keys every facet line must have.
 RECORD_KEYS = ("scene_seed", "facet_index", "features", "labels", "outcomes", "purity", "versions")
-
-
-def _package_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("pile-task")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 def _header(feature_names) -> dict:
@@ -157,7 +149,7 @@ class DatasetWriter:
     def __init__(self, path, feature_names=FEATURE_NAMES, versions: dict | None = None) -> None:
         self.path = Path(path)
         self.feature_names = tuple(feature_names)
-        self.versions = {"pile-task": _package_version(), **(versions or {})}
+        self.versions = {"pile-task": package_version(), **(versions or {})}
         self._done: list[int] = []
         self.n_facets = 0
         #: Bytes of an unfinished trailing scene removed when the file was reopened.

@@ -8,12 +8,12 @@ concurrent workers never see half a file.
 
 from __future__ import annotations
 
-import hashlib
 import os
-import tempfile
 from pathlib import Path
 
 import trimesh
+
+from pile_task.files import sha256_hex, write_atomic  # noqa: F401  (re-exported: the object cache's helpers)
 
 #: Characters of the SHA-256 hex digest kept in file names (80 bits: no collisions in practice).
 HASH_CHARS = 20
@@ -37,25 +37,6 @@ def default_cache_dir() -> Path:
 def resolve_cache_dir(cache_dir: Path | str | None) -> Path:
     """Return ``cache_dir`` as an absolute path, or the default one when None."""
     return Path(cache_dir if cache_dir is not None else default_cache_dir()).expanduser().absolute()
-
-
-def sha256_hex(data: bytes) -> str:
-    """SHA-256 hex digest of ``data``."""
-    return hashlib.sha256(data).hexdigest()
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def mesh_obj_bytes(mesh: trimesh.Trimesh) -> bytes:

@@ -27,12 +27,13 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+
+from pile_task.files import write_atomic
 
 # ---- WAM (facts sheet) ------------------------------------------------------------------
 #: Standard DH rows (a, alpha, d) in metres/radians. d7 = 0.06 (not libbarrett's 0.0609).
@@ -193,18 +194,6 @@ def _joint(name, jtype, parent, child, xyz=(0, 0, 0), rpy=(0, 0, 0), axis=(0, 0,
     return "\n".join(s)
 
 
-def _rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
-    # URDF rpy: R = Rz(yaw) Ry(pitch) Rx(roll)
-    pitch = math.asin(-max(-1.0, min(1.0, R[2, 0])))
-    if abs(math.cos(pitch)) > 1e-9:
-        roll = math.atan2(R[2, 1], R[2, 2])
-        yaw = math.atan2(R[1, 0], R[0, 0])
-    else:
-        roll = math.atan2(-R[1, 2], R[1, 1])
-        yaw = 0.0
-    return roll, pitch, yaw
-
-
 _LIGHT = (0.01, (1e-6, 1e-6, 1e-6))  # mass, inertia of frame-only links
 
 
@@ -344,13 +333,8 @@ def build_srdf(include_hand: bool = True) -> str:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    if path.exists() and path.read_text() == text:
-        return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    # unchanged files keep their time stamps: SAPIEN and mplib cache by file
+    write_atomic(path, text, skip_unchanged=True)
 
 
 def robot_files(directory: Path | None = None) -> tuple[Path, Path, Path]:
