@@ -26,9 +26,11 @@ run is repaired first); a unit with an attempt log but no trial line is rerun fr
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import os
+import shutil
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -90,6 +92,12 @@ def run_unit(args: EvalArgs, agent_name: str, trial: int,
         path.unlink()  # a partial log from a killed run: start the unit from scratch
     config = EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)
     reuse = not args.video
+    if not reuse:
+        # each unit records into a folder of its own: a fresh session's recorder numbers its
+        # videos from 0, and every unit overwrote (in parallel: raced on) OUT/videos/0.mp4
+        args = copy.copy(args)
+        args.video_dir = str(unit_video_dir(args.out, agent_name, trial))
+        shutil.rmtree(args.video_dir, ignore_errors=True)  # a killed unit's partial video
     session = (cached_session(session_factory, args, _session_key(args, session_factory)) if reuse
                else session_factory(args))
     try:
@@ -108,6 +116,11 @@ def run_unit(args: EvalArgs, agent_name: str, trial: int,
         if not reuse:
             session.close()
     return result.to_dict()
+
+
+def unit_video_dir(out: Path, agent: str, trial: int) -> Path:
+    """Where ``pile eval --video`` records the video of one (agent, trial) unit."""
+    return Path(out) / "videos" / f"{agent}-{int(trial):03d}"
 
 
 def _session_key(args: EvalArgs, factory: Callable[[EvalArgs], Any]) -> tuple:

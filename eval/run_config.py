@@ -77,7 +77,8 @@ class EvalArgs:
         RL policy file (JSON, as ``pile train-rl --out`` writes it) for the ``rl`` agent;
         None: the shipped ``assets/models/rl_policy.json``. Must exist when given.
     video : bool
-        Ask the session factory to record videos (the simulator side writes them).
+        Ask the session factory to record videos (the simulator side writes them), one folder
+        per unit: ``out/videos/<agent>-<trial>/`` (:func:`eval.evaluate.unit_video_dir`).
     progress : bool
         Show tqdm progress bars (one per agent).
     """

@@ -249,12 +249,13 @@ class SimSession:
 
 def make_session(args) -> SimSession:
     """Session factory for ``eval.evaluate`` (reads ``objects``, ``num_objects``, ``layout``,
-    ``contact_offset_m``, ``video``, ``out``)."""
+    ``contact_offset_m``, ``video``, and for the videos ``video_dir``, which ``pile eval`` sets
+    per unit, else ``out``/videos)."""
     video_dir = None
     if getattr(args, "video", False):
         from pathlib import Path
 
-        video_dir = str(Path(args.out) / "videos")
+        video_dir = str(getattr(args, "video_dir", None) or Path(args.out) / "videos")
     return SimSession(SessionConfig(objects=str(args.objects), num_objects=args.num_objects,
                                     layout=str(getattr(args, "layout", "paper")),
                                     contact_offset_m=float(getattr(args, "contact_offset_m", CONTACT_OFFSET_M)),

@@ -425,3 +425,16 @@ def test_pile_seeds_out_of_range_are_refused_before_any_work(tmp_path: Path, see
     with pytest.raises(ValueError, match="--seed in"):
         main(_args(tmp_path, trials=2, seed=seed), session_factory=make_fake_session)
     assert not (tmp_path / "trials.jsonl").exists()
+
+
+@pytest.mark.slow
+def test_every_unit_keeps_its_own_video(tmp_path):
+    """A fresh session's recorder numbers its videos from 0: every unit overwrote
+    OUT/videos/0.mp4, and two workers raced on it."""
+    from eval.evaluate import unit_video_dir
+
+    out = tmp_path / "run"
+    main(_args(out, agents="heuristic,all_random", trials=1, num_objects=2, action_cap=1, video=True))
+    for agent in ("heuristic", "all_random"):
+        videos = list(unit_video_dir(out, agent, 0).glob("*.mp4"))
+        assert len(videos) == 1 and videos[0].stat().st_size > 0, agent
