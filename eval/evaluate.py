@@ -43,7 +43,7 @@ from .episode import EpisodeConfig, TrialResult, run_episode
 from .logs import AttemptLog, JsonlWriter, dumps_record, read_json_object, read_jsonl, repair_jsonl
 from .run_config import (  # noqa: F401  (re-exported: the settings live in run_config)
     _LEGACY_RESULT_VALUES, _RESULT_FIELDS, RECORDED_AGENTS, EvalArgs, _known_agents,
-    _validate, config_differences, file_sha256)
+    _validate, check_simulator_inputs, config_differences, file_sha256)
 from .report import plot_fig6, plot_fig7, summary_markdown, write_summary, write_table3
 from .stats import summarize
 
@@ -249,6 +249,7 @@ def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = Non
         Some units failed; the others are saved and a rerun resumes with the failed ones.
     """
     names = _validate(args, known_agents)
+    check_simulator_inputs(args, sessions=session_factory is None, agents=agent_factory is None)
     session_factory = session_factory or default_session_factory
     agent_factory = agent_factory or default_agent_factory
     out = Path(args.out)

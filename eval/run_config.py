@@ -192,3 +192,25 @@ def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
         if not Path(args.policy).is_file():
             raise FileNotFoundError(f"policy file not found: {args.policy}")
     return names
+
+
+def check_simulator_inputs(args: EvalArgs, sessions: bool = True, agents: bool = True) -> None:
+    """What the simulator's sessions and the registered agents will read, read once before
+    config.json records it and units start: an objects folder that does not load, or a
+    model or policy file of the wrong kind, failed in every unit, and the folder then refused
+    the corrected run as "a run with other settings". (``sessions``/``agents``: whether the
+    default session / agent factory is in use; another one may read other objects and files.)"""
+    if sessions:
+        from pile_task.objects.sets import OBJECT_SETS, load_object_set
+
+        if args.objects not in OBJECT_SETS:  # a folder: loaded (its decompositions cached) once
+            load_object_set(str(args.objects), seed=0, num_objects=args.num_objects)
+    if agents:
+        if args.model is not None:
+            from agents.model_file import load_model
+
+            load_model(args.model)
+        if args.policy is not None:
+            from agents.rl import load_policy
+
+            load_policy(args.policy)

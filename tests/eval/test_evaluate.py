@@ -438,3 +438,23 @@ def test_every_unit_keeps_its_own_video(tmp_path):
     for agent in ("heuristic", "all_random"):
         videos = list(unit_video_dir(out, agent, 0).glob("*.mp4"))
         assert len(videos) == 1 and videos[0].stat().st_size > 0, agent
+
+
+def test_simulator_inputs_are_read_before_the_run_is_recorded(tmp_path):
+    """An objects folder that does not load, or a model or policy of the wrong kind, failed
+    in every unit after config.json had recorded it, and the corrected run was then refused
+    as "a run with other settings"."""
+    from agents.registry import DEFAULT_MODEL_PATH
+    from agents.rl import DEFAULT_POLICY_PATH
+
+    (tmp_path / "empty").mkdir()
+    for kw, exc, match in ((dict(objects=str(tmp_path / "nowhere")), FileNotFoundError, "object set"),
+                           (dict(objects=str(tmp_path / "empty")), ValueError, "no mesh files"),
+                           (dict(model=DEFAULT_POLICY_PATH), ValueError, "expected format"),
+                           (dict(agents="rl", policy=DEFAULT_MODEL_PATH), ValueError, "not a pile-task-rl-policy")):
+        out = tmp_path / "run"
+        with pytest.raises(exc, match=match):
+            main(_args(out, trials=1, **{"agents": "heuristic", **kw}))  # the default factories
+        assert not out.exists()
+    # another session factory reads its own objects: not the simulator's sets
+    main(_args(tmp_path / "fake", trials=1, agents="heuristic", objects="toy"), session_factory=make_fake_session)
