@@ -357,9 +357,29 @@ def main(argv: Sequence[str] | None = None) -> Any:
     return result
 
 
-def run() -> None:
-    """Console entry point of ``pile``."""
-    main()
+#: Errors a user's input or files cause (every check says "expected ..., got ..."), and the
+#: "N units failed, rerun to resume" of a run: printed as one line, not as a traceback.
+USER_ERRORS = (ValueError, OSError, RuntimeError)
+
+
+def run(argv: Sequence[str] | None = None) -> None:
+    """Console entry point of ``pile``: a user error ends the command with its message on
+    stderr and exit status 1 (``PILE_TRACEBACK=1``: the whole traceback), Ctrl-C with status
+    130; what a run had logged stays, and the same command resumes it."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    name = next((a for a in argv if not a.startswith("-")), "")
+    try:
+        main(argv)
+    except KeyboardInterrupt:
+        print(f"\npile {name}: interrupted; what was written is kept (run the same command to resume "
+              "where the command resumes)", file=sys.stderr)
+        raise SystemExit(130) from None
+    except USER_ERRORS as e:
+        if os.environ.get("PILE_TRACEBACK"):
+            raise
+        print(f"pile {name}: error: {type(e).__name__}: {e}\n(PILE_TRACEBACK=1 shows the traceback)",
+              file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 if __name__ == "__main__":

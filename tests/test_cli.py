@@ -137,3 +137,24 @@ class EchoArgs:
 
 def echo_main(args: EchoArgs) -> dict:
     return {"markdown": f"said {args.word}", "word": args.word}
+
+
+def test_user_errors_end_in_one_line_not_a_traceback(capsys, monkeypatch) -> None:
+    """Every bad argument printed a 15-30 line traceback; Ctrl-C in pile operate, 30 more."""
+    monkeypatch.delenv("PILE_TRACEBACK", raising=False)
+    with pytest.raises(SystemExit) as e:
+        cli.run(["compare", "--runs", "/nonexistent"])
+    err = capsys.readouterr().err
+    assert e.value.code == 1 and "Traceback" not in err
+    assert err.startswith("pile compare: error: FileNotFoundError: expected a finished run folder")
+    monkeypatch.setenv("PILE_TRACEBACK", "1")
+    with pytest.raises(FileNotFoundError):  # asked for: the whole traceback
+        cli.run(["compare", "--runs", "/nonexistent"])
+
+    def interrupted(argv):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "main", interrupted)
+    with pytest.raises(SystemExit) as e:
+        cli.run(["eval"])
+    assert e.value.code == 130 and "pile eval: interrupted" in capsys.readouterr().err
