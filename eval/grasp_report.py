@@ -32,9 +32,11 @@ GRASPS = ("grasp_p", "grasp_s")
 
 @dataclass
 class GraspReportArgs:
-    """Grasp outcomes of an evaluation run, per agent and per object."""
+    """Grasp outcomes of an evaluation run, per agent and per object: writes grasps.md and
+    grasps.json into the run folder, as ``pile eval`` does at its end (the same files, over
+    the same units: those of trials.jsonl, agents in the run's order)."""
 
-    #: the ``pile eval`` results folder (with attempts/ and config.json)
+    #: the ``pile eval`` results folder (with attempts/, config.json and trials.jsonl)
     run_dir: tyro.conf.Positional[Path]
 
 
@@ -124,12 +126,25 @@ def breakdown_markdown(b: dict) -> str:
 
 
 def main(args: GraspReportArgs) -> dict:
-    """The report over every attempt log of the folder (``grasps.md``, ``grasps.json``)."""
+    """The report over the units of the run (``grasps.md``, ``grasps.json``): those its
+    trials.jsonl records, agents in the order of its summary.json, as ``pile eval`` wrote it
+    (every log in attempts/ counted logs another run had left there, agents in file order)."""
+    from eval.logs import read_json_object, read_jsonl
+
     run_dir = Path(args.run_dir)
     att_dir = run_dir / "attempts"
-    if not att_dir.is_dir():
-        raise FileNotFoundError(f"expected a pile eval folder with attempts/, got {run_dir}")
-    return write_report(run_dir, sorted(att_dir.glob("*.jsonl")))
+    if not att_dir.is_dir() or not (run_dir / "trials.jsonl").is_file():
+        raise FileNotFoundError(f"expected a pile eval folder with attempts/ and trials.jsonl, got {run_dir}")
+    units = sorted({(str(r["agent"]), int(r["trial"])) for r in read_jsonl(run_dir / "trials.jsonl")})
+    order = list(read_json_object(run_dir / "summary.json", "run summary").get("agents", {})) \
+        if (run_dir / "summary.json").is_file() else []
+    rank = {a: i for i, a in enumerate(order)}
+    units.sort(key=lambda u: (rank.get(u[0], len(rank)), u[0], u[1]))
+    paths = [att_dir / f"{a}-{t:03d}.jsonl" for a, t in units]
+    missing = [str(p) for p in paths if not p.is_file()]
+    if missing:
+        raise FileNotFoundError(f"expected the attempt log of every trial of {run_dir}, got none at {missing[:3]}")
+    return write_report(run_dir, paths)
 
 
 def write_report(run_dir: Path, log_paths: list[Path]) -> dict:

@@ -62,7 +62,16 @@ def test_main_reads_a_run_folder_and_refuses_others(tmp_path):
         main(GraspReportArgs(tmp_path))
     (tmp_path / "attempts").mkdir()
     (tmp_path / "attempts" / "svm-000.jsonl").write_text("".join(json.dumps(r) + "\n" for r in RECORDS))
+    with pytest.raises(FileNotFoundError, match="trials.jsonl"):
+        main(GraspReportArgs(tmp_path))
+    (tmp_path / "trials.jsonl").write_text(json.dumps({"agent": "svm", "trial": 0}) + "\n")
+    alone = main(GraspReportArgs(tmp_path))
+    # a log another run left in the folder is not one of this run's units
+    (tmp_path / "attempts" / "svm-007.jsonl").write_text("".join(json.dumps(r) + "\n" for r in RECORDS))
     out = main(GraspReportArgs(tmp_path))
     assert (tmp_path / "grasps.md").read_text().startswith("| agent |")
     assert json.loads((tmp_path / "grasps.json").read_text())["svm"]["attempts"] == 4
-    assert "svm" in out["breakdown"]
+    assert out["breakdown"] == alone["breakdown"]
+    (tmp_path / "trials.jsonl").write_text(json.dumps({"agent": "svm", "trial": 1}) + "\n")
+    with pytest.raises(FileNotFoundError, match="attempt log of every trial"):
+        main(GraspReportArgs(tmp_path))
