@@ -44,6 +44,10 @@ def main(args: DemoArgs) -> dict:
 
     kwargs = {"model_path": args.model} if args.model is not None else {}
     agent = agents.make(args.agent, **kwargs)  # fails early on an unknown agent or no model
+    # before the simulator is built and the last demo's files are cleared
+    if isinstance(args.seed, bool) or not isinstance(args.seed, int) or not 0 <= args.seed < 2**32:
+        raise ValueError(f"expected --seed an integer in [0, 2**32), got {args.seed!r}")
+    EpisodeConfig(action_cap=args.action_cap)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     session = SimSession(SessionConfig(objects=args.objects, num_objects=args.num_objects,

@@ -43,6 +43,8 @@ from typing import Any
 
 import numpy as np
 
+from pile_task.config_checks import integer_at_least
+
 from .logs import AttemptLog, dumps_record
 
 __all__ = ["LearnArgs", "main", "run_chain", "plot_learning_curve", "running_band"]
@@ -177,10 +179,7 @@ def run_chain(args: LearnArgs, session_factory: Callable[[Any], Any] | None = No
     if session_factory is None:
         from .evaluate import default_session_factory as session_factory
     if agent_factory is None:
-        import agents
-
-        def agent_factory(name, model_path):
-            return agents.make(name, model_path=model_path, carry_over=True)
+        agent_factory = make_online_agent
 
     online = Path(args.out) / "online"
     (online / "attempts").mkdir(parents=True, exist_ok=True)
@@ -238,6 +237,18 @@ def run_chain(args: LearnArgs, session_factory: Callable[[Any], Any] | None = No
         bar.close()
         session.close()
     return list(state["trials"])
+
+
+def make_online_agent(name: str, model_path: Path):
+    """The default learner of the chain: ``agents.make(name, model_path=..., carry_over=True)``;
+    an agent that takes no ``carry_over`` (it would learn nothing across piles) is refused."""
+    import agents
+
+    try:
+        return agents.make(name, model_path=model_path, carry_over=True)
+    except TypeError as e:
+        raise ValueError(f"expected --agent an online learner that keeps its model from pile to pile "
+                         f"(carry_over), got {name!r} ({e}); svm_online is one") from None
 
 
 def _write_trials(path: Path, trials: list[dict]) -> None:
@@ -331,9 +342,11 @@ def main(args: LearnArgs, session_factory: Callable[[Any], Any] | None = None) -
         raise ValueError(f"expected --trials >= 1, got {args.trials}")
     if int(args.workers) < 1:
         raise ValueError(f"expected --workers >= 1, got {args.workers}")
+    integer_at_least("--window", args.window, 1)  # the figure's: failed after every pile had run
     for p in (args.start_model, args.reference_model):
         if p is not None and not Path(p).is_file():
             raise FileNotFoundError(f"model file not found: {p}")
+    make_online_agent(args.agent, Path(args.start_model))  # before the fixed runs, not after
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fixed = []

@@ -21,6 +21,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from pile_task.config_checks import finite_number, integer_at_least
+
 
 @dataclass
 class PerceptionEvalArgs:
@@ -106,8 +108,13 @@ def main(args: PerceptionEvalArgs) -> dict:
     from pile_task.interaction import SessionConfig, SimSession
     from pile_task.perception import FacetConfig
 
-    if args.piles < 1:
-        raise ValueError(f"expected piles >= 1, got {args.piles}")
+    integer_at_least("--piles", args.piles, 1)
+    integer_at_least("--tolerance-px", args.tolerance_px, 0)  # was: numpy's "negative dimensions"
+    integer_at_least("--min-object-px", args.min_object_px, 1)
+    if not 0 < finite_number("--purity-min", args.purity_min) <= 1:  # 2 reported 100 % under-segmented
+        raise ValueError(f"expected --purity-min in (0, 1], got {args.purity_min!r}")
+    if isinstance(args.seed, bool) or not isinstance(args.seed, int) or not 0 <= args.seed <= 2**32 - args.piles:
+        raise ValueError(f"expected --seed in [0, 2**32 - piles], got {args.seed!r}")
     results = {}
     facet_config = FacetConfig(use_colour_edges=args.colour_edges)
     for noise in (False, True):

@@ -170,6 +170,9 @@ def main(args: SoakArgs) -> dict:
     from pile_task.objects import load_object_set
 
     load_object_set(args.objects, seed=0, num_objects=args.num_objects)  # fail before any work
+    from pile_task.envs.layout import pile_layout
+
+    pile_layout(args.layout)  # an unknown name, listing the known ones (was: per pile, as a failure)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     slug = "".join(c if c.isalnum() or c in "-_" else "_" for c in Path(str(args.objects)).name)

@@ -428,10 +428,18 @@ def train_offline(args: TrainRLArgs) -> dict:
 
 def main(args: TrainRLArgs) -> dict:
     """Train and export the policy; returns training figures and a markdown line."""
-    if args.timesteps < 1:
-        raise ValueError(f"expected timesteps >= 1, got {args.timesteps}")
-    if int(args.workers) < 1:
-        raise ValueError(f"expected workers >= 1, got {args.workers}")
+    from pile_task.config_checks import finite_number, integer_at_least
+
+    integer_at_least("--timesteps", args.timesteps, 1)
+    integer_at_least("--workers", args.workers, 1)
+    for name in ("n_steps", "batch_size", "n_epochs", "k"):
+        integer_at_least(f"--{name.replace('_', '-')}", getattr(args, name), 1)
+    # PPO took a discount of 2 (returns that grow without bound) and trained on
+    if not 0 <= finite_number("--gamma", args.gamma) <= 1:
+        raise ValueError(f"expected --gamma a discount in [0, 1], got {args.gamma!r}")
+    if finite_number("--learning-rate", args.learning_rate) <= 0:
+        raise ValueError(f"expected --learning-rate > 0, got {args.learning_rate!r}")
+    finite_number("--warm-logit", args.warm_logit)
     if args.model is not None and not Path(args.model).is_file():
         raise FileNotFoundError(f"no SVM model at {args.model} (train one with `pile train-svm`)")
     if args.mode == "offline":

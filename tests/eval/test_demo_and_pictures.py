@@ -69,3 +69,14 @@ def test_demo_prints_its_numbers_beside_the_readmes():
     assert "settled the drop otherwise" in beside_readme(DemoArgs(), {**rec, "pile_fingerprint": "0"})
     assert "renderer" in beside_readme(DemoArgs(), {**rec, "frame_fingerprint": "0"})
     assert "default arguments only" in beside_readme(DemoArgs(seed=4), rec)
+
+
+def test_demo_refuses_a_bad_seed_before_touching_the_last_demo(tmp_path):
+    """--seed -5 failed only once the simulator was built, after the last demo's attempt log
+    had been replaced by an empty one."""
+    from eval.demo import DemoArgs, main
+
+    (tmp_path / "attempts.jsonl").write_text('{"kind": "attempt"}\n')
+    with pytest.raises(ValueError, match="--seed an integer"):
+        main(DemoArgs(agent="heuristic", seed=-5, out=tmp_path))
+    assert (tmp_path / "attempts.jsonl").read_text() == '{"kind": "attempt"}\n'

@@ -124,3 +124,14 @@ def test_fewer_trials_than_finished_piles_is_refused(tmp_path):
     with pytest.raises(ValueError, match="3 finished piles, more than --trials 2"):
         run_chain(_args(tmp_path, trials=2), make_fake_session)
     assert len(run_chain(_args(tmp_path, trials=3), make_fake_session)) == 3
+
+
+def test_a_bad_window_or_a_learner_without_carry_over_fails_before_any_pile(tmp_path):
+    """--window 0 failed while drawing the figure, after every pile had run; --agent svm
+    with a raw TypeError from the agent's constructor."""
+    from eval.learn import LearnArgs, main
+
+    for kw, match in (({"window": 0}, "--window an integer >= 1"), ({"agent": "svm"}, "carry_over")):
+        with pytest.raises(ValueError, match=match):
+            main(LearnArgs(trials=1, out=tmp_path / "l", progress=False, **kw), session_factory=make_fake_session)
+        assert not (tmp_path / "l").exists()

@@ -41,3 +41,16 @@ def test_over_segmentation_keeps_coverage_but_costs_precision():
 def test_shape_mismatch_is_refused():
     with pytest.raises(ValueError, match="expected facet masks"):
         frame_metrics([np.zeros((3, 3), bool)], -np.ones((4, 4), int))
+
+
+@pytest.mark.parametrize("kw, match", [({"tolerance_px": -1}, "--tolerance-px an integer >= 0"),
+                                       ({"purity_min": 2.0}, r"--purity-min in \(0, 1\]"),
+                                       ({"min_object_px": -1}, "--min-object-px an integer >= 1"),
+                                       ({"piles": 0}, "--piles an integer >= 1"), ({"seed": -1}, "--seed in")])
+def test_bad_arguments_are_refused_before_any_pile(kw, match):
+    """--tolerance-px -1 failed inside numpy after the simulation; --purity-min 2 reported 100 %
+    under-segmented."""
+    from eval.perception_eval import PerceptionEvalArgs, main
+
+    with pytest.raises(ValueError, match=match):
+        main(PerceptionEvalArgs(progress=False, **kw))

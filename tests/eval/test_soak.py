@@ -39,6 +39,9 @@ def test_soak_refuses_bad_arguments(tmp_path):
         soak(SoakArgs(piles=1, objects=str(tmp_path / "no-such-folder"), out=tmp_path))
     with pytest.raises(ValueError, match="--seed in"):  # was counted as a blow-up
         soak(SoakArgs(piles=1, seed=-1, out=tmp_path))
+    with pytest.raises(ValueError, match="pile layout in"):  # was a failure per pile
+        soak(SoakArgs(piles=1, layout="x", out=tmp_path / "l"))
+    assert not (tmp_path / "l").exists()
 
 
 @pytest.mark.slow

@@ -63,6 +63,12 @@ def test_bad_arguments(tmp_path):
                          mode="offline"))
     with pytest.raises(ValueError, match="mode"):
         main(TrainRLArgs(out=tmp_path / "p.json", mode="bogus", model=None))
+    for kw, match in (({"gamma": 2.0}, "--gamma a discount in"), ({"gamma": float("nan")}, "--gamma a finite"),
+                      ({"learning_rate": 0.0}, "--learning-rate > 0"), ({"n_steps": 0}, "--n-steps an integer"),
+                      ({"k": 0}, "--k an integer")):
+        with pytest.raises(ValueError, match=match):  # a discount of 2 trained on
+            main(TrainRLArgs(out=tmp_path / "p.json", model=None, **kw))
+    assert not (tmp_path / "p.json").exists()
 
 
 # ---- sim mode, on the deterministic FakeSession (the simulator's stand-in for speed) -------
