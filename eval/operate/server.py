@@ -215,6 +215,13 @@ def main(args: OperateArgs, session_factory=None) -> dict:
     """Serve the page until interrupted (Ctrl-C); prints its URL first. Returns what was done."""
     import uvicorn
 
+    from pile_task.config_checks import integer_at_least
+
+    # a port of 0 printed the useless link http://127.0.0.1:0/, 99999 an OverflowError from bind
+    if integer_at_least("--port", args.port, 1) > 65535:
+        raise ValueError(f"expected --port in [1, 65535], got {args.port}")
+    if args.label is None:
+        integer_at_least("--trials", args.trials, 1)  # 0 served a page "operating 0 trial(s)"
     token = check_host(args.host, args.allow_remote)
     session = make_session(args, session_factory)
     app = create_app(session, token, close_on_shutdown=True)

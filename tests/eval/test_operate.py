@@ -374,3 +374,15 @@ main(OperateArgs(out=Path({str(tmp_path / 'op')!r}), trials=1, num_objects=3, po
         if proc.poll() is None:
             proc.kill()
     assert marker.read_text() == "closed", proc.stdout.read().decode()[-2000:]
+
+
+@pytest.mark.parametrize("kw, match", [({"port": 0}, "--port an integer >= 1"), ({"port": 99999}, r"--port in \[1, 65535\]"),
+                                       ({"trials": 0}, "--trials an integer >= 1")])
+def test_bad_ports_and_trial_counts_are_refused_before_serving(tmp_path, kw, match):
+    """--port 0 printed http://127.0.0.1:0/, --port 99999 an OverflowError from bind, and
+    --trials 0 served a page operating 0 trials."""
+    from eval.operate.server import OperateArgs, main
+
+    with pytest.raises(ValueError, match=match):
+        main(OperateArgs(out=tmp_path / "op", **kw))
+    assert not (tmp_path / "op").exists()
