@@ -108,10 +108,16 @@ def beside_readme(args: DemoArgs, rec: dict, expected_path: Path = EXPECTED) -> 
                  "CPU's float path (PhysX, numpy's BLAS) settled the drop otherwise, so other "
                  "numbers are expected from here on.")
     elif not same_frame:
+        from pile_task.cli import machine_facts
+
+        facts = machine_facts()
         line += (" The same settled pile, but another first depth frame (fingerprint "
                  f"{rec.get('frame_fingerprint')} against {exp.get('frame_fingerprint')}): "
-                 "the renderer (Vulkan driver) differs, or the cell seen by the camera was "
-                 "changed since the README's numbers, so perception and everything after it may.")
+                 "the renderer differs (the Vulkan driver, or, with lavapipe, the CPU whose "
+                 f"vector units llvmpipe compiles for: here {facts.get('cpu')} with "
+                 f"{facts.get('cpu vector extensions')}, {facts.get('Vulkan driver')}), or the cell "
+                 "seen by the camera was changed since the README's numbers; perception and "
+                 "everything after it may differ with it.")
     else:
         line += " The same settled pile and the same first frame as the README's machine."
     return line

@@ -97,7 +97,7 @@ class TrainRLArgs:
     move_reward: float = 0.2
     """offline reward of a successful push or pull (a grasp into the bin earns 1)"""
     run_dir: Path | None = None
-    """checkpoints, episode log, learning curve (default: OUT without suffix + '_run')"""
+    """checkpoints, episode log, learning curve (default: OUT without suffix + '_run' in sim mode, + '_dagger_run' in dagger mode; offline mode keeps none)"""
     resume: bool = False
     """continue the run in run_dir from its last checkpoint"""
     progress: bool = False
