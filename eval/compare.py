@@ -29,7 +29,7 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class CompareArgs:
-    """Arguments of ``pile compare``."""
+    """Paired differences (bootstrap CIs, Wilcoxon) across finished runs on the same piles."""
 
     runs: list[Path] = field(default_factory=list)
     """finished run folders (each with config.json and trials.jsonl)"""

@@ -15,7 +15,7 @@ from pathlib import Path
 
 @dataclass
 class DemoArgs:
-    """Arguments of ``pile demo``."""
+    """One pile-clearing episode (default: the shipped SVM): Table III row, video, step pictures."""
 
     agent: str = "svm"
     """any agent name (svm, heuristic, random_grasp, all_random, oracle, rl, svm_online)"""

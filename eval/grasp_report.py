@@ -33,7 +33,7 @@ GRASPS = ("grasp_p", "grasp_s")
 @dataclass
 class GraspReportArgs:
     """Grasp outcomes of an evaluation run, per agent and per object: writes grasps.md and
-    grasps.json into the run folder, as ``pile eval`` does at its end (the same files, over
+    grasps.json into the run folder, as pile eval does at its end (the same files, over
     the same units: those of trials.jsonl, agents in the run's order)."""
 
     #: the ``pile eval`` results folder (with attempts/, config.json and trials.jsonl)

@@ -35,7 +35,7 @@ __all__ = ["KillSoakArgs", "main", "compare_eval_runs", "compare_datasets"]
 
 @dataclass
 class KillSoakArgs:
-    """Arguments of ``pile kill-soak``."""
+    """SIGKILL pile eval / pile label at random moments, resume, compare with an uninterrupted run."""
 
     command: str = "eval"
     """eval, label or train-rl"""

@@ -58,7 +58,7 @@ _ASSETS = Path("assets/models")
 
 @dataclass
 class LearnArgs:
-    """Arguments of ``pile learn``."""
+    """Learning curve: the online SVM from a weak start over a pile sequence, against fixed models."""
 
     start_model: Path = _ASSETS / "svm_weak4.json"
     """the learner's starting model (a weak SVM: pile train-svm --scenes 4)"""

@@ -26,7 +26,7 @@ from pile_task.config_checks import finite_number, integer_at_least
 
 @dataclass
 class PerceptionEvalArgs:
-    """Arguments of ``pile perception-eval``."""
+    """Score facet perception against ground-truth segmentation."""
 
     piles: int = 20
     """piles (frames) per depth kind: the first frame of each"""

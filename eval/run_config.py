@@ -78,7 +78,7 @@ class EvalArgs:
         None: the shipped ``assets/models/rl_policy.json``. Must exist when given.
     video : bool
         Ask the session factory to record videos (the simulator side writes them), one folder
-        per unit: ``out/videos/<agent>-<trial>/`` (:func:`eval.evaluate.unit_video_dir`).
+        per unit: out/videos/AGENT-TRIAL/.
     progress : bool
         Show tqdm progress bars (one per agent).
     """

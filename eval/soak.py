@@ -42,7 +42,7 @@ ANG_TOL = 0.1
 
 @dataclass
 class SoakArgs:
-    """Arguments of ``pile soak``."""
+    """Build and settle many seeded piles: blow-ups, objects off the table, piles not at rest."""
 
     piles: int = 100
     seed: int = 0

@@ -201,7 +201,7 @@ def info(args: InfoArgs) -> str:
 @dataclass
 class DemoArgs:
     """A short random-action episode of PileClear-v1, recorded as a video: the quick check
-    that the simulator, the renderer and the recorder work, with no model (``pile demo`` is
+    that the simulator, the renderer and the recorder work, with no model (pile demo is
     the pile-clearing episode)."""
 
     steps: int = 60

@@ -32,12 +32,12 @@ TABLE2_NAMES = {
 
 @dataclass
 class TrainSVMArgs:
-    """Options of ``pile train-svm``.
+    """Fit the five affordance SVMs on a labelled dataset; print Table II.
 
     Attributes
     ----------
     data : Path
-        Labelled dataset (JSON lines, :mod:`train.dataset`).
+        Labelled dataset (JSON lines, as pile label writes it).
     out : Path
         Where to write the model JSON.
     test_size : float

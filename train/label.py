@@ -33,7 +33,7 @@ from pile_task.types import ACTIONS, AFFORDANCES
 
 @dataclass
 class LabelArgs:
-    """Arguments of ``pile label``."""
+    """Self-label facets in simulation: the affordance dataset for train-svm."""
 
     out: Path = Path("data/affordances.jsonl")
     """dataset file (JSON lines); an existing file is resumed"""

@@ -30,7 +30,7 @@ from pile_task.types import ACTIONS, AFFORDANCES, FEATURE_NAMES, STATUSES, Outco
 
 @dataclass
 class RetrainArgs:
-    """Arguments of ``pile retrain``."""
+    """Update the SVMs from the outcomes logged by earlier runs."""
 
     logs: list[Path] = field(default_factory=lambda: [Path("results/eval/attempts")])
     """attempt logs: .jsonl files or folders of them"""

@@ -60,7 +60,7 @@ TRAIN_SEED = 100_000
 
 @dataclass
 class TrainRLArgs:
-    """Arguments of ``pile train-rl``."""
+    """Train the RL agent that orders the ranked candidates."""
 
     out: Path = Path("assets/models/rl_policy.json")
     """exported policy (JSON)"""
@@ -70,7 +70,7 @@ class TrainRLArgs:
     """SVM model of the ranker (None: the heuristic ranks)"""
     mode: str = "sim"
     """sim (MaskablePPO on whole episodes in the simulator), dagger (imitation of the
-    simulator's lookahead on training piles, :mod:`train.rl_imitation`) or offline (dataset
+    simulator's lookahead on training piles, train/rl_imitation.py) or offline (dataset
     scenes)"""
     timesteps: int = 1536
     """environment steps (attempts) in all"""

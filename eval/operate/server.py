@@ -41,7 +41,7 @@ LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 @dataclass
 class OperateArgs:
-    """Arguments of ``pile operate``."""
+    """The human operator as a local web page (or --label FRAMES: label affordances)."""
 
     out: Path = Path("results/operate")
     """run folder (the pile eval format: config.json, trials.jsonl, attempts/human-*.jsonl)"""
