@@ -39,6 +39,9 @@ class CompareArgs:
     """comma-separated A:B pairs to compare (default: every pair)"""
     common_only: bool = False
     """pair the seeds all runs share instead of requiring the same seeds"""
+    seeds: str | None = None
+    """FIRST:LAST (inclusive): pair only the piles of these seeds (e.g. the piles a continued
+    run added, for a test on them alone)"""
 
 
 def with_repeats(trials: Sequence[Mapping[str, Any]], attempts_dir: Path) -> list[dict]:
@@ -141,6 +144,18 @@ def main(args: CompareArgs) -> dict:
     if not args.runs:
         raise ValueError("expected at least one run folder, got none")
     loaded = [(Path(r), *load_run(Path(r))) for r in args.runs]
+    if args.seeds is not None:
+        first, _, last = str(args.seeds).partition(":")
+        try:
+            lo, hi = int(first), int(last)
+        except ValueError:
+            lo = hi = None
+        if lo is None or lo > hi:
+            raise ValueError(f"expected --seeds FIRST:LAST with FIRST <= LAST, got {args.seeds!r}")
+        loaded = [(r, c, [t for t in ts if lo <= int(t["seed"]) <= hi]) for r, c, ts in loaded]
+        empty = [str(r) for r, _, ts in loaded if not ts]
+        if empty:
+            raise ValueError(f"expected trials on seeds {lo}-{hi} in every run, got none in {empty}")
     caps = {int(c.get("action_cap", 50)) for _, c, _ in loaded}
     if len(caps) != 1:
         raise ValueError(f"expected runs with one action cap, got caps {sorted(caps)}: "

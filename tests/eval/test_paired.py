@@ -126,6 +126,19 @@ def test_compare_pairs_runs_and_names_colliding_agents(tmp_path):
     json.loads((tmp_path / "cmp" / "compare.json").read_text())
 
 
+def test_compare_on_a_range_of_seeds(tmp_path):
+    """A continued run is tested on the piles it added alone (a pooled test, decided after a
+    look at the first piles, would be optional stopping)."""
+    r1 = _run(tmp_path / "weak", "svm", [5, 6, 7, 8], [20, 22, 30, 40])
+    r2 = _run(tmp_path / "shipped", "svm", [5, 6, 7, 8], [10, 12, 20, 10])
+    res = compare(CompareArgs(runs=[r1, r2], seeds="7:8"))
+    row = next(r for r in res["paired"] if r["metric"] == "actions_to_clear")
+    assert res["seeds"] == [7, 8] and row["diff_mean"] == 20.0
+    for bad, match in (("8:7", "FIRST <= LAST"), ("x", "FIRST:LAST"), ("100:200", "got none in")):
+        with pytest.raises(ValueError, match=match):
+            compare(CompareArgs(runs=[r1, r2], seeds=bad))
+
+
 def test_compare_refuses_other_seeds_or_caps(tmp_path):
     r1 = _run(tmp_path / "a", "svm", [0, 1], [10, 10])
     r2 = _run(tmp_path / "b", "rl", [0, 2], [10, 10])
