@@ -240,9 +240,10 @@ def main(args: LabelArgs) -> dict:
         "out": str(out), "scenes_labelled": len(todo), "facets": n_facets, "facet_actions": n_tries,
         "wall_s": wall, "facet_actions_per_min": 60.0 * n_tries / wall if wall > 0 else 0.0,
         "workers": args.workers,
-        "markdown": (f"labelled {len(todo)} scenes, {n_facets} facets, {n_tries} facet-actions in "
+        "markdown": (f"labelled {len(todo)} scene(s), {n_facets} facets, {n_tries} facet-actions in "
                      f"{wall:.0f} s ({60.0 * n_tries / max(wall, 1e-9):.1f} facet-actions/min, "
-                     f"{args.workers} worker(s)) -> {out}"),
+                     f"{args.workers} worker(s)) -> {out}" if todo else
+                     f"{out} holds every one of the {args.scenes} scene(s) asked for already: nothing to label"),
     }
 
 

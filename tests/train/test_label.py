@@ -42,4 +42,5 @@ def test_a_resumed_file_keeps_its_settings(tmp_path):
     for kw in (dict(layout="far"), dict(max_facets=6), dict(purity_min=0.5), dict(depth_noise=False)):
         with pytest.raises(ValueError, match="other settings"):
             main(LabelArgs(out=out, scenes=1, seed=0, progress=False, **kw))
-    assert main(LabelArgs(out=out, scenes=1, seed=0, progress=False))["scenes_labelled"] == 0
+    done = main(LabelArgs(out=out, scenes=1, seed=0, progress=False))
+    assert done["scenes_labelled"] == 0 and "nothing to label" in done["markdown"]  # was "labelled 0 scenes"
