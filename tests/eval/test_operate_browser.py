@@ -29,10 +29,13 @@ def _chromium() -> str | None:
 
 @pytest.fixture(scope="module")
 def browser():
+    exe = _chromium()
     with sync_api.sync_playwright() as p:
         try:
-            b = p.chromium.launch(executable_path=_chromium(), args=["--no-sandbox"])
+            b = p.chromium.launch(executable_path=exe, args=["--no-sandbox"])
         except Exception as err:  # noqa: BLE001
+            if exe is not None:  # a browser is there (scripts/setup.sh installs one): a failure, not a skip
+                raise
             pytest.skip(f"no Chromium for Playwright: {err}")
         yield b
         b.close()
