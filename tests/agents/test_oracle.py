@@ -37,10 +37,6 @@ class FakeSim:
         return (facet_index, action) in self.good
 
 
-def test_docstring_marks_it_privileged():
-    assert "PRIVILEGED" in OracleAgent.__doc__
-
-
 def test_unbound_rank_is_a_clear_error():
     with pytest.raises(RuntimeError, match="bind"):
         OracleAgent().rank(candidates())

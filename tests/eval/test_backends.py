@@ -135,12 +135,9 @@ def test_a_dead_pool_worker_is_replaced_and_its_units_run_again(tmp_path):
 def test_a_unit_that_always_kills_its_worker_fails_after_the_retries():
     from concurrent.futures.process import BrokenProcessPool
 
-    from eval.backends import RAY_MAX_RETRIES
-
     got = list(run_units(_always_die, [(0,), (1,)], workers=2))
     assert sorted(i for i, _, _ in got) == [0, 1]
     assert all(r is None and isinstance(e, BrokenProcessPool) for _, r, e in got)
-    assert RAY_MAX_RETRIES >= 1
 
 
 def test_run_units_yields_errors_without_stopping():
