@@ -6,13 +6,13 @@ Standalone: ``python -m train.fit_svm --data data.jsonl --out assets/models/svm_
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from agents.svm import AffordanceSVM, save_model
+from pile_task.files import file_sha256
 from pile_task.types import AFFORDANCES
 
 from .dataset import load_dataset
@@ -341,10 +341,10 @@ def main(args: TrainSVMArgs) -> dict:
     split = {"description": desc, "n_train": int(len(train)), "n_test": int(len(test)), "n_total": int(len(X))}
     summary = {
         "dataset": str(data),
-        "dataset_sha256": hashlib.sha256(data.read_bytes()).hexdigest(),
+        "dataset_sha256": file_sha256(data),
         "n_facets": int(len(X)),
         "n_scenes": len({(m.get("dataset"), m["scene_seed"]) for m in meta}),
-        "extra_data": [{"path": str(p), "sha256": hashlib.sha256(Path(p).read_bytes()).hexdigest()}
+        "extra_data": [{"path": str(p), "sha256": file_sha256(p)}
                        for p in args.extra_data],
         "split": split,
         "args": {k: (str(v) if isinstance(v, Path) else
