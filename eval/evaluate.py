@@ -35,7 +35,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from pile_task.registration import CONTACT_OFFSET_M
+from pile_task.registration import CONTACT_OFFSET_M, RIM_HEIGHT_M
 
 from .compare import check_trial, paired_report, with_repeats
 from .backends import cached_session, close_cached_session, run_units
@@ -101,7 +101,7 @@ def run_unit(args: EvalArgs, agent_name: str, trial: int,
     session = (cached_session(session_factory, args, _session_key(args, session_factory)) if reuse
                else session_factory(args))
     try:
-        _check_session_layout(session, args.layout, args.contact_offset_m)
+        _check_session_layout(session, args.layout, args.contact_offset_m, args.rim_height_m)
         agent = agent_factory(agent_name, args)
         with AttemptLog(path) as alog:
             result: TrialResult = run_episode(
@@ -127,12 +127,13 @@ def _session_key(args: EvalArgs, factory: Callable[[EvalArgs], Any]) -> tuple:
     # What a session factory may read from the args (see interaction.make_session).
     return (getattr(factory, "__module__", ""), getattr(factory, "__qualname__", repr(factory)),
             str(args.objects), args.num_objects, str(args.layout), float(args.contact_offset_m),
-            bool(args.video), str(args.out))
+            float(args.rim_height_m), bool(args.video), str(args.out))
 
 
-def _check_session_layout(session: Any, layout: str, contact_offset_m: float = CONTACT_OFFSET_M) -> None:
-    # A session factory that ignores args.layout (or the contact offset) would label results
-    # with settings they were not made with.
+def _check_session_layout(session: Any, layout: str, contact_offset_m: float = CONTACT_OFFSET_M,
+                          rim_height_m: float = RIM_HEIGHT_M) -> None:
+    # A session factory that ignores args.layout (or the contact offset, the rims' height)
+    # would label results with settings they were not made with.
     u = getattr(session, "u", None)
     pl = getattr(u, "pile_layout", None)
     if pl is not None and pl.name != layout:
@@ -142,6 +143,11 @@ def _check_session_layout(session: Any, layout: str, contact_offset_m: float = C
     if co is not None and abs(float(co) - float(contact_offset_m)) > 1e-12:
         raise ValueError(f"expected the session's env with contact offset {contact_offset_m!r} m, got {co!r} m: "
                          "the session factory does not pass args.contact_offset_m on")
+    cell = getattr(u, "layout", None)
+    rims = (getattr(cell, "reach_rim_height_m", None), getattr(cell, "reach_rim_inner_height_m", None))
+    if None not in rims and any(abs(float(h) - float(rim_height_m)) > 1e-12 for h in rims):
+        raise ValueError(f"expected the session's env with rims {rim_height_m!r} m high, got {rims} m: "
+                         "the session factory does not pass args.rim_height_m on")
 
 
 def _check_resume_config(out: Path, args: EvalArgs) -> None:

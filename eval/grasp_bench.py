@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M
+from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
 from pile_task.types import FAILURE_KINDS, GRASPS
 
 from .grasp_bench_summary import bench_markdown, summarize_bench  # noqa: F401  (re-exported)
@@ -82,6 +82,8 @@ class GraspBenchArgs:
     solver_iterations: int = 20
     #: PhysX contact offset of every shape, m (the env's default 0.02; a study, as above)
     contact_offset_m: float = CONTACT_OFFSET_M
+    #: height of both reach rims, m (the env's default; the objects lie inside the zone)
+    rim_height_m: float = RIM_HEIGHT_M
 
 
 def primitive_config_from(overrides: tuple[str, ...]):
@@ -150,6 +152,9 @@ def _check_args(args: GraspBenchArgs) -> None:
     from pile_task.config_checks import contact_offset
 
     contact_offset("contact_offset_m", args.contact_offset_m)
+    from pile_task.config_checks import rim_height
+
+    rim_height("rim_height_m", args.rim_height_m)
     primitive_config_from(args.set)
 
 
@@ -167,7 +172,7 @@ class BenchRunner:
                             object_seed=args.object_seed, depth_noise=args.depth_noise,
                             control_mode="pd_joint_pos",
                             solver_position_iterations=args.solver_iterations,
-                            contact_offset_m=float(args.contact_offset_m),
+                            contact_offset_m=float(args.contact_offset_m), rim_height_m=float(args.rim_height_m),
                             render_mode="rgb_array" if args.video else None)
         self.recorder = None
         if args.video:
@@ -277,7 +282,8 @@ def _close_runner() -> None:
 
 
 #: Settings added after the first bench runs, with the value those runs had.
-_LEGACY_DEFAULTS = {"set": [], "solver_iterations": 20, "contact_offset_m": LEGACY_CONTACT_OFFSET_M}
+_LEGACY_DEFAULTS = {"set": [], "solver_iterations": 20, "contact_offset_m": LEGACY_CONTACT_OFFSET_M,
+                    "rim_height_m": LEGACY_RIM_HEIGHT_M}
 
 
 def _read_done(path: Path) -> list[dict]:

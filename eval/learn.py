@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from pile_task.config_checks import integer_at_least
+from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
 
 from .logs import AttemptLog, dumps_record
 
@@ -73,6 +74,8 @@ class LearnArgs:
     objects: str = "paper10"
     num_objects: int | None = None
     layout: str = "paper"
+    rim_height_m: float = RIM_HEIGHT_M
+    """height of both reach rims, m (as pile eval's)"""
     action_cap: int = 50
     stall_limit: int | None = 10
     workers: int = 1
@@ -90,8 +93,8 @@ def _chain_config(args: LearnArgs) -> dict:
 
     return {"learner": args.agent, "start_model": str(args.start_model), "seed": int(args.seed),
             "objects": args.objects, "num_objects": args.num_objects, "layout": args.layout,
-            "action_cap": int(args.action_cap), "stall_limit": args.stall_limit,
-            "start_model_sha256": file_sha256(args.start_model)}
+            "rim_height_m": float(args.rim_height_m), "action_cap": int(args.action_cap),
+            "stall_limit": args.stall_limit, "start_model_sha256": file_sha256(args.start_model)}
 
 
 def _write_json_atomic(path: Path, doc: Any) -> None:
@@ -108,7 +111,7 @@ def _eval_args(args: LearnArgs, model: Path | None, out: Path, workers: int = 1)
 
     return EvalArgs(agents="svm", trials=int(args.trials), seed=int(args.seed),
                     objects=args.objects, num_objects=args.num_objects, layout=args.layout,
-                    workers=int(workers), out=out, action_cap=int(args.action_cap),
+                    rim_height_m=float(args.rim_height_m), workers=int(workers), out=out, action_cap=int(args.action_cap),
                     stall_limit=args.stall_limit, model=model, progress=args.progress)
 
 
@@ -144,6 +147,7 @@ def _load_state(online: Path, config: dict) -> dict:
     stored = dict(state.get("config") or {})
     if "start_model_sha256" not in stored:  # a checkpoint from before the hash: by path alone
         stored["start_model_sha256"] = config["start_model_sha256"]
+    stored.setdefault("rim_height_m", LEGACY_RIM_HEIGHT_M)  # from before the setting: 4 cm rims
     if stored != config:
         raise ValueError(f"{online} holds a learning run with other settings "
                          f"{state.get('config')} (requested {config}); choose another --out")
@@ -187,9 +191,9 @@ def run_chain(args: LearnArgs, session_factory: Callable[[Any], Any] | None = No
     config = _chain_config(args)
     state = _load_state(online, config)
     eval_cfg = {"seed": int(args.seed), "objects": args.objects, "num_objects": args.num_objects,
-                "layout": args.layout, "action_cap": int(args.action_cap),
-                "stall_limit": args.stall_limit, "model": str(args.start_model),
-                "learner": args.agent}
+                "layout": args.layout, "rim_height_m": float(args.rim_height_m),
+                "action_cap": int(args.action_cap), "stall_limit": args.stall_limit,
+                "model": str(args.start_model), "learner": args.agent}
     _write_json_atomic(online / "config.json", eval_cfg)
     # trials.jsonl is derived from the checkpoint: rewritten from it, a crash between the
     # two writes of the last pile leaves no pile out of it
@@ -343,6 +347,9 @@ def main(args: LearnArgs, session_factory: Callable[[Any], Any] | None = None) -
     if int(args.workers) < 1:
         raise ValueError(f"expected --workers >= 1, got {args.workers}")
     integer_at_least("--window", args.window, 1)  # the figure's: failed after every pile had run
+    from pile_task.config_checks import rim_height
+
+    rim_height("--rim-height-m", args.rim_height_m)
     for p in (args.start_model, args.reference_model):
         if p is not None and not Path(p).is_file():
             raise FileNotFoundError(f"model file not found: {p}")

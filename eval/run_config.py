@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from pile_task.files import file_sha256
-from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M
+from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
 
 from .backends import check_backend
 from .episode import EpisodeConfig
@@ -21,13 +21,15 @@ RECORDED_AGENTS: tuple[str, ...] = ("human",)
 
 #: EvalArgs fields that change results; a resumed run must match them.
 _RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "layout", "action_cap",
-                                   "stall_limit", "model", "policy", "contact_offset_m")
+                                   "stall_limit", "model", "policy", "contact_offset_m", "rim_height_m")
 
 #: Values of result fields missing from a config.json written before the field existed:
 #: runs made before pile layouts placed their piles as the "far" layout does now, and runs
 #: made before ``policy`` existed used the shipped RL policy, and runs made before
-#: ``contact_offset_m`` existed ManiSkill's 0.02 m.
-_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None, "contact_offset_m": LEGACY_CONTACT_OFFSET_M}
+#: ``contact_offset_m`` existed ManiSkill's 0.02 m, and runs made before ``rim_height_m``
+#: existed rims 4 cm high.
+_LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None, "contact_offset_m": LEGACY_CONTACT_OFFSET_M,
+                                         "rim_height_m": LEGACY_RIM_HEIGHT_M}
 
 
 @dataclass
@@ -55,6 +57,10 @@ class EvalArgs:
         PhysX contact offset of every shape, m (``PileClear-v1``'s ``contact_offset_m``;
         default 0.02, which every committed result used; at 0.01 an interaction is about
         1.3x faster, but the heuristic's figures move: README, "Interactions").
+    rim_height_m : float
+        Height of both reach rims of the cell, m (``PileClear-v1``'s ``rim_height_m``; the
+        rims stop objects knocked out of reach, and a rim higher than the object beside it
+        keeps the fingers from closing round it: README, "Pile layouts").
     workers : int
         Worker processes (>= 1); 1 runs every unit in this process. With ``backend="ray"``
         and no ``address``: the CPUs of the local Ray cluster started for the run.
@@ -90,6 +96,7 @@ class EvalArgs:
     num_objects: int | None = None
     layout: str = "paper"
     contact_offset_m: float = CONTACT_OFFSET_M
+    rim_height_m: float = RIM_HEIGHT_M
     workers: int = 1
     backend: str = "process"
     address: str | None = None
@@ -179,10 +186,14 @@ def _validate(args: EvalArgs, known_agents: Sequence[str] | None) -> list[str]:
     pile_layout(args.layout)  # an unknown name fails here, listing the known ones
     from pile_task.config_checks import contact_offset
 
+    from pile_task.config_checks import rim_height
+
     co = contact_offset("--contact-offset-m", args.contact_offset_m)
-    if co != CONTACT_OFFSET_M and any(a in RECORDED_AGENTS for a in names):
-        raise ValueError(f"expected the default --contact-offset-m {CONTACT_OFFSET_M} with recorded agents "
-                         f"({', '.join(RECORDED_AGENTS)}): pile operate records at the default, got {co!r}")
+    rh = rim_height("--rim-height-m", args.rim_height_m)
+    if (co != CONTACT_OFFSET_M or rh != RIM_HEIGHT_M) and any(a in RECORDED_AGENTS for a in names):
+        raise ValueError(f"expected the default --contact-offset-m {CONTACT_OFFSET_M} and --rim-height-m "
+                         f"{RIM_HEIGHT_M} with recorded agents ({', '.join(RECORDED_AGENTS)}): pile operate "
+                         f"records at the defaults, got {co!r} and {rh!r}")
     EpisodeConfig(action_cap=args.action_cap, stall_limit=args.stall_limit)  # checks both
     if args.model is not None and not Path(args.model).is_file():
         raise FileNotFoundError(f"model file not found: {args.model}")

@@ -34,6 +34,15 @@ def contact_offset(what: str, value) -> float:
     return v
 
 
+def rim_height(what: str, value) -> float:
+    """A reach rim's height, m: finite, above 0 (no wall at all is a layout without the rim)
+    and at most 0.2 (higher, the rim would stand in the arm's way)."""
+    h = finite_number(f"{what} (m)", value)
+    if not 0.0 < h <= 0.2:
+        raise ValueError(f"expected {what} in (0, 0.2] m, got {value!r}")
+    return h
+
+
 def integer_at_least(what: str, value, low: int) -> int:
     """``value`` as an int >= ``low``; a bool or a float (2.5, and 2.0 too) is refused."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "CONTACT_OFFSET_M", "LEGACY_CONTACT_OFFSET_M", "register_lazily", "make_pile_clear",
+__all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "CONTACT_OFFSET_M", "LEGACY_CONTACT_OFFSET_M", "RIM_HEIGHT_M",
+           "LEGACY_RIM_HEIGHT_M", "register_lazily", "make_pile_clear",
            "drop_lazy_spec"]
 
 ENV_ID = "PileClear-v1"
@@ -30,6 +31,15 @@ CONTACT_OFFSET_M = 0.02
 #: The contact offset of runs recorded before it was a setting (ManiSkill's 0.02 m), fixed
 #: apart from :data:`CONTACT_OFFSET_M` so that a new default never relabels old runs.
 LEGACY_CONTACT_OFFSET_M = 0.02
+
+#: Height of the reach rims (outer and inner) of the ``paper`` and ``straddle`` cells, m
+#: (``CellLayout.reach_rim_height_m``, ``reach_rim_inner_height_m``; ``PileClear-v1``'s
+#: ``rim_height_m``). Runs record it (``rim_height_m`` in ``config.json``).
+RIM_HEIGHT_M = 0.04
+
+#: The rim height of runs recorded before it was a setting, fixed apart from
+#: :data:`RIM_HEIGHT_M` so that a new default never relabels old runs.
+LEGACY_RIM_HEIGHT_M = 0.04
 
 
 def make_pile_clear(**kwargs: Any):

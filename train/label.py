@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
 from pile_task.types import ACTIONS, AFFORDANCES
 
 
@@ -51,6 +52,8 @@ class LabelArgs:
     num_objects: int | None = None
     layout: str = "paper"
     """pile layout: paper, straddle or far (pile_task.envs.layout.PILE_LAYOUTS)"""
+    rim_height_m: float = RIM_HEIGHT_M
+    """height of both reach rims, m (as pile eval's)"""
     max_facets: int = 12
     """facets labelled per scene (a seeded subset when there are more)"""
     disturb_share: float = 0.5
@@ -62,7 +65,10 @@ class LabelArgs:
 
 
 #: What a scene's labels depend on, beside its seed: a resumed file must keep them.
-_SETTINGS = ("objects", "num_objects", "layout", "max_facets", "disturb_share", "purity_min", "depth_noise")
+_SETTINGS = ("objects", "num_objects", "layout", "rim_height_m", "max_facets", "disturb_share", "purity_min",
+             "depth_noise")
+#: Settings a settings file from before they existed was labelled with (4 cm rims).
+_LEGACY_SETTINGS = {"rim_height_m": LEGACY_RIM_HEIGHT_M}
 
 
 def settings_path(out: Path) -> Path:
@@ -77,7 +83,7 @@ def _check_settings(out: Path, settings: dict, has_scenes: bool) -> None:
     if path.exists():
         from eval.logs import read_json_object
 
-        stored = read_json_object(path, "settings file")
+        stored = {**_LEGACY_SETTINGS, **read_json_object(path, "settings file")}
         diff = {k: (stored.get(k), settings[k]) for k in settings if stored.get(k) != settings[k]}
         if diff:
             raise ValueError(f"{out} holds scenes labelled with other settings {diff} (stored, requested); "
@@ -95,14 +101,16 @@ def _make_session(args: dict):
     from pile_task.interaction import SessionConfig, SimSession
 
     return SimSession(SessionConfig(objects=args["objects"], num_objects=args["num_objects"],
-                                    depth_noise=args["depth_noise"], layout=args["layout"]))
+                                    depth_noise=args["depth_noise"], layout=args["layout"],
+                                    rim_height_m=float(args.get("rim_height_m", RIM_HEIGHT_M))))
 
 
 def _session(args: dict):
     """This worker's session (kept between scenes: every scene and lookahead rebuilds it)."""
     from eval.backends import cached_session
 
-    key = ("train.label", args["objects"], args["num_objects"], args["depth_noise"], args["layout"])
+    key = ("train.label", args["objects"], args["num_objects"], args["depth_noise"], args["layout"],
+           float(args.get("rim_height_m", RIM_HEIGHT_M)))
     return cached_session(_make_session, args, key)
 
 
@@ -198,6 +206,9 @@ def main(args: LabelArgs) -> dict:
     from pile_task.envs.layout import pile_layout
 
     pile_layout(args.layout)
+    from pile_task.config_checks import rim_height
+
+    rim_height("--rim-height-m", args.rim_height_m)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     versions = _versions()

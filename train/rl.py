@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
 from pile_task.types import ACTIONS, GRASPS
 from train.rl_envs import LabelledSceneEnv, SeedSchedule, _make_sim_env, _vec_env
 
@@ -92,6 +93,8 @@ class TrainRLArgs:
     objects: str = "paper10"
     num_objects: int | None = None
     layout: str = "paper"
+    rim_height_m: float = RIM_HEIGHT_M
+    """height of both reach rims, m (as pile eval's)"""
     action_cap: int = 50
     action_cost: float = 0.05
     move_reward: float = 0.2
@@ -168,7 +171,7 @@ def _write_json(path: Path, doc: Any) -> None:
 #: already past it exports its policy at once).
 _RESULT_FIELDS = ("model", "mode", "k", "seed", "workers", "n_steps", "batch_size",
                   "n_epochs", "learning_rate", "gamma", "warm_logit", "train_seed", "objects",
-                  "num_objects", "layout", "action_cap", "action_cost")
+                  "num_objects", "layout", "rim_height_m", "action_cap", "action_cost")
 
 
 def _settings(args: TrainRLArgs, fields: tuple[str, ...] = _RESULT_FIELDS) -> dict:
@@ -198,10 +201,15 @@ def _read_checkpoint(path: Path) -> dict:
 
 
 def _same_settings(saved: dict, now: dict) -> bool:
-    # a checkpoint written before the model's hash was kept is compared without it
+    # a checkpoint written before the model's hash was kept is compared without it; one
+    # written before the rim height was a setting ran with 4 cm rims
     if "model_sha256" not in saved:
         now = {k: v for k, v in now.items() if k != "model_sha256"}
-    return saved == now
+    return {**LEGACY_SETTINGS, **saved} == now
+
+
+#: Settings a checkpoint from before they existed was trained with.
+LEGACY_SETTINGS = {"rim_height_m": LEGACY_RIM_HEIGHT_M}
 
 
 def plot_training(episodes: list[dict], path: Path, window: int = 20) -> Path:
@@ -440,6 +448,9 @@ def main(args: TrainRLArgs) -> dict:
     if finite_number("--learning-rate", args.learning_rate) <= 0:
         raise ValueError(f"expected --learning-rate > 0, got {args.learning_rate!r}")
     finite_number("--warm-logit", args.warm_logit)
+    from pile_task.config_checks import rim_height
+
+    rim_height("--rim-height-m", args.rim_height_m)
     if args.model is not None and not Path(args.model).is_file():
         raise FileNotFoundError(f"no SVM model at {args.model} (train one with `pile train-svm`)")
     if args.mode == "offline":

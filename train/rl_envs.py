@@ -163,7 +163,8 @@ def _make_sim_env(args_dict: dict, index: int, stride: int):
 
     session = SimSession(SessionConfig(objects=args_dict["objects"],
                                        num_objects=args_dict["num_objects"],
-                                       layout=args_dict["layout"]))
+                                       layout=args_dict["layout"],
+                                       rim_height_m=float(args_dict["rim_height_m"])))
     env = PileDecisionEnv(ranker=_ranker(args_dict["model"]), session=session, k=args_dict["k"],
                           action_cap=args_dict["action_cap"], action_cost=args_dict["action_cost"])
     return SeedSchedule(env, args_dict["train_seed"], stride, index)

@@ -43,7 +43,7 @@ __all__ = ["block_layers", "fit_row_scorer", "row_logits", "grouped_cv_agreement
            "train_dagger", "DAGGER_FIELDS"]
 
 #: Settings a resumed DAgger run must share.
-DAGGER_FIELDS = ("model", "k", "seed", "train_seed", "objects", "num_objects", "layout",
+DAGGER_FIELDS = ("model", "k", "seed", "train_seed", "objects", "num_objects", "layout", "rim_height_m",
                  "action_cap", "action_cost", "dagger_episodes", "dagger_beta", "dagger_hidden",
                  "dagger_epochs", "dagger_lr", "dagger_weight_decay", "lookahead_budget")
 
@@ -182,7 +182,7 @@ def _cached_env(args_dict: dict):
     from eval.backends import cached_session
 
     key = ("dagger",) + tuple(str(args_dict[f]) for f in ("model", "objects", "num_objects", "layout",
-                                                         "k", "action_cap", "action_cost"))
+                                                         "rim_height_m", "k", "action_cap", "action_cost"))
     return cached_session(_build_env, args_dict, key)
 
 
@@ -315,7 +315,9 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
         if not args.resume:
             raise ValueError(f"{run} holds a DAgger run; pass --resume to continue it or choose "
                              "another --run-dir")
-        if saved != settings:
+        from train.rl import LEGACY_SETTINGS
+
+        if {**LEGACY_SETTINGS, **saved} != settings:
             raise ValueError(f"{run} holds a DAgger run with other settings {saved} (requested "
                              f"{settings}); choose another --run-dir")
     else:

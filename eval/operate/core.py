@@ -27,7 +27,7 @@ from typing import Any, Callable
 import numpy as np
 
 from agents.base import Agent, Pair
-from pile_task.registration import CONTACT_OFFSET_M
+from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
 from pile_task.types import ACTIONS, CandidateSet, Outcome
 
 from ..episode import EpisodeConfig, run_episode
@@ -170,10 +170,11 @@ class OperateConfig:
     stall_limit: int | None = None
 
     def result_config(self) -> dict:
-        # (the operated session always runs at the env's default contact offset)
+        # (the operated session always runs at the env's default contact offset and rims)
         return {"seed": int(self.seed), "objects": self.objects, "num_objects": self.num_objects,
                 "layout": self.layout, "action_cap": int(self.action_cap),
-                "stall_limit": self.stall_limit, "model": None, "contact_offset_m": CONTACT_OFFSET_M}
+                "stall_limit": self.stall_limit, "model": None, "contact_offset_m": CONTACT_OFFSET_M,
+                "rim_height_m": RIM_HEIGHT_M}
 
 
 @dataclass
@@ -215,8 +216,10 @@ class OperatorSession:
         path = self.out / "config.json"
         want = self.config.result_config()
         if path.exists():
-            # a folder from before the contact offset was a setting ran at the default
-            have = {"contact_offset_m": CONTACT_OFFSET_M, **json.loads(path.read_text(encoding="utf-8"))}
+            # a folder from before the contact offset and the rim height were settings ran at
+            # the values of that time
+            have = {"contact_offset_m": LEGACY_CONTACT_OFFSET_M, "rim_height_m": LEGACY_RIM_HEIGHT_M,
+                    **json.loads(path.read_text(encoding="utf-8"))}
             diff = {k: (have.get(k), v) for k, v in want.items() if have.get(k) != v}
             if diff:
                 raise ValueError(f"{self.out} holds an operated run with other settings {diff} "

@@ -63,10 +63,11 @@ class CellBuilding:
 
     def _build_reach_rim(self):
         L = self.layout
-        t, h = L.reach_rim_thickness_m, L.reach_rim_height_m
+        t = L.reach_rim_thickness_m
         b = self.scene.create_actor_builder()
         mat = sapien.render.RenderMaterial(base_color=[0.85, 0.45, 0.1, 1])  # the paper's orange
         for c, a, half_len in self.reach_rim_segments() + self.inner_rim_segments():
+            h = 2.0 * float(c[2])  # (each rim its own height; a segment's centre is at half of it)
             pose = sapien.Pose(p=[float(v) for v in c], q=[math.cos(a / 2), 0, 0, math.sin(a / 2)])
             b.add_box_collision(pose, half_size=[t / 2, half_len, h / 2])
             b.add_box_visual(pose, half_size=[t / 2, half_len, h / 2], material=mat)

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pile_task.registration import RIM_HEIGHT_M
+
 
 @dataclass(frozen=True)
 class CellLayout:
@@ -37,7 +39,9 @@ class CellLayout:
     #: ... and the inner rim's outer face, on the arc of this radius (the graspable zone's
     #: inner edge, 0.265 m, less a thin object's half width), m
     reach_rim_inner_radius_m: float = 0.26
-    reach_rim_height_m: float = 0.04
+    #: the outer rim's height and the inner rim's, m
+    reach_rim_height_m: float = RIM_HEIGHT_M
+    reach_rim_inner_height_m: float = RIM_HEIGHT_M
     reach_rim_thickness_m: float = 0.02
 
     def in_bin(self, p: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ from mani_skill.utils import sapien_utils
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
-from pile_task.config_checks import contact_offset, finite_number, integer_at_least
+from pile_task.config_checks import contact_offset, finite_number, integer_at_least, rim_height
 from pile_task.registration import CONTACT_OFFSET_M, ENV_ID, MAX_EPISODE_STEPS, drop_lazy_spec
 from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout, pile_layout
 from pile_task.envs.cell import CellBuilding
@@ -68,8 +68,10 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
     name: "paper", "straddle", "far"), ``solver_position_iterations`` (PhysX TGS position
     iterations per substep, default 20: fewer are cheaper but let grasps slip, see
     :data:`SOLVER_POSITION_ITERATIONS`), ``contact_offset_m`` (PhysX contact offset of every
-    shape, default 0.02 m, :data:`CONTACT_OFFSET_M`). Reset option ``objects_in_play``: drop only these
-    object indices.
+    shape, default 0.02 m, :data:`CONTACT_OFFSET_M`), ``rim_height_m`` (both reach rims'
+    height, m; None: :data:`~pile_task.registration.RIM_HEIGHT_M`) and ``inner_rim_height_m``
+    (the inner rim's alone, over ``rim_height_m``). Reset option ``objects_in_play``: drop
+    only these object indices.
 
     The graspable zone (the paper's white line): the annulus around the robot base where a
     palm-down grasp is kinematically possible, from the fingertips at the table up to a
@@ -88,7 +90,8 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
                  camera_target: tuple[float, float, float] | None = None,
                  settle_max_s: float = 2.0, layout: str = "paper",
                  solver_position_iterations: int = SOLVER_POSITION_ITERATIONS,
-                 contact_offset_m: float = CONTACT_OFFSET_M, **kwargs):
+                 contact_offset_m: float = CONTACT_OFFSET_M, rim_height_m: float | None = None,
+                 inner_rim_height_m: float | None = None, **kwargs):
         if num_objects is not None and (not isinstance(num_objects, (int, np.integer)) or num_objects < 1):
             raise ValueError(f"expected num_objects to be a positive int or None, got {num_objects!r}")
         if not isinstance(objects, (str, Path)):
@@ -111,9 +114,19 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
             raise ValueError(f"expected solver_position_iterations <= 255, got {solver_position_iterations!r}")
         self.contact_offset_m = contact_offset("contact_offset_m", contact_offset_m)
         cell = CellLayout()
+        heights = {}
+        for name, v in (("rim_height_m", rim_height_m), ("inner_rim_height_m", inner_rim_height_m)):
+            if v is not None:
+                heights[name] = rim_height(name, v)
+        if "rim_height_m" in heights:
+            heights = {"reach_rim_height_m": heights["rim_height_m"],
+                       "reach_rim_inner_height_m": heights.get("inner_rim_height_m", heights["rim_height_m"])}
+        elif heights:
+            heights = {"reach_rim_inner_height_m": heights["inner_rim_height_m"]}
         self.layout = CellLayout(
             camera_eye_m=tuple(camera_eye) if camera_eye is not None else cell.camera_eye_m,
             camera_target_m=tuple(camera_target) if camera_target is not None else cell.camera_target_m,
+            **heights,
         )
         view = np.subtract(self.layout.camera_target_m, self.layout.camera_eye_m)
         if np.linalg.norm(view) < 0.3:

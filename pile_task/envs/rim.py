@@ -22,7 +22,8 @@ def rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[np.nda
     by = float(cell.robot_base_m[1])
     a0 = math.asin(max(-1.0, min(1.0, (y0 - by) / R)))
     a1 = math.asin(max(-1.0, min(1.0, (y1 - by) / R)))
-    return [seg for seg in _arc(cell, R, R + t / 2, a0, a1, segment_m) if x0 <= seg[0][0] <= x1]
+    return [seg for seg in _arc(cell, R, R + t / 2, a0, a1, segment_m, cell.reach_rim_height_m)
+            if x0 <= seg[0][0] <= x1]
 
 
 def inner_rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[np.ndarray, float, float]]:
@@ -38,16 +39,16 @@ def inner_rim_segments(cell: CellLayout, segment_m: float = 0.04) -> list[tuple[
         return []
     a1 = math.acos(max(-1.0, min(1.0, (x0 - bx) / rc)))  # where the arc meets the near edge
     a0 = -a1
-    return [seg for seg in _arc(cell, R, rc, a0, a1, segment_m)
+    return [seg for seg in _arc(cell, R, rc, a0, a1, segment_m, cell.reach_rim_inner_height_m)
             if x0 <= seg[0][0] + 0.01 and y0 <= seg[0][1] <= y1]
 
 
 def _arc(cell: CellLayout, R: float, rc: float, a0: float, a1: float,
-         segment_m: float) -> list[tuple[np.ndarray, float, float]]:
+         segment_m: float, h: float) -> list[tuple[np.ndarray, float, float]]:
     """Segments of about ``segment_m`` along the arc of face radius ``R`` from heading ``a0``
-    to ``a1``, their centres on radius ``rc``, overlapping a little so nothing slips through."""
+    to ``a1``, their centres on radius ``rc`` at half the height ``h``, overlapping a little so
+    nothing slips through."""
     bx, by = float(cell.robot_base_m[0]), float(cell.robot_base_m[1])
-    h = cell.reach_rim_height_m
     n = max(1, int(math.ceil((a1 - a0) * R / segment_m)))
     da = (a1 - a0) / n
     half_len = R * math.tan(da / 2) + 0.004
@@ -63,10 +64,11 @@ def rim_points(cell: CellLayout, spacing_m: float = 0.01) -> np.ndarray:
     the inner rim's outer face) and on their tops (world, m), ``spacing_m`` apart."""
     if not (isinstance(spacing_m, (int, float)) and math.isfinite(spacing_m) and spacing_m > 0):
         raise ValueError(f"expected spacing_m > 0 m, got {spacing_m!r}")  # (negative: no points at all)
-    t, h = cell.reach_rim_thickness_m, cell.reach_rim_height_m
+    t = cell.reach_rim_thickness_m
     pts = []
     for side, segs in ((-1.0, rim_segments(cell)), (1.0, inner_rim_segments(cell))):
         for c, a, half_len in segs:
+            h = 2.0 * float(c[2])  # (a segment's centre is at half its height)
             along = np.array([-math.sin(a), math.cos(a), 0.0])
             outward = np.array([math.cos(a), math.sin(a), 0.0])
             s = np.arange(-half_len, half_len + 1e-9, spacing_m)

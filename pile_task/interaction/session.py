@@ -13,7 +13,7 @@ import numpy as np
 from pile_task.config_checks import check_bool, finite_number, integer_at_least
 from pile_task.planning import PlannerConfig
 from pile_task.primitives import PrimitiveConfig
-from pile_task.registration import CONTACT_OFFSET_M
+from pile_task.registration import CONTACT_OFFSET_M, RIM_HEIGHT_M
 from pile_task.types import PLANNING_FAILURE, CandidateSet, Facet, Frame, Outcome, check_action
 
 from .execution import execute, make_context
@@ -43,6 +43,8 @@ class SessionConfig:
     solver_position_iterations: int = 20
     #: PhysX contact offset of every shape, m (``PileClear-v1``'s ``contact_offset_m``)
     contact_offset_m: float = CONTACT_OFFSET_M
+    #: height of both reach rims, m (``PileClear-v1``'s ``rim_height_m``)
+    rim_height_m: float = RIM_HEIGHT_M
     #: render one video frame every this many control steps (CPU rendering is slow)
     video_every: int = 4
     primitive_config: PrimitiveConfig = field(default_factory=PrimitiveConfig)
@@ -91,7 +93,7 @@ class SimSession:
                            num_objects=config.num_objects, object_seed=config.object_seed,
                            depth_noise=config.depth_noise, layout=config.layout,
                            solver_position_iterations=config.solver_position_iterations,
-                           contact_offset_m=config.contact_offset_m,
+                           contact_offset_m=config.contact_offset_m, rim_height_m=config.rim_height_m,
                            render_mode="rgb_array" if config.video_dir else None)
         try:
             if own and config.video_dir:
@@ -249,7 +251,7 @@ class SimSession:
 
 def make_session(args) -> SimSession:
     """Session factory for ``eval.evaluate`` (reads ``objects``, ``num_objects``, ``layout``,
-    ``contact_offset_m``, ``video``, and for the videos ``video_dir``, which ``pile eval`` sets
+    ``contact_offset_m``, ``rim_height_m``, ``video``, and for the videos ``video_dir``, which ``pile eval`` sets
     per unit, else ``out``/videos)."""
     video_dir = None
     if getattr(args, "video", False):
@@ -259,4 +261,5 @@ def make_session(args) -> SimSession:
     return SimSession(SessionConfig(objects=str(args.objects), num_objects=args.num_objects,
                                     layout=str(getattr(args, "layout", "paper")),
                                     contact_offset_m=float(getattr(args, "contact_offset_m", CONTACT_OFFSET_M)),
+                                    rim_height_m=float(getattr(args, "rim_height_m", RIM_HEIGHT_M)),
                                     video_dir=video_dir))

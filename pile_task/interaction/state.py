@@ -32,13 +32,16 @@ class Snapshot:
 
 def env_identity(u) -> tuple:
     """What an env must share with another for a snapshot of one to be restored into the
-    other: the object set and its actors, the pile layout and the cell's rims, the camera."""
+    other: the object set and its actors, the pile layout and the cell's rims (and their
+    heights), the camera."""
     # (the object seed draws the shapes behind the same actor names)
     return (str(getattr(u, "objects_option", "")), getattr(u, "object_seed", None),
             tuple(o.name for o in getattr(u, "objs", [])),
             getattr(getattr(u, "pile_layout", None), "name", None),
             tuple(getattr(getattr(u, "layout", None), "camera_eye_m", ())),
-            tuple(getattr(getattr(u, "layout", None), "camera_target_m", ())))
+            tuple(getattr(getattr(u, "layout", None), "camera_target_m", ())),
+            (getattr(getattr(u, "layout", None), "reach_rim_height_m", None),
+             getattr(getattr(u, "layout", None), "reach_rim_inner_height_m", None)))
 
 
 def _object_bodies(u) -> list:
@@ -46,9 +49,9 @@ def _object_bodies(u) -> list:
 
 
 def _describe(identity: tuple) -> str:
-    objects, object_seed, names, layout, eye, target = identity
+    objects, object_seed, names, layout, eye, target, rims = identity
     return (f"objects {objects!r} (object seed {object_seed}, {len(names)} actors), layout {layout!r}, "
-            f"camera {eye} -> {target}")
+            f"camera {eye} -> {target}, rim heights {rims} m")
 
 
 def _robot_joints(u) -> list:

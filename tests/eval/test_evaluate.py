@@ -267,6 +267,44 @@ def test_contact_offset_is_a_result_setting(reference, tmp_path: Path) -> None:
                  make_session_ignoring_offset, make_agent)
 
 
+class _OtherRimEnv(_OtherOffsetEnv):
+    class layout:  # noqa: N801
+        reach_rim_height_m = reach_rim_inner_height_m = 0.04
+
+
+def make_session_ignoring_rims(args: EvalArgs):
+    sess = make_fake_session(args)
+    sess.u = _OtherRimEnv()
+    return sess
+
+
+def test_rim_height_is_a_result_setting(reference, tmp_path: Path) -> None:
+    """The rims' height changes the cell: config.json records it, resuming with another is
+    refused, a folder from before the setting resumes only as 4 cm rims, and a session
+    factory that ignores it is caught."""
+    from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
+
+    ref, _ = reference
+    assert json.loads((ref / "config.json").read_text())["rim_height_m"] == RIM_HEIGHT_M
+    out = tmp_path / "rim"
+    shutil.copytree(ref, out)
+    other = 0.03 if RIM_HEIGHT_M != 0.03 else 0.02
+    with pytest.raises(ValueError, match="other settings.*rim_height_m"):
+        _run(out, rim_height_m=other)
+    cfg = json.loads((out / "config.json").read_text())
+    del cfg["rim_height_m"]
+    (out / "config.json").write_text(json.dumps(cfg))
+    assert _run(out, rim_height_m=LEGACY_RIM_HEIGHT_M)["heuristic"]["n_trials"] == 3
+    if RIM_HEIGHT_M != LEGACY_RIM_HEIGHT_M:  # a legacy folder is not taken for the new cell
+        with pytest.raises(ValueError, match="other settings.*rim_height_m"):
+            _run(out)
+    from eval.evaluate import run_unit
+
+    with pytest.raises(ValueError, match="rims 0.03 m high, got \\(0.04, 0.04\\) m"):
+        run_unit(_args(tmp_path / "rim2", trials=1, rim_height_m=0.03), "heuristic", 0,
+                 make_session_ignoring_rims, make_agent)
+
+
 @pytest.mark.parametrize("kw, exc, match", [
     (dict(agents="heuristic,dancer"), ValueError, "unknown agent.*dancer"),
     (dict(agents="heuristic,heuristic"), ValueError, "once"),
@@ -282,6 +320,10 @@ def test_contact_offset_is_a_result_setting(reference, tmp_path: Path) -> None:
     (dict(contact_offset_m=float("nan")), ValueError, "contact-offset-m"),
     (dict(contact_offset_m=True), ValueError, "contact-offset-m"),
     (dict(agents="heuristic,human", contact_offset_m=0.01), ValueError, "recorded agents"),
+    (dict(rim_height_m=0.0), ValueError, "rim-height-m"),
+    (dict(rim_height_m=0.5), ValueError, "rim-height-m"),
+    (dict(rim_height_m="0.02"), ValueError, "rim-height-m"),
+    (dict(agents="heuristic,human", rim_height_m=0.03), ValueError, "recorded agents"),
     (dict(model=Path("/nonexistent/model.json")), FileNotFoundError, "model.json"),
     (dict(agents="heuristic,rl", policy=Path("/nonexistent/policy.json")), FileNotFoundError, "policy.json"),
     (dict(agents="heuristic", policy=Path(__file__)), ValueError, "--policy is for the rl agent"),

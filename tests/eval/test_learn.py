@@ -135,3 +135,22 @@ def test_a_bad_window_or_a_learner_without_carry_over_fails_before_any_pile(tmp_
         with pytest.raises(ValueError, match=match):
             main(LearnArgs(trials=1, out=tmp_path / "l", progress=False, **kw), session_factory=make_fake_session)
         assert not (tmp_path / "l").exists()
+
+
+def test_the_rim_height_is_a_setting_of_the_chain(tmp_path):
+    """Another rim height is another cell: a chain does not resume on it; a checkpoint from
+    before the setting resumes only as 4 cm rims; a bad height fails before any pile."""
+    from pile_task.registration import LEGACY_RIM_HEIGHT_M
+
+    run_chain(_args(tmp_path), make_fake_session, stop_after=1)
+    other = 0.031
+    with pytest.raises(ValueError, match="other settings"):
+        run_chain(_args(tmp_path, rim_height_m=other), make_fake_session)
+    assert json.loads((tmp_path / "online/config.json").read_text())["rim_height_m"] == _args(tmp_path).rim_height_m
+    state = json.loads((tmp_path / "online/state.json").read_text())
+    state["config"].pop("rim_height_m")
+    (tmp_path / "online/state.json").write_text(json.dumps(state))
+    assert len(run_chain(_args(tmp_path, rim_height_m=LEGACY_RIM_HEIGHT_M), make_fake_session, stop_after=2)) == 2
+    with pytest.raises(ValueError, match="rim-height-m"):
+        main(_args(tmp_path / "bad", rim_height_m=0.0), session_factory=make_fake_session)
+    assert not (tmp_path / "bad").exists()

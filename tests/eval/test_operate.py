@@ -233,6 +233,27 @@ def test_a_folder_of_another_contact_offset_is_refused(tmp_path):
     OperatorSession(OperateConfig(out=folder), _fake).close()
 
 
+def test_a_folder_of_other_rims_is_refused(tmp_path):
+    """The operator always runs the default cell; a folder of other rims is refused, and a
+    folder from before the setting counts as 4 cm rims."""
+    from eval.run_config import EvalArgs
+    from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
+
+    folder = tmp_path / "rim"
+    folder.mkdir()
+    cfg = EvalArgs(agents="heuristic", stall_limit=None, rim_height_m=0.011).result_config()
+    (folder / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match="rim_height_m"):
+        OperatorSession(OperateConfig(out=folder), _fake)
+    cfg.pop("rim_height_m")
+    (folder / "config.json").write_text(json.dumps(cfg))
+    if RIM_HEIGHT_M == LEGACY_RIM_HEIGHT_M:
+        OperatorSession(OperateConfig(out=folder), _fake).close()
+    else:
+        with pytest.raises(ValueError, match="rim_height_m"):
+            OperatorSession(OperateConfig(out=folder), _fake)
+
+
 def test_the_operator_can_end_a_trial_and_it_is_scored(client, tmp_path):
     st = _start(client)
     client.post("/api/act", json={"frame_id": st["frame_id"], "facet": 0, "action": "pull"})

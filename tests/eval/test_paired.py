@@ -181,6 +181,12 @@ def test_compare_refuses_other_piles_protocols_and_uneven_agents(tmp_path):
         compare(CompareArgs(runs=[a, fast]))
     same = _run(tmp_path / "same", "rl", [0, 1], [9, 9], contact_offset_m=0.02)
     assert compare(CompareArgs(runs=[a, same]))["seeds"] == [0, 1]
+    # other rims are another cell; a config without the height had 4 cm rims
+    low = _run(tmp_path / "low", "rl", [0, 1], [9, 9], rim_height_m=0.02)
+    with pytest.raises(ValueError, match="one rim_height_m"):
+        compare(CompareArgs(runs=[a, low]))
+    four = _run(tmp_path / "four", "rl", [0, 1], [9, 9], rim_height_m=0.04)
+    assert compare(CompareArgs(runs=[a, four]))["seeds"] == [0, 1]
     # a config without a layout placed its piles as "far" does: not the "paper" piles
     paper = _run(tmp_path / "paper", "rl", [0, 1], [9, 9], layout="paper")
     with pytest.raises(ValueError, match="one layout"):

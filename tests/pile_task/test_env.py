@@ -266,6 +266,39 @@ def test_contact_offset_reaches_physx(make_pile_env) -> None:
     assert offsets(make_pile_env(objects="manmade", num_objects=2, contact_offset_m=0.01)) == {0.01}
 
 
+@pytest.mark.parametrize("value", [0, -0.01, 0.25, float("nan"), "0.02", True])
+def test_bad_rim_heights_are_refused(make_pile_env, value) -> None:
+    for name in ("rim_height_m", "inner_rim_height_m"):
+        with pytest.raises(ValueError, match=name):
+            make_pile_env(**{name: value})
+
+
+def test_rim_heights_reach_the_rim_actor(make_pile_env) -> None:
+    """``rim_height_m`` sets both rims, ``inner_rim_height_m`` the inner one over it; the
+    rim actor's boxes stand that high (the default: RIM_HEIGHT_M)."""
+    from pile_task.registration import RIM_HEIGHT_M
+
+    def tops(env):
+        u = env.unwrapped
+        u.reset(seed=0)
+        import sapien
+
+        out = {}
+        rim = u.reach_rim._objs[0].find_component_by_type(sapien.physx.PhysxRigidStaticComponent)
+        for s in rim.collision_shapes:
+            p = s.get_local_pose().p
+            out.setdefault("outer" if (p[0] ** 2 + p[1] ** 2) ** 0.5 > 0.5 else "inner", set()).add(
+                round(float(p[2] + s.half_size[2]), 4))
+        return out
+
+    assert tops(make_pile_env(objects="manmade", num_objects=1)) == {"outer": {RIM_HEIGHT_M}, "inner": {RIM_HEIGHT_M}}
+    env = make_pile_env(objects="manmade", num_objects=1, rim_height_m=0.02)
+    assert env.unwrapped.layout.reach_rim_height_m == env.unwrapped.layout.reach_rim_inner_height_m == 0.02
+    assert tops(env) == {"outer": {0.02}, "inner": {0.02}}
+    assert tops(make_pile_env(objects="manmade", num_objects=1, rim_height_m=0.02,
+                              inner_rim_height_m=0.03)) == {"outer": {0.02}, "inner": {0.03}}
+
+
 @pytest.mark.parametrize("value", [5, "12", [1.7], [True], []])
 def test_bad_objects_in_play_are_refused(pile_env, value) -> None:
     """'12' was objects 1 and 2, [1.7] object 1, 5 a TypeError."""

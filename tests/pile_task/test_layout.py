@@ -84,7 +84,7 @@ def test_reach_rim_is_part_of_the_clearable_layouts() -> None:
 def test_rim_segments_follow_the_cell() -> None:
     """Pure geometry: a narrower table gets a shorter rim; a table that ends before the arc gets
     none; the points lie on the inner face and top."""
-    from pile_task.envs.rim import rim_points, rim_segments
+    from pile_task.envs.rim import inner_rim_segments, rim_points, rim_segments
 
     wide = rim_segments(CellLayout())
     narrow = rim_segments(CellLayout(table_xy_m=(0.15, 1.15, -0.2, 0.2)))
@@ -93,11 +93,15 @@ def test_rim_segments_follow_the_cell() -> None:
     short = CellLayout(table_xy_m=(0.15, 0.60, -0.45, 0.55))  # the table ends before the arc
     assert rim_segments(short) == []
     assert np.hypot(*rim_points(short)[:, :2].T).max() < 0.3  # only the inner rim's points
-    cell = CellLayout(reach_rim_radius_m=0.85, reach_rim_height_m=0.03)
+    cell = CellLayout(reach_rim_radius_m=0.85, reach_rim_height_m=0.03, reach_rim_inner_height_m=0.05)
     pts = rim_points(cell, spacing_m=0.005)
     r = np.hypot(pts[:, 0], pts[:, 1])
-    assert r[r > 0.5].min() >= 0.85 - 0.005 and pts[:, 2].max() <= 0.03 + 1e-9
-    assert r[r < 0.5].max() <= cell.reach_rim_inner_radius_m + 0.005
+    outer, inner = pts[r > 0.5], pts[r < 0.5]
+    assert r[r > 0.5].min() >= 0.85 - 0.005 and r[r < 0.5].max() <= cell.reach_rim_inner_radius_m + 0.005
+    # each rim its own height: points up to its top, and on its top
+    assert np.isclose(outer[:, 2].max(), 0.03) and np.isclose(inner[:, 2].max(), 0.05)
+    assert all(np.isclose(c[2], 0.015) for c, _, _ in rim_segments(cell))
+    assert all(np.isclose(c[2], 0.025) for c, _, _ in inner_rim_segments(cell))
     for bad in (0.0, -0.01, float("nan")):  # -0.01 gave no points, 0 a ZeroDivisionError
         with pytest.raises(ValueError, match="spacing_m"):
             rim_points(cell, spacing_m=bad)

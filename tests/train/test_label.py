@@ -17,6 +17,7 @@ from train.label import LabelArgs, main, settings_path
     (dict(disturb_share=1.5), "disturb_share"),
     (dict(purity_min=-0.1), "purity_min"),
     (dict(scenes=0), "scenes >= 1"),
+    (dict(rim_height_m=0.0), "rim-height-m"),
 ])
 def test_bad_values_are_refused_before_any_work(tmp_path, kw, match):
     with pytest.raises(ValueError, match=match):
@@ -39,8 +40,16 @@ def test_a_resumed_file_keeps_its_settings(tmp_path):
         assert main(LabelArgs(out=out, scenes=1, seed=0, progress=False))["scenes_labelled"] == 0
     stored = json.loads(settings_path(out).read_text())
     assert stored["layout"] == "paper" and stored["max_facets"] == 12
-    for kw in (dict(layout="far"), dict(max_facets=6), dict(purity_min=0.5), dict(depth_noise=False)):
+    for kw in (dict(layout="far"), dict(max_facets=6), dict(purity_min=0.5), dict(depth_noise=False),
+               dict(rim_height_m=0.031)):
         with pytest.raises(ValueError, match="other settings"):
             main(LabelArgs(out=out, scenes=1, seed=0, progress=False, **kw))
+    # a settings file from before the rim height was one: labelled with 4 cm rims
+    from pile_task.registration import LEGACY_RIM_HEIGHT_M
+
+    settings_path(out).write_text(json.dumps({k: v for k, v in stored.items() if k != "rim_height_m"}))
+    assert main(LabelArgs(out=out, scenes=1, seed=0, progress=False,
+                          rim_height_m=LEGACY_RIM_HEIGHT_M))["scenes_labelled"] == 0
+    settings_path(out).write_text(json.dumps(stored))
     done = main(LabelArgs(out=out, scenes=1, seed=0, progress=False))
     assert done["scenes_labelled"] == 0 and "nothing to label" in done["markdown"]  # was "labelled 0 scenes"

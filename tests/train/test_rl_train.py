@@ -126,6 +126,8 @@ def test_sim_training_resumed_equals_uninterrupted(tmp_path, monkeypatch):
     assert (tmp_path / "full" / "learning_curve.png").stat().st_size > 5_000
     with pytest.raises(ValueError, match="other settings"):
         train_sim(_sim_args(tmp_path, "cut", resume=True, gamma=0.5), build=_fake_build)
+    with pytest.raises(ValueError, match="other settings"):  # another cell
+        train_sim(_sim_args(tmp_path, "cut", resume=True, rim_height_m=0.031), build=_fake_build)
     with pytest.raises(ValueError, match="--resume"):
         train_sim(_sim_args(tmp_path, "full"), build=_fake_build)
 
@@ -171,3 +173,13 @@ def test_warm_start_makes_the_greedy_policy_the_rankers_choice(tmp_path):
     s.reset(3)
     c = s.observe()
     assert agent.rank(c)[0] == agent.ranker.rank(c)[0]
+
+
+def test_a_checkpoint_from_before_the_rim_height_counts_as_4_cm_rims():
+    from pile_task.registration import LEGACY_RIM_HEIGHT_M
+    from train.rl import _same_settings
+
+    now = {"seed": 0, "rim_height_m": LEGACY_RIM_HEIGHT_M, "model_sha256": "ab"}
+    assert _same_settings({"seed": 0, "model_sha256": "ab"}, now)
+    assert not _same_settings({"seed": 0, "model_sha256": "ab"}, {**now, "rim_height_m": 0.031})
+    assert not _same_settings({"seed": 0, "rim_height_m": 0.031, "model_sha256": "ab"}, now)
