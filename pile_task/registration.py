@@ -35,7 +35,7 @@ LEGACY_CONTACT_OFFSET_M = 0.02
 #: Height of the reach rims (outer and inner) of the ``paper`` and ``straddle`` cells, m
 #: (``CellLayout.reach_rim_height_m``, ``reach_rim_inner_height_m``; ``PileClear-v1``'s
 #: ``rim_height_m``). Runs record it (``rim_height_m`` in ``config.json``).
-RIM_HEIGHT_M = 0.04
+RIM_HEIGHT_M = 0.02
 
 #: The rim height of runs recorded before it was a setting, fixed apart from
 #: :data:`RIM_HEIGHT_M` so that a new default never relabels old runs.

@@ -1,4 +1,4 @@
-"""bench/contact_offset.py pairs two eval runs of other contact offsets by seed."""
+"""bench/cell_study.py pairs two eval runs of other contact offsets or rim heights by seed."""
 
 import importlib.util
 import json
@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 _SPEC = importlib.util.spec_from_file_location(
-    "contact_offset_study", Path(__file__).resolve().parents[2] / "bench" / "contact_offset.py")
+    "cell_study", Path(__file__).resolve().parents[2] / "bench" / "cell_study.py")
 study = importlib.util.module_from_spec(_SPEC)
 sys.modules[_SPEC.name] = study  # (its dataclass looks its module up there)
 _SPEC.loader.exec_module(study)
@@ -31,7 +31,7 @@ def test_pairs_the_offsets_by_seed(tmp_path):
     res = study.main(study.StudyArgs(runs=(a, b)))
     row = next(r for r in res["paired"] if r["metric"] == "actions_to_clear")
     assert (row["a"], row["b"]) == ("svm@20mm", "svm@10mm") and row["diff_mean"] == 10.0
-    assert res["offsets"] == [0.02, 0.01] and res["unit_wall_s"] == [6.0, 6.0]
+    assert res["values"] == [0.02, 0.01] and res["unit_wall_s"] == [6.0, 6.0] and res["uncleared"] == [0, 0]
     assert "svm@10mm" in res["markdown"]
 
 
@@ -42,3 +42,16 @@ def test_refuses_runs_that_differ_in_more_than_the_offset(tmp_path):
         study.main(study.StudyArgs(runs=(a, b)))
     with pytest.raises(FileNotFoundError):
         study.main(study.StudyArgs(runs=(a, str(tmp_path / "none"))))
+
+
+def test_pairs_the_rim_heights_by_seed(tmp_path):
+    a = _run(tmp_path / "a", [20, 22, 24, 26])  # an older config: 4 cm rims
+    b = _run(tmp_path / "b", [10, 12, 14, 16], rim_height_m=0.02)
+    res = study.main(study.StudyArgs(runs=(a, b), setting="rim_height_m"))
+    row = next(r for r in res["paired"] if r["metric"] == "actions_to_clear")
+    assert (row["a"], row["b"]) == ("svm@4cm", "svm@2cm") and row["diff_mean"] == 10.0
+    with pytest.raises(ValueError, match="also differ in \\['contact_offset_m'\\]"):
+        study.main(study.StudyArgs(runs=(a, _run(tmp_path / "c", [9, 9, 9, 9], rim_height_m=0.02,
+                                                  contact_offset_m=0.01)), setting="rim_height_m"))
+    with pytest.raises(ValueError, match="expected setting in"):
+        study.main(study.StudyArgs(runs=(a, b), setting="layout"))
