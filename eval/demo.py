@@ -91,9 +91,14 @@ def beside_readme(args: DemoArgs, rec: dict, expected_path: Path = EXPECTED) -> 
         exp = json.loads(Path(expected_path).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return "README numbers: not found"
+    from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
+
+    # (the demo runs the default cell; numbers from before the rim height was recorded had 4 cm rims)
     mine = {"agent": args.agent, "seed": int(args.seed), "objects": args.objects,
             "num_objects": args.num_objects, "layout": args.layout,
-            "action_cap": int(args.action_cap), "model": None if args.model is None else str(args.model)}
+            "action_cap": int(args.action_cap), "model": None if args.model is None else str(args.model),
+            "rim_height_m": RIM_HEIGHT_M}
+    exp["args"] = {"rim_height_m": LEGACY_RIM_HEIGHT_M, **exp.get("args", {})}
     if mine != exp.get("args"):
         return "README numbers: for the default arguments only"
     line = (f"README (on {exp['machine']}): {exp['objects_in_bin']}/{exp['objects_total']} "
