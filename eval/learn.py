@@ -111,7 +111,8 @@ def _eval_args(args: LearnArgs, model: Path | None, out: Path, workers: int = 1)
 
     return EvalArgs(agents="svm", trials=int(args.trials), seed=int(args.seed),
                     objects=args.objects, num_objects=args.num_objects, layout=args.layout,
-                    rim_height_m=float(args.rim_height_m), workers=int(workers), out=out, action_cap=int(args.action_cap),
+                    rim_height_m=float(args.rim_height_m), workers=int(workers), out=out,
+                    action_cap=int(args.action_cap),
                     stall_limit=args.stall_limit, model=model, progress=args.progress)
 
 
