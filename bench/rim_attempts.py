@@ -1,0 +1,83 @@
+"""Where attempts fail near the reach rims, and where uncleared piles ended, from run logs.
+
+    .venv/bin/python bench/rim_attempts.py --runs results/learning_fresh140/online \\
+        results/learning_fresh140/fixed-start results/learning_fresh140/fixed-reference
+
+Reads the attempt logs (``attempts/*.jsonl``) of finished ``pile eval`` / ``pile learn`` run
+folders. Each executed attempt falls in a band by its facet's ``distance`` feature (the
+horizontal distance of the facet's COG from the robot base, m): ``outer`` within 4.5 cm of
+the outer rim's inner face (0.875 m and more), ``inner`` within 6.5 cm of the inner rim's
+outer face (less than 0.325 m), ``mid`` between. Prints, per action and band, the attempts and
+the share that succeeded; and for every uncleared pile the band of its last five attempts
+(``outer``, ``inner``, ``both`` rims in turn, or ``other``).
+"""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+#: band edges, m from the base (facet COG)
+OUTER_FROM_M = 0.875
+INNER_BELOW_M = 0.325
+#: the ``distance`` feature's column (pile_task.types.FEATURE_NAMES)
+DISTANCE = 2
+
+
+@dataclass
+class RimAttemptsArgs:
+    """Attempts near the rims, and the uncleared piles' last objects, over finished runs."""
+
+    #: finished run folders (each with attempts/ and trials.jsonl)
+    runs: tuple[str, ...] = ()
+
+
+def band(distance_m: float) -> str:
+    """``outer``, ``inner`` or ``mid`` for a facet this far from the base."""
+    return "outer" if distance_m >= OUTER_FROM_M else "inner" if distance_m < INNER_BELOW_M else "mid"
+
+
+def main(args: RimAttemptsArgs) -> dict:
+    from eval.logs import read_jsonl
+
+    if not args.runs:
+        raise ValueError("expected at least one run folder (--runs)")
+    counts: dict[tuple[str, str], list[int]] = defaultdict(lambda: [0, 0])
+    endings: Counter = Counter()
+    for run in map(Path, args.runs):
+        if not (run / "trials.jsonl").is_file():
+            raise FileNotFoundError(f"{run}: no trials.jsonl (pass a finished run folder)")
+        uncleared = {(t["agent"], int(t["trial"])) for t in read_jsonl(run / "trials.jsonl") if not t["cleared"]}
+        for log in sorted((run / "attempts").glob("*.jsonl")):
+            attempts = [a for a in read_jsonl(log) if a.get("kind") == "attempt"]
+            for a in attempts:
+                if a["outcome"]["status"] == "planning_failure":
+                    continue
+                c = counts[(a["action"], band(float(a["features"][DISTANCE])))]
+                c[0] += 1
+                c[1] += a["outcome"]["status"] == "success"
+            if attempts and (attempts[0]["agent"], int(attempts[0]["trial"])) in uncleared:
+                last = {band(float(a["features"][DISTANCE])) for a in attempts[-5:]}
+                endings[("both" if last >= {"outer", "inner"} else last.pop() if len(last) == 1 and
+                         last != {"mid"} else "other")] += 1
+    actions = sorted({k[0] for k in counts})
+    lines = ["| action | " + " | ".join(f"{b}: attempts, succeeded" for b in ("outer", "mid", "inner")) + " |",
+             "|---|---:|---:|---:|"]
+    for act in actions:
+        cells = []
+        for b in ("outer", "mid", "inner"):
+            n, s = counts.get((act, b), [0, 0])
+            cells.append(f"{n}, {100 * s / n:.0f} %" if n else "0")
+        lines.append(f"| {act} | " + " | ".join(cells) + " |")
+    lines.append("\nUncleared piles by where their last five attempts were: "
+                 + ", ".join(f"{k} {v}" for k, v in sorted(endings.items())) if endings
+                 else "\nNo uncleared piles.")
+    return dict(counts={f"{a}/{b}": v for (a, b), v in counts.items()}, endings=dict(endings),
+                markdown="\n".join(lines))
+
+
+if __name__ == "__main__":
+    import tyro
+
+    print(main(tyro.cli(RimAttemptsArgs))["markdown"])

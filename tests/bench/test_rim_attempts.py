@@ -1,0 +1,54 @@
+"""bench/rim_attempts.py: attempts by band near the rims, and where uncleared piles ended."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+_SPEC = importlib.util.spec_from_file_location(
+    "rim_attempts", Path(__file__).resolve().parents[2] / "bench" / "rim_attempts.py")
+study = importlib.util.module_from_spec(_SPEC)
+sys.modules[_SPEC.name] = study
+_SPEC.loader.exec_module(study)
+
+
+def _attempt(trial, action, d, status):
+    feats = [0.0] * 41
+    feats[2] = d
+    return {"kind": "attempt", "agent": "svm", "trial": trial, "action": action, "features": feats,
+            "outcome": {"status": status}}
+
+
+def _run(folder: Path, piles):
+    (folder / "attempts").mkdir(parents=True)
+    with open(folder / "trials.jsonl", "w") as f:
+        for trial, (cleared, attempts) in enumerate(piles):
+            f.write(json.dumps({"agent": "svm", "trial": trial, "seed": trial, "cleared": cleared}) + "\n")
+            with open(folder / "attempts" / f"svm-{trial:03d}.jsonl", "w") as g:
+                for a in attempts:
+                    g.write(json.dumps(_attempt(trial, *a)) + "\n")
+    return str(folder)
+
+
+def test_bands_and_endings(tmp_path):
+    assert [study.band(d) for d in (0.90, 0.875, 0.6, 0.30)] == ["outer", "outer", "mid", "inner"]
+    run = _run(tmp_path / "r", [
+        (True, [("grasp_s", 0.6, "success"), ("grasp_s", 0.9, "execution_failure")]),
+        (False, [("pull", 0.9, "execution_failure")] * 5),                       # stalled at the outer rim
+        (False, [("grasp_p", 0.3, "execution_failure"), ("pull", 0.91, "execution_failure")]),  # both rims
+        (False, [("grasp_p", 0.6, "execution_failure"), ("push", 0.6, "planning_failure")]),    # elsewhere
+    ])
+    res = study.main(study.RimAttemptsArgs(runs=(run,)))
+    assert res["counts"]["grasp_s/mid"] == [1, 1] and res["counts"]["grasp_s/outer"] == [1, 0]
+    assert res["counts"]["pull/outer"] == [6, 0] and "push/mid" not in res["counts"]  # planning failures left out
+    assert res["endings"] == {"outer": 1, "both": 1, "other": 1}
+    assert "| pull | 6, 0 % | 0 | 0 |" in res["markdown"]
+
+
+def test_bad_input_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="at least one run folder"):
+        study.main(study.RimAttemptsArgs(runs=()))
+    with pytest.raises(FileNotFoundError, match="no trials.jsonl"):
+        study.main(study.RimAttemptsArgs(runs=(str(tmp_path),)))
