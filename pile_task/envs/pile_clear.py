@@ -114,19 +114,13 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
             raise ValueError(f"expected solver_position_iterations <= 255, got {solver_position_iterations!r}")
         self.contact_offset_m = contact_offset("contact_offset_m", contact_offset_m)
         cell = CellLayout()
-        heights = {}
-        for name, v in (("rim_height_m", rim_height_m), ("inner_rim_height_m", inner_rim_height_m)):
-            if v is not None:
-                heights[name] = rim_height(name, v)
-        if "rim_height_m" in heights:
-            heights = {"reach_rim_height_m": heights["rim_height_m"],
-                       "reach_rim_inner_height_m": heights.get("inner_rim_height_m", heights["rim_height_m"])}
-        elif heights:
-            heights = {"reach_rim_inner_height_m": heights["inner_rim_height_m"]}
+        outer = cell.reach_rim_height_m if rim_height_m is None else rim_height("rim_height_m", rim_height_m)
+        inner = (outer if rim_height_m is not None else cell.reach_rim_inner_height_m) if inner_rim_height_m is None \
+            else rim_height("inner_rim_height_m", inner_rim_height_m)
         self.layout = CellLayout(
             camera_eye_m=tuple(camera_eye) if camera_eye is not None else cell.camera_eye_m,
             camera_target_m=tuple(camera_target) if camera_target is not None else cell.camera_target_m,
-            **heights,
+            reach_rim_height_m=outer, reach_rim_inner_height_m=inner,
         )
         view = np.subtract(self.layout.camera_target_m, self.layout.camera_eye_m)
         if np.linalg.norm(view) < 0.3:

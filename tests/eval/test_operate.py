@@ -218,39 +218,30 @@ def test_other_settings_in_the_same_folder_are_refused(tmp_path):
         OperatorSession(OperateConfig(out=tmp_path / "op", seed=9, trials=2), _fake)
 
 
-def test_a_folder_of_another_contact_offset_is_refused(tmp_path):
-    """A pile eval folder made at 0.01 m took human trials simulated at 0.02 m."""
+@pytest.mark.parametrize("key, other, legacy", [
+    ("contact_offset_m", 0.01, "LEGACY_CONTACT_OFFSET_M"),
+    ("rim_height_m", 0.011, "LEGACY_RIM_HEIGHT_M"),
+])
+def test_a_folder_of_another_cell_is_refused(tmp_path, key, other, legacy):
+    """The operator always runs the default cell: a pile eval folder made with another contact
+    offset or other rims took human trials simulated in another cell. A folder from before the
+    setting counts as its legacy value (0.02 m, 4 cm rims): accepted where that is the default."""
+    import pile_task.registration as reg
     from eval.run_config import EvalArgs
 
-    folder = tmp_path / "co"
+    folder = tmp_path / key
     folder.mkdir()
-    cfg = EvalArgs(agents="heuristic", stall_limit=None, contact_offset_m=0.01).result_config()
+    cfg = EvalArgs(agents="heuristic", stall_limit=None, **{key: other}).result_config()
     (folder / "config.json").write_text(json.dumps(cfg))
-    with pytest.raises(ValueError, match="contact_offset_m"):
+    with pytest.raises(ValueError, match=key):
         OperatorSession(OperateConfig(out=folder), _fake)
-    cfg.pop("contact_offset_m")  # an older folder: 0.02 m, accepted
+    cfg.pop(key)
     (folder / "config.json").write_text(json.dumps(cfg))
-    OperatorSession(OperateConfig(out=folder), _fake).close()
-
-
-def test_a_folder_of_other_rims_is_refused(tmp_path):
-    """The operator always runs the default cell; a folder of other rims is refused, and a
-    folder from before the setting counts as 4 cm rims."""
-    from eval.run_config import EvalArgs
-    from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
-
-    folder = tmp_path / "rim"
-    folder.mkdir()
-    cfg = EvalArgs(agents="heuristic", stall_limit=None, rim_height_m=0.011).result_config()
-    (folder / "config.json").write_text(json.dumps(cfg))
-    with pytest.raises(ValueError, match="rim_height_m"):
-        OperatorSession(OperateConfig(out=folder), _fake)
-    cfg.pop("rim_height_m")
-    (folder / "config.json").write_text(json.dumps(cfg))
-    if RIM_HEIGHT_M == LEGACY_RIM_HEIGHT_M:
+    default = {"contact_offset_m": reg.CONTACT_OFFSET_M, "rim_height_m": reg.RIM_HEIGHT_M}[key]
+    if getattr(reg, legacy) == default:
         OperatorSession(OperateConfig(out=folder), _fake).close()
     else:
-        with pytest.raises(ValueError, match="rim_height_m"):
+        with pytest.raises(ValueError, match=key):
             OperatorSession(OperateConfig(out=folder), _fake)
 
 
