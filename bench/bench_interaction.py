@@ -45,6 +45,11 @@ class BenchArgs:
     #: print where the PhysX time goes: per action kind and primitive phase, the substeps,
     #: their time and how many objects PhysX kept awake
     phases: bool = False
+    #: an upper bound, not a simulation mode: the planned free moves (to the launch pose, and
+    #: back to the perceive pose after a push or pull) cost nothing -- the arm is set to the
+    #: path's last configuration when every object is at rest -- to show how much of an
+    #: interaction free motion can save at most
+    teleport_free_motion: bool = False
 
 
 class _Timers:
@@ -91,6 +96,31 @@ def _order(cands, action: str) -> list[int]:
     return [int(i) for i in idx]
 
 
+def _teleport_free_moves(driver_cls) -> None:
+    """Patch ``driver_cls.follow``: a planned move before the primitive's first phase mark
+    (to the launch pose) or after "return" ends at once, the arm at the path's last
+    configuration and at rest, when every object is slower than the rest speed. Never the
+    carry to the bin, which holds the object."""
+    follow = driver_cls.follow
+
+    def teleported(self, positions):
+        phase = self.log.phases[-1][1] if self.log.phases else "launch"
+        positions = np.asarray(positions)
+        if (phase in ("launch", "return") and len(positions)
+                and float(self.u.object_speeds().max(initial=0.0)) < self.config.rest_speed_m_s):
+            art = self._articulation
+            q = art.get_qpos().copy()
+            q[:7] = positions[-1]
+            art.set_qpos(q)
+            art.set_qvel(np.zeros_like(q))
+            self.q_cmd = positions[-1].astype(float).copy()
+            self.agent.set_joint_targets(self.action())
+            return None
+        return follow(self, positions)
+
+    driver_cls.follow = teleported
+
+
 def main(args: BenchArgs) -> dict:
     import cv2
 
@@ -121,6 +151,9 @@ def main(args: BenchArgs) -> dict:
 
     if hasattr(ArmDriver, "_physics_step"):  # (older code stepped through env.step)
         tm.wrap(ArmDriver, "_physics_step", "env_step")  # the driver's own stepping (bare env)
+
+    if args.teleport_free_motion:
+        _teleport_free_moves(ArmDriver)
 
     phase_now = {"phase": "launch"}  # before a primitive's first mark: the planned move there
     phase_rows = defaultdict(lambda: [0, 0.0, 0])  # (action, phase) -> substeps, s, awake objects

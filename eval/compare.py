@@ -42,6 +42,10 @@ class CompareArgs:
     seeds: str | None = None
     """FIRST:LAST (inclusive): pair only the piles of these seeds (e.g. the piles a continued
     run added, for a test on them alone)"""
+    merge_same_names: bool = False
+    """treat run folders of one name over other piles (``A/online`` and ``B/online`` of two
+    ``pile learn`` runs) as one run over the union of their seeds, for a pooled table; a
+    pile in two of them is refused"""
 
 
 def with_repeats(trials: Sequence[Mapping[str, Any]], attempts_dir: Path) -> list[dict]:
@@ -127,6 +131,31 @@ def _parse_pairs(text: str | None) -> list[tuple[str, str]] | None:
     return pairs
 
 
+def _merge_same_names(loaded: list[tuple[Path, dict, list[dict]]]) -> list[tuple[Path, dict, list[dict]]]:
+    """One entry per folder name: the trials of same-named runs joined (see
+    ``CompareArgs.merge_same_names``). Called after the settings of every run were checked."""
+    groups: dict[str, list[tuple[Path, dict, list[dict]]]] = {}
+    for entry in loaded:
+        groups.setdefault(entry[0].name, []).append(entry)
+    merged = []
+    for name, group in groups.items():
+        if len(group) == 1:
+            merged.append(group[0])
+            continue
+        where: dict[tuple[str, int], Path] = {}
+        for run, _, ts in group:
+            for t in ts:
+                key = (t["agent"], int(t["seed"]))
+                if key in where:
+                    raise ValueError(f"expected the runs named {name!r} over other piles to merge them, got "
+                                     f"agent {t['agent']!r} on seed {t['seed']} in {where[key]} and in {run}")
+                where[key] = run
+        # (the name stays the folders' name, which labels the agents as for one run)
+        label = Path(" + ".join(str(run.parent) for run, _, _ in group)) / name
+        merged.append((label, group[0][1], [t for _, _, ts in group for t in ts]))
+    return merged
+
+
 def main(args: CompareArgs) -> dict:
     """Pair the runs' trials by seed and report the differences (see the module docstring).
 
@@ -171,6 +200,8 @@ def main(args: CompareArgs) -> dict:
         if len({json.dumps(v) for v in values.values()}) > 1:
             raise ValueError(f"expected runs with one {key}, got {values}: the same seed would "
                              "not be the same pile or protocol")
+    if args.merge_same_names:
+        loaded = _merge_same_names(loaded)
     seed_sets = {str(r): sorted({int(t["seed"]) for t in ts}) for r, _, ts in loaded}
     # Checked per agent: one run folder can hold agents over different seeds.
     agent_sets = {f"{r} {a}": sorted({int(t["seed"]) for t in ts if t["agent"] == a})

@@ -165,6 +165,30 @@ def test_compare_keeps_same_named_runs_apart(tmp_path):
     assert row["diff_mean"] == -30.0
 
 
+def test_compare_merges_same_named_runs_over_other_piles(tmp_path):
+    # two pile learn runs over other piles: A/online + B/online against A/weak + B/weak
+    runs = [_run(tmp_path / "A" / "online", "svm_online", [0, 1], [10, 20]),
+            _run(tmp_path / "A" / "weak", "svm", [0, 1], [12, 26]),
+            _run(tmp_path / "B" / "online", "svm_online", [2, 3, 4], [10, 10, 10]),
+            _run(tmp_path / "B" / "weak", "svm", [2, 3, 4], [10, 16, 10])]
+    with pytest.raises(ValueError, match="same pile seeds"):
+        compare(CompareArgs(runs=runs))
+    res = compare(CompareArgs(runs=runs, merge_same_names=True))
+    assert res["seeds"] == [0, 1, 2, 3, 4]
+    row = next(r for r in res["paired"] if r["metric"] == "actions_to_clear")
+    assert (row["a"], row["b"], row["n"]) == ("svm_online", "svm", 5)
+    assert row["diff_mean"] == pytest.approx(-14 / 5)
+    assert "A + " in res["markdown"] and "B/online" not in res["markdown"].split("\n")[0]
+    # a pile in both folders of one name would count twice
+    twice = _run(tmp_path / "C" / "online", "svm_online", [1, 5], [10, 10])
+    with pytest.raises(ValueError, match="agent 'svm_online' on seed 1 in"):
+        compare(CompareArgs(runs=[*runs, twice], merge_same_names=True))
+    # the settings of every merged folder are compared, not only the first's
+    other = _run(tmp_path / "D" / "online", "svm_online", [7], [10], rim_height_m=0.02)
+    with pytest.raises(ValueError, match="one rim_height_m"):
+        compare(CompareArgs(runs=[*runs, other], merge_same_names=True))
+
+
 def test_compare_refuses_other_piles_protocols_and_uneven_agents(tmp_path):
     a = _run(tmp_path / "a", "svm", [0, 1], [10, 10], objects="paper10", stall_limit=10)
     b = _run(tmp_path / "b", "rl", [0, 1], [9, 9], objects="/tmp/meshes", stall_limit=10)
