@@ -4,7 +4,8 @@ Each run folder is one ``pile eval`` (or ``pile learn``) output: its ``config.js
 ``trials.jsonl``. Agents are named ``agent`` when the name is unique over the runs, else
 ``run/agent`` (two runs of ``svm`` with other models). Piles are paired by seed; runs must
 have been made with the same action cap (uncleared piles count as the cap) and cover the
-same seeds (``--common-only`` pairs the seeds they share instead).
+same seeds (``--common-only`` pairs the seeds they share instead; ``--merge-same-names``
+joins folders of one name over other piles, e.g. two ``pile learn`` runs, into one).
 
 Writes (``--out``, default: beside nothing, printed only) ``compare.md`` and ``compare.json``.
 """
