@@ -2,7 +2,7 @@
 
 See :mod:`agents.base` for the interface and how the runner uses a ranking, and
 :func:`make` to build an agent by name (``all_random``, ``random_grasp``, ``heuristic``,
-``svm``, ``svm_online``, ``oracle``, ``rl``). New agents are added with :func:`register`.
+``svm``, ``svm_online``, ``svm_online_refit``, ``oracle``, ``rl``). New agents are added with :func:`register`.
 ``import agents`` also registers the gymnasium id ``PileClearDecision-v0``
 (:mod:`agents.decision`).
 """

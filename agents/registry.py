@@ -78,6 +78,19 @@ def _make_svm_online(model_path=None, **kwargs) -> Agent:
     return OnlineSVMAgent(_load_svm(model_path), **kwargs)
 
 
+def _make_svm_online_refit(model_path=None, base_data=None, **kwargs) -> Agent:
+    """``base_data``: the start model's training rows ``(X, Y)``; by default rebuilt from the
+    model file's training record (a model written by ``pile train-svm``)."""
+    from .svm import RefitSVMAgent
+
+    if base_data is None:
+        # train sits above agents; imported here only, where the rows are rebuilt from files
+        from train.fit_svm import training_rows
+
+        base_data = training_rows(model_path if model_path is not None else DEFAULT_MODEL_PATH)
+    return RefitSVMAgent(_load_svm(model_path), *base_data, **kwargs)
+
+
 def _make_all_random(model_path=None, **kwargs) -> Agent:
     from .baselines import AllRandomAgent
 
@@ -121,11 +134,13 @@ def make(name: str, **kwargs) -> Agent:
     ----------
     name : str
         One of :func:`available`: ``all_random``, ``random_grasp``, ``heuristic``,
-        ``svm``, ``svm_online``, ``oracle``, ``rl`` and any
+        ``svm``, ``svm_online``, ``svm_online_refit``, ``oracle``, ``rl`` and any
         name added with :func:`register`.
     **kwargs
         Passed to the agent's factory: ``seed`` for the random agents; ``model_path``
-        (default :data:`DEFAULT_MODEL_PATH`) for ``svm``/``svm_online``; ``try_candidate``,
+        (default :data:`DEFAULT_MODEL_PATH`) for ``svm``/``svm_online``/``svm_online_refit``
+        (and ``base_data``, the model's training rows ``(X, Y)``, for the last; default
+        rebuilt from the model file); ``try_candidate``,
         ``base`` (an Agent or a name), ``base_kwargs`` and ``budget`` for ``oracle``.
         The built-in agents without a model accept and ignore ``model_path``, so a caller
         may pass one model path to every agent it builds (the oracle hands it to a base
@@ -163,6 +178,7 @@ for _name, _factory in {
     "heuristic": _make_heuristic,
     "svm": _make_svm,
     "svm_online": _make_svm_online,
+    "svm_online_refit": _make_svm_online_refit,
     "oracle": _make_oracle,
 }.items():
     register(_name, _factory)

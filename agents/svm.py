@@ -3,6 +3,7 @@
 * :class:`SVMAgent` -- ranks with an :class:`~agents.affordance_svm.AffordanceSVM` and
   :func:`~agents.ranking.paper_ranking`;
 * :class:`OnlineSVMAgent` -- the same, updating its classifiers from every outcome;
+* :class:`RefitSVMAgent` -- the same, refitting on its start data and every outcome so far;
 * :func:`labels_from_outcome` -- the partial label row an observed try gives.
 
 The estimator, the scaler, the ranking and the model file live in their own modules
@@ -15,6 +16,7 @@ from __future__ import annotations
 import copy
 
 import numpy as np
+from sklearn.base import clone
 from sklearn.utils.validation import check_is_fitted
 
 from pile_task.types import (
@@ -163,13 +165,118 @@ class OnlineSVMAgent(SVMAgent):
     def observe(
         self, candidates: CandidateSet, facet_index: int, action: str, outcome: Outcome
     ) -> None:
+        row = self._observed_row(candidates, facet_index, action, outcome)
+        self.model.partial_fit(candidates.features[facet_index : facet_index + 1], row[None])
+
+    def _observed_row(
+        self, candidates: CandidateSet, facet_index: int, action: str, outcome: Outcome
+    ) -> np.ndarray:
+        """Check an observation, record it in the failure memory, return its label row."""
         if not 0 <= facet_index < len(candidates):
             raise ValueError(f"expected a facet index in [0, {len(candidates)}), got {facet_index}")
         if outcome.action != action:
             raise ValueError(f"expected an outcome of action {action!r}, got {outcome.action!r}")
-        super().observe(candidates, facet_index, action, outcome)
-        row = labels_from_outcome(action, outcome)
-        self.model.partial_fit(candidates.features[facet_index : facet_index + 1], row[None])
+        SVMAgent.observe(self, candidates, facet_index, action, outcome)
+        return labels_from_outcome(action, outcome)
+
+
+def _check_rows(X, Y, what: str) -> tuple[np.ndarray, np.ndarray]:
+    X = np.asarray(X, dtype=np.float64)
+    Y = np.asarray(Y, dtype=np.float64)
+    if X.ndim != 2 or Y.ndim != 2 or len(X) != len(Y) or Y.shape[1] != len(AFFORDANCES):
+        raise ValueError(f"expected {what} X of shape (n, n_features) and Y of shape (n, {len(AFFORDANCES)}), "
+                         f"got {X.shape} and {Y.shape}")
+    if not np.isfinite(X).all():
+        raise ValueError(f"expected finite {what} features, got NaN or inf")
+    Y = Y.copy()
+    Y[Y < 0] = np.nan  # the dataset's "no label"
+    if not np.isin(Y[np.isfinite(Y)], (0.0, 1.0)).all():
+        raise ValueError(f"expected {what} labels 0, 1 or NaN, got {np.unique(Y[np.isfinite(Y)])}")
+    return X, Y
+
+
+class RefitSVMAgent(OnlineSVMAgent):
+    """Online learner that refits its SVMs on everything it has seen (experience replay).
+
+    After every observed outcome it fits new SVMs, with the start model's parameters, on the
+    start model's training rows (``base_X``, ``base_Y``) plus the label rows of every
+    outcome observed so far (:func:`labels_from_outcome`), in the order they came. With no
+    outcome yet the refit is the start model itself.
+
+    Why beside :class:`OnlineSVMAgent`: one SGD step per outcome moves the weights by a
+    constant step however much has been seen, and in every learning run it ended level with
+    the shipped model and no better. A refit weighs each outcome as the offline fit weighs a
+    labelled facet, as ``pile retrain --mode refit`` does after a run, but during it.
+
+    Parameters
+    ----------
+    model : AffordanceSVM
+        Starting model (copied); its parameters (C, class weights, seed) are the refits'.
+    base_X : (n, n_features) array-like
+    base_Y : (n, 5) array-like
+        The start model's training rows (:func:`train.fit_svm.training_rows`); 0/1 labels,
+        -1 or NaN where a facet has no label for a class.
+    carry_over, n_grasps, n_moves, avoid_repeats, zone_aware
+        As :class:`OnlineSVMAgent`.
+
+    Attributes
+    ----------
+    seen_X, seen_Y : ndarray
+        The observed outcomes' features and label rows, in order.
+    """
+
+    name = "svm_online_refit"
+
+    def __init__(
+        self, model: AffordanceSVM, base_X, base_Y, carry_over: bool = False, n_grasps: int = 3,
+        n_moves: int = 3, avoid_repeats: bool = True, zone_aware: bool = True,
+    ) -> None:
+        super().__init__(model, carry_over, n_grasps, n_moves, avoid_repeats, zone_aware)
+        self.base_X, self.base_Y = _check_rows(base_X, base_Y, "base")
+        if self.base_X.shape[1] != model.coef_.shape[1]:
+            raise ValueError(f"expected base rows of {model.coef_.shape[1]} features (the model's), "
+                             f"got {self.base_X.shape[1]}")
+        self._seen_X: list[np.ndarray] = []
+        self._seen_Y: list[np.ndarray] = []
+
+    @property
+    def seen_X(self) -> np.ndarray:
+        return np.array(self._seen_X).reshape(-1, self.base_X.shape[1])
+
+    @property
+    def seen_Y(self) -> np.ndarray:
+        return np.array(self._seen_Y).reshape(-1, len(AFFORDANCES))
+
+    def reset(self, seed: int) -> None:
+        super().reset(seed)
+        if not self.carry_over:
+            self._seen_X.clear()
+            self._seen_Y.clear()
+
+    def observe(
+        self, candidates: CandidateSet, facet_index: int, action: str, outcome: Outcome
+    ) -> None:
+        row = self._observed_row(candidates, facet_index, action, outcome)
+        self._seen_X.append(np.asarray(candidates.features[facet_index], dtype=np.float64).copy())
+        self._seen_Y.append(row)
+        self._refit()
+
+    def replay(self, X, Y) -> RefitSVMAgent:
+        """Append outcomes observed before (a resumed run's logged attempts) and refit."""
+        X, Y = _check_rows(X, Y, "replayed")
+        if X.shape[1] != self.base_X.shape[1]:
+            raise ValueError(f"expected replayed rows of {self.base_X.shape[1]} features, got {X.shape[1]}")
+        self._seen_X.extend(X)
+        self._seen_Y.extend(Y)
+        self._refit()
+        return self
+
+    def _refit(self) -> None:
+        X = np.vstack([self.base_X, self.seen_X])
+        Y = np.vstack([self.base_Y, self.seen_Y])
+        model = clone(self._initial).fit(X, Y)
+        model.n_updates_ = len(self._seen_X)
+        self.model = model
 
 
 __all__ = [
@@ -180,6 +287,7 @@ __all__ = [
     "AffordanceSVM",
     "OnlineSVMAgent",
     "PaperScaler",
+    "RefitSVMAgent",
     "SVMAgent",
     "labels_from_outcome",
     "load_model",

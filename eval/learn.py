@@ -66,7 +66,8 @@ class LearnArgs:
     reference_model: Path | None = _ASSETS / "svm_default.json"
     """the shipped model the learner is measured against (None: no reference run)"""
     agent: str = "svm_online"
-    """the online agent (must hold an AffordanceSVM in .model and accept carry_over)"""
+    """the online agent (must hold an AffordanceSVM in .model and accept carry_over): svm_online
+    (one hinge-SGD step per outcome) or svm_online_refit (a refit on the start data and every outcome)"""
     trials: int = 30
     """piles in the sequence"""
     seed: int = 2000
@@ -206,12 +207,13 @@ def run_chain(args: LearnArgs, session_factory: Callable[[Any], Any] | None = No
     if state["next_trial"] >= total:
         return list(state["trials"])
 
-    model_path = Path(state["model_file"]) if state["model_file"] else Path(args.start_model)
-    agent = agent_factory(args.agent, model_path)
+    agent = agent_factory(args.agent, Path(args.start_model))
     if not hasattr(agent, "model") or not hasattr(agent, "carry_over"):
         raise ValueError(f"expected an online agent with .model and .carry_over, got "
                          f"{type(agent).__name__} for {args.agent!r}")
     agent.carry_over = True
+    if state["next_trial"] > 0:
+        _restore_learner(agent, online, args.agent, int(state["next_trial"]), Path(state["model_file"]))
     session = session_factory(_eval_args(args, Path(args.start_model), online))
     from tqdm.auto import tqdm
 
@@ -242,6 +244,38 @@ def run_chain(args: LearnArgs, session_factory: Callable[[Any], Any] | None = No
         bar.close()
         session.close()
     return list(state["trials"])
+
+
+def _restore_learner(agent, online: Path, name: str, finished: int, model_file: Path) -> None:
+    """Give a resumed learner what it held after the last finished pile.
+
+    A learner that keeps its outcomes (``replay``, :class:`agents.svm.RefitSVMAgent`) gets
+    the finished piles' logged attempts again, in order; any other takes the checkpointed
+    model file."""
+    from agents.svm import load_model
+
+    saved = load_model(model_file)
+    if not hasattr(agent, "replay"):
+        agent.model = saved
+        return
+    from train.retrain import read_attempts
+
+    logs = [online / "attempts" / f"{name}-{t:03d}.jsonl" for t in range(finished)]
+    missing = [p for p in logs if not p.is_file()]
+    if missing:
+        raise ValueError(f"{missing[0]}: the attempts of a finished pile are missing, and the learner "
+                         f"refits on them; {_START_AGAIN}")
+    try:
+        X, Y, _ = read_attempts(logs)
+    except ValueError as e:
+        if "hold no attempts" not in str(e):
+            raise
+    else:
+        agent.replay(X, Y)
+    if not (np.allclose(agent.model.coef_, saved.coef_, rtol=0, atol=1e-9)
+            and np.allclose(agent.model.intercept_, saved.intercept_, rtol=0, atol=1e-9)):
+        log.warning("the learner refitted on the logged attempts of %d piles differs from its checkpoint "
+                    "%s (another machine or library version?); it goes on from the refit", finished, model_file)
 
 
 def make_online_agent(name: str, model_path: Path):

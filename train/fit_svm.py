@@ -6,7 +6,7 @@ Standalone: ``python -m train.fit_svm --data data.jsonl --out assets/models/svm_
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -301,15 +301,8 @@ def _json_safe(rows: list[dict]) -> list[dict]:
     ]
 
 
-def main(args: TrainSVMArgs) -> dict:
-    """Load the dataset, split, fit, write the model and return Table II.
-
-    Returns
-    -------
-    dict
-        ``rows`` (:func:`table2`), ``markdown`` (split line + table), ``split``
-        (description and sizes), ``model_path`` (str).
-    """
+def _labelled_rows(args: TrainSVMArgs) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+    """The labelled facets ``args`` asks for (dataset, first scenes, extra data), split next."""
     data = Path(args.data)
     X, Y, meta = load_dataset(data)
     if len(X) == 0:
@@ -331,6 +324,62 @@ def main(args: TrainSVMArgs) -> dict:
         meta = meta + [{**m, "dataset": str(extra)} for m in me]
     if not np.any(Y >= 0):
         raise ValueError(f"expected labelled facets in {data}, got none labelled (every label is null)")
+    return X, Y, meta
+
+
+def training_rows(model_path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """The training rows of a model written by :func:`main`, rebuilt from its file.
+
+    The model file records the dataset (with its SHA-256), the first ``scenes``, the extra
+    data and the split's arguments; the same split of the same files gives back the rows it
+    was fitted on. A learner that refits on them plus its own outcomes
+    (:class:`agents.svm.RefitSVMAgent`) starts from the data of its start model.
+
+    Returns
+    -------
+    X : (n, 41) float ndarray
+    Y : (n, 5) float ndarray, NaN where a facet has no label for a class
+    """
+    from agents.svm import load_model
+
+    model = load_model(model_path)
+    training = getattr(model, "training_summary_", {}) or {}
+    stored = training.get("args")
+    if not isinstance(stored, dict) or "data" not in stored:
+        raise ValueError(f"{model_path}: expected a model written by pile train-svm (its training record "
+                         "names the dataset and the split), got none; its training rows cannot be rebuilt")
+    known = {f.name for f in fields(TrainSVMArgs)}
+    kw = {k: v for k, v in stored.items() if k in known}
+    kw["data"], kw["out"] = Path(kw["data"]), Path(kw.get("out", model_path))
+    kw["extra_data"] = tuple(Path(p) for p in kw.get("extra_data", ()))
+    kw["C_grid"] = tuple(kw.get("C_grid", ()))
+    args = TrainSVMArgs(**kw)
+    checks = [(args.data, training.get("dataset_sha256"))]
+    checks += [(Path(e["path"]), e.get("sha256")) for e in training.get("extra_data", [])]
+    for path, sha in checks:
+        if not path.is_file():
+            raise FileNotFoundError(f"{model_path}: its training data {path} is missing")
+        if sha is not None and file_sha256(path) != sha:
+            raise ValueError(f"{model_path}: its training data {path} changed since the fit "
+                             f"(expected SHA-256 {sha[:12]}..., got {file_sha256(path)[:12]}...)")
+    X, Y, _ = _labelled_rows(args)
+    train, _, _ = split_indices(Y, args.test_size, args.train_size, args.seed)
+    Y = Y[train].astype(float)
+    Y[Y < 0] = np.nan
+    return X[train], Y
+
+
+def main(args: TrainSVMArgs) -> dict:
+    """Load the dataset, split, fit, write the model and return Table II.
+
+    Returns
+    -------
+    dict
+        ``rows`` (:func:`table2`), ``markdown`` (split line + table), ``split``
+        (description and sizes), ``model_path`` (str).
+    """
+    data = Path(args.data)
+    X, Y, meta = _labelled_rows(args)
     train, test, desc = split_indices(Y, args.test_size, args.train_size, args.seed)
     class_weight = "balanced" if args.balanced else None
     C, cv_scores = args.C, None

@@ -15,6 +15,7 @@ from agents.svm import (
     AffordanceSVM,
     OnlineSVMAgent,
     PaperScaler,
+    RefitSVMAgent,
     SVMAgent,
     labels_from_outcome,
     load_model,
@@ -632,3 +633,58 @@ def test_a_failed_fit_or_update_leaves_the_model_as_it_was(fitted, tmp_path):
         fresh.partial_fit(X, np.full((len(X), 5), 2))
     with pytest.raises(NotFittedError):
         fresh.predict(X)  # not left looking fitted
+
+
+def test_refit_agent_refits_on_its_start_rows_and_every_outcome():
+    X, Y = separable_data(60, seed=3)
+    model = AffordanceSVM(random_state=0).fit(X, Y)
+    rng = np.random.default_rng(1)
+    F = rng.normal(size=(3, N_FEATURES))
+    c = candidate_set(F)
+    agent = RefitSVMAgent(model, X, Y)
+    assert agent.name == "svm_online_refit" and len(agent.seen_X) == 0
+    np.testing.assert_allclose(agent.model.decision_function(F), model.decision_function(F))
+    before = agent.model.decision_function(F)[1, 4]
+    for _ in range(20):
+        agent.observe(c, 1, "grasp_s", Outcome(status="execution_failure", action="grasp_s"))
+    # the refit is the fit of the start rows plus the observed label rows, nothing else
+    row = np.full(5, np.nan)
+    row[4] = 0.0
+    expect = AffordanceSVM(random_state=0).fit(np.vstack([X, np.repeat(F[1:2], 20, 0)]),
+                                               np.vstack([Y, np.repeat(row[None], 20, 0)]))
+    np.testing.assert_allclose(agent.model.coef_, expect.coef_)
+    assert agent.model.decision_function(F)[1, 4] < before and agent.model.n_updates_ == 20
+    np.testing.assert_allclose(model.decision_function(F)[1, 4], before)  # caller's model untouched
+    agent.reset(1)  # no carry-over: back to the start
+    assert len(agent.seen_X) == 0
+    np.testing.assert_allclose(agent.model.decision_function(F), model.decision_function(F))
+
+
+def test_refit_agent_replay_equals_the_same_outcomes_observed():
+    X, Y = separable_data(60, seed=4)
+    model = AffordanceSVM(random_state=0).fit(X, Y)
+    F = np.random.default_rng(2).normal(size=(4, N_FEATURES))
+    c = candidate_set(F)
+    live = RefitSVMAgent(model, X, Y, carry_over=True)
+    tries = [(0, "push", "success"), (2, "grasp_p", "execution_failure"), (3, "pull", "planning_failure"),
+             (1, "grasp_s", "success")]
+    rows = []
+    for i, a, status in tries:
+        live.observe(c, i, a, Outcome(status=status, action=a))
+        rows.append(labels_from_outcome(a, Outcome(status=status, action=a)))
+    live.reset(5)  # carry-over: the outcomes stay
+    assert len(live.seen_X) == 4
+    resumed = RefitSVMAgent(model, X, Y, carry_over=True).replay(F[[t[0] for t in tries]], np.array(rows))
+    np.testing.assert_array_equal(resumed.model.coef_, live.model.coef_)
+    np.testing.assert_array_equal(resumed.seen_Y, live.seen_Y)
+
+
+@pytest.mark.parametrize("base, match", [
+    ((np.zeros((3, N_FEATURES)), np.zeros((2, 5))), "expected base X of shape"),
+    ((np.full((2, N_FEATURES), np.nan), np.zeros((2, 5))), "finite base features"),
+    ((np.zeros((2, N_FEATURES)), np.full((2, 5), 2.0)), "labels 0, 1 or NaN"),
+    ((np.zeros((2, 7)), np.zeros((2, 5))), "features \\(the model's\\)"),
+])
+def test_refit_agent_refuses_bad_base_rows(fitted, base, match):
+    with pytest.raises(ValueError, match=match):
+        RefitSVMAgent(fitted[0], *base)

@@ -154,3 +154,21 @@ def test_the_rim_height_is_a_setting_of_the_chain(tmp_path):
     with pytest.raises(ValueError, match="rim-height-m"):
         main(_args(tmp_path / "bad", rim_height_m=0.0), session_factory=make_fake_session)
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_resumed_refit_chain_replays_its_logs_and_equals_an_uninterrupted_one(tmp_path):
+    full = run_chain(_args(tmp_path / "full", agent="svm_online_refit"), make_fake_session)
+    run_chain(_args(tmp_path / "cut", agent="svm_online_refit"), make_fake_session, stop_after=2)
+    resumed = run_chain(_args(tmp_path / "cut", agent="svm_online_refit"), make_fake_session)
+    assert _strip(resumed) == _strip(full)
+    a = json.loads((tmp_path / "full/online/models/after-003.json").read_text())
+    b = json.loads((tmp_path / "cut/online/models/after-003.json").read_text())
+    assert a["classifiers"] == b["classifiers"] and a["n_updates"] == b["n_updates"] > 0
+    assert a["classifiers"] != json.loads(WEAK.read_text())["classifiers"]
+    # the refit learner is its own setting: an SGD chain does not resume in its folder
+    with pytest.raises(ValueError, match="other settings"):
+        run_chain(_args(tmp_path / "cut"), make_fake_session)
+    # a finished pile's attempts lost: the refit cannot be rebuilt, and says so
+    (tmp_path / "cut/online/attempts/svm_online_refit-001.jsonl").unlink()
+    with pytest.raises(ValueError, match="attempts of a finished pile are missing"):
+        run_chain(_args(tmp_path / "cut", agent="svm_online_refit", trials=5), make_fake_session)

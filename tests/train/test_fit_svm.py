@@ -247,3 +247,26 @@ def test_a_facet_in_two_datasets_and_an_unlabelled_dataset_are_refused(tmp_path)
     with pytest.raises(ValueError, match="none labelled"):
         main(TrainSVMArgs(data=blank, out=tmp_path / "blank.json"))
     assert not (tmp_path / "blank.json").exists() and not (tmp_path / "dup.json").exists()
+
+
+def test_training_rows_rebuild_the_fit_of_a_model(tmp_path):
+    from agents.svm import AffordanceSVM
+    from train.fit_svm import training_rows
+
+    weak = ROOT / "assets" / "models" / "svm_weak4.json"
+    X, Y = training_rows(weak)
+    model = load_model(weak)
+    assert X.shape == (26, N_FEATURES) and Y.shape == (26, 5)
+    again = AffordanceSVM(**model.get_params()).fit(X, Y)
+    np.testing.assert_array_equal(again.coef_, model.coef_)
+    np.testing.assert_array_equal(again.intercept_, model.intercept_)
+    # a model whose data changed since its fit, or with no training record, is refused
+    doc = json.loads(weak.read_text())
+    doc["training"]["dataset_sha256"] = "0" * 64
+    (tmp_path / "changed.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="changed since the fit"):
+        training_rows(tmp_path / "changed.json")
+    doc["training"] = {"piles_seen": 3}
+    (tmp_path / "online.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="written by pile train-svm"):
+        training_rows(tmp_path / "online.json")
