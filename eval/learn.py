@@ -2,8 +2,10 @@
 
 One online agent (default ``svm_online``) meets the piles ``seed, seed + 1, ...`` in order
 and keeps what it learnt from pile to pile (``carry_over``): every attempt's outcome is a
-partial label (:func:`agents.svm.labels_from_outcome`) and a hinge-SGD step. It starts from
-``start_model``, an SVM fitted on a small labelled set (``pile train-svm --scenes 4``).
+partial label (:func:`agents.svm.labels_from_outcome`) and a hinge-SGD step (``svm_online``)
+or a refit on the start model's training rows and every outcome so far
+(``svm_online_refit``). It starts from ``start_model``, an SVM fitted on a small labelled set
+(``pile train-svm --scenes 4``).
 Beside it, on the same piles, the same SVM agent without updates from the start model and
 from the shipped ``reference_model`` (ordinary ``pile eval`` runs): the fixed weak model is
 what the learner must beat, the shipped model the gap it should close.
@@ -21,8 +23,9 @@ Output folder (``args.out``)::
 
 Resume: the checkpoint is written atomically after every pile (model file first, then
 state.json), so an interrupted run continues at the first unfinished pile from the model it
-held after the last finished one, and gives the result of an uninterrupted run (the
-simulator and the SVM updates are deterministic on the CPU). The fixed runs resume as pile
+held after the last finished one (a refitting learner: from the finished piles' logged
+attempts, replayed in order), and gives the result of an uninterrupted run (the simulator
+and the SVM updates are deterministic on the CPU). The fixed runs resume as pile
 eval runs do.
 
 With ``workers >= 2`` the online chain runs in a worker process while the fixed runs use
