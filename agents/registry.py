@@ -78,16 +78,19 @@ def _make_svm_online(model_path=None, **kwargs) -> Agent:
     return OnlineSVMAgent(_load_svm(model_path), **kwargs)
 
 
+#: Agents whose factory takes ``base_data``, their start model's training rows ``(X, Y)``:
+#: the commands (``pile eval``, ``pile learn``) rebuild them from the model file with
+#: ``train.fit_svm.training_rows``, a floor above this one.
+NEEDS_TRAINING_ROWS = frozenset({"svm_online_refit"})
+
+
 def _make_svm_online_refit(model_path=None, base_data=None, **kwargs) -> Agent:
-    """``base_data``: the start model's training rows ``(X, Y)``; by default rebuilt from the
-    model file's training record (a model written by ``pile train-svm``)."""
     from .svm import RefitSVMAgent
 
     if base_data is None:
-        # train sits above agents; imported here only, where the rows are rebuilt from files
-        from train.fit_svm import training_rows
-
-        base_data = training_rows(model_path if model_path is not None else DEFAULT_MODEL_PATH)
+        raise ValueError("expected base_data=(X, Y), the start model's training rows, for svm_online_refit, "
+                         "got none; train.fit_svm.training_rows(model_path) rebuilds them from a model file "
+                         "written by pile train-svm (pile eval and pile learn do so)")
     return RefitSVMAgent(_load_svm(model_path), *base_data, **kwargs)
 
 
@@ -139,8 +142,8 @@ def make(name: str, **kwargs) -> Agent:
     **kwargs
         Passed to the agent's factory: ``seed`` for the random agents; ``model_path``
         (default :data:`DEFAULT_MODEL_PATH`) for ``svm``/``svm_online``/``svm_online_refit``
-        (and ``base_data``, the model's training rows ``(X, Y)``, for the last; default
-        rebuilt from the model file); ``try_candidate``,
+        (and ``base_data``, the model's training rows ``(X, Y)``, for the last: see
+        :data:`NEEDS_TRAINING_ROWS`); ``try_candidate``,
         ``base`` (an Agent or a name), ``base_kwargs`` and ``budget`` for ``oracle``.
         The built-in agents without a model accept and ignore ``model_path``, so a caller
         may pass one model path to every agent it builds (the oracle hands it to a base

@@ -69,7 +69,20 @@ def default_agent_factory(name: str, args: EvalArgs) -> Any:
         kwargs["model_path"] = args.model
     if name == "rl" and args.policy is not None:
         kwargs["policy_path"] = args.policy
+    kwargs.update(training_rows_for(name, args.model))
     return agents.make(name, **kwargs)
+
+
+def training_rows_for(name: str, model_path) -> dict:
+    """``{"base_data": (X, Y)}`` for an agent that refits on its start model's training rows
+    (:data:`agents.registry.NEEDS_TRAINING_ROWS`), rebuilt from the model file; else ``{}``."""
+    from agents.registry import DEFAULT_MODEL_PATH, NEEDS_TRAINING_ROWS
+
+    if name not in NEEDS_TRAINING_ROWS:
+        return {}
+    from train.fit_svm import training_rows
+
+    return {"base_data": training_rows(model_path if model_path is not None else DEFAULT_MODEL_PATH)}
 
 
 def attempt_log_path(out: Path, agent: str, trial: int) -> Path:

@@ -286,8 +286,10 @@ def make_online_agent(name: str, model_path: Path):
     an agent that takes no ``carry_over`` (it would learn nothing across piles) is refused."""
     import agents
 
+    from .evaluate import training_rows_for
+
     try:
-        return agents.make(name, model_path=model_path, carry_over=True)
+        return agents.make(name, model_path=model_path, carry_over=True, **training_rows_for(name, model_path))
     except TypeError as e:
         raise ValueError(f"expected --agent an online learner that keeps its model from pile to pile "
                          f"(carry_over), got {name!r} ({e}); svm_online is one") from None

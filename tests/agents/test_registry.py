@@ -65,19 +65,14 @@ def test_svm_agents_from_a_model_file(model_file):
     assert type(online) is OnlineSVMAgent and online.carry_over
 
 
-def test_refit_learner_by_name_rebuilds_or_takes_its_start_rows(model_file):
-    from pathlib import Path
-
+def test_refit_learner_by_name_takes_its_start_rows(model_file):
     from agents.svm import RefitSVMAgent
 
-    weak = Path(__file__).resolve().parents[2] / "assets" / "models" / "svm_weak4.json"
-    refit = agents.make("svm_online_refit", model_path=weak, carry_over=True)
-    assert type(refit) is RefitSVMAgent and refit.base_X.shape == (26, N_FEATURES)
     rows = (np.zeros((2, N_FEATURES)), np.array([[1, 0, 1, 0, 1], [1, 1, 0, 1, 0]]))
-    given = agents.make("svm_online_refit", model_path=model_file, base_data=rows)
-    assert given.base_X.shape == (2, N_FEATURES)
-    # a model file without pile train-svm's record (here a hand-made one) cannot rebuild them
-    with pytest.raises(ValueError, match="written by pile train-svm"):
+    refit = agents.make("svm_online_refit", model_path=model_file, base_data=rows, carry_over=True)
+    assert type(refit) is RefitSVMAgent and refit.base_X.shape == (2, N_FEATURES) and refit.carry_over
+    assert "svm_online_refit" in registry.NEEDS_TRAINING_ROWS
+    with pytest.raises(ValueError, match="base_data"):
         agents.make("svm_online_refit", model_path=model_file)
 
 

@@ -384,6 +384,19 @@ def test_the_default_agent_factory_gives_rl_the_policy(tmp_path: Path) -> None:
     assert "marker" not in shipped.policy.get("training", {})
 
 
+def test_the_default_agent_factory_rebuilds_the_refit_learners_start_rows(tmp_path: Path) -> None:
+    from eval.evaluate import default_agent_factory
+
+    weak = Path(__file__).resolve().parents[2] / "assets" / "models" / "svm_weak4.json"
+    agent = default_agent_factory("svm_online_refit", _args(tmp_path / "f", agents="svm_online_refit", model=weak))
+    assert agent.name == "svm_online_refit" and agent.base_X.shape[0] == 26
+    # the refit of the rebuilt rows alone is the start model
+    from agents.svm import load_model
+
+    agent.replay(np.zeros((0, agent.base_X.shape[1])), np.zeros((0, 5)))
+    np.testing.assert_array_equal(agent.model.coef_, load_model(weak).coef_)
+
+
 def test_grasp_report_counts_only_the_units_of_the_run(tmp_path):
     # a log left in the folder by a unit outside this run (a run cut short and resumed with
     # fewer trials, or another agent) is not part of its grasp report
