@@ -204,9 +204,11 @@ class RefitSVMAgent(OnlineSVMAgent):
     outcome yet the refit is the start model itself.
 
     Why beside :class:`OnlineSVMAgent`: one SGD step per outcome moves the weights by a
-    constant step however much has been seen, and in every learning run it ended level with
-    the shipped model and no better. A refit weighs each outcome as the offline fit weighs a
-    labelled facet, as ``pile retrain --mode refit`` does after a run, but during it.
+    constant step however much has been seen, and took most of a 200-pile run to reach the
+    shipped model's ranking quality. A refit weighs each outcome as the offline fit weighs a
+    labelled facet, as ``pile retrain --mode refit`` does after a run, but during it; it got
+    there within about 40 piles (README, "A refitting online learner"). Its cost grows with
+    what it has seen: 10-70 ms a refit at up to 3000 outcomes.
 
     Parameters
     ----------
