@@ -268,13 +268,8 @@ def _restore_learner(agent, online: Path, name: str, finished: int, model_file: 
     if missing:
         raise ValueError(f"{missing[0]}: the attempts of a finished pile are missing, and the learner "
                          f"refits on them; {_START_AGAIN}")
-    try:
-        X, Y, _ = read_attempts(logs)
-    except ValueError as e:
-        if "hold no attempts" not in str(e):
-            raise
-    else:
-        agent.replay(X, Y)
+    X, Y, _ = read_attempts(logs, allow_empty=True)
+    agent.replay(X, Y)
     if not (np.allclose(agent.model.coef_, saved.coef_, rtol=0, atol=1e-9)
             and np.allclose(agent.model.intercept_, saved.intercept_, rtol=0, atol=1e-9)):
         log.warning("the learner refitted on the logged attempts of %d piles differs from its checkpoint "

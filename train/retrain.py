@@ -71,8 +71,9 @@ def _log_files(paths) -> list[Path]:
     return files
 
 
-def read_attempts(paths) -> tuple[np.ndarray, np.ndarray, list[dict]]:
-    """Features (n, 41) and partial labels (n, 5) (NaN = unlabelled) from attempt logs."""
+def read_attempts(paths, allow_empty: bool = False) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+    """Features (n, 41) and partial labels (n, 5) (NaN = unlabelled) from attempt logs; logs
+    without an attempt are an error unless ``allow_empty`` (then empty arrays)."""
     from agents.svm import labels_from_outcome
     from eval.logs import read_jsonl
 
@@ -108,6 +109,8 @@ def read_attempts(paths) -> tuple[np.ndarray, np.ndarray, list[dict]]:
             X.append(feats)
             meta.append({"file": str(f), "seed": rec.get("seed"), "agent": rec.get("agent")})
     if not X:
+        if allow_empty:
+            return np.zeros((0, len(FEATURE_NAMES))), np.zeros((0, len(AFFORDANCES))), []
         raise ValueError("the attempt logs hold no attempts")
     return np.stack(X), np.stack(Y), meta
 

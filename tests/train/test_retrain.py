@@ -7,6 +7,7 @@ import pytest
 
 from agents.svm import AffordanceSVM, load_model, save_model
 from train.retrain import RetrainArgs, main, read_attempts
+from pile_task.types import FEATURE_NAMES
 
 
 def _write_log(path, rows):
@@ -152,3 +153,12 @@ def test_bad_arguments_and_records_are_refused_by_name(tmp_path):
     res = main(RetrainArgs(logs=[log], model=m, out=tmp_path / "r.json"))
     training = json.loads((tmp_path / "r.json").read_text())["training"]
     assert training["agreement_after"] == res["after"] and training["agreement_before"] == res["before"]
+
+
+def test_logs_without_attempts_are_empty_arrays_only_when_allowed(tmp_path):
+    empty = tmp_path / "none.jsonl"
+    empty.write_text("")
+    X, Y, meta = read_attempts([empty], allow_empty=True)
+    assert X.shape == (0, len(FEATURE_NAMES)) and Y.shape == (0, 5) and meta == []
+    with pytest.raises(ValueError, match="hold no attempts"):
+        read_attempts([empty])
