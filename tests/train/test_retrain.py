@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from agents.svm import AffordanceSVM, load_model, save_model
-from train.retrain import RetrainArgs, main, read_attempts
 from pile_task.types import FEATURE_NAMES
+from train.retrain import RetrainArgs, main, read_attempts
 
 
 def _write_log(path, rows):
