@@ -181,6 +181,17 @@ def quat_wxyz_to_rotation(q: np.ndarray) -> np.ndarray:
     ])
 
 
+def _distance(points: np.ndarray, center) -> np.ndarray:
+    """Euclidean distance of each row of ``points`` (N, 2 or 3) to ``center``: the values of
+    ``np.linalg.norm(points - center, axis=1)`` (the same sums, left to right), without its
+    strided reduction (5 ms on 70 000 points)."""
+    d = points - np.asarray(center, float)
+    sq = d[:, 0] * d[:, 0]
+    for k in range(1, d.shape[1]):
+        sq = sq + d[:, k] * d[:, k]
+    return np.sqrt(sq)
+
+
 def voxel_downsample(points: np.ndarray, voxel_m: float) -> np.ndarray:
     """One point (the mean) per occupied voxel."""
     if len(points) == 0:
@@ -238,10 +249,10 @@ class MotionPlanner:
             raise ValueError(f"expected obstacle points of shape (M, 3), got {pts.shape}")
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         if keep_out_center is not None and keep_out_radius_m > 0:
-            pts = pts[np.linalg.norm(pts - keep_out_center, axis=1) > keep_out_radius_m]
+            pts = pts[_distance(pts, keep_out_center) > keep_out_radius_m]
         # Self-filter: the pedestal top and the base itself are seen by the camera but are
         # part of the robot's mount, which never moves.
-        d_base = np.linalg.norm(pts[:, :2] - self.base_pose_world[:2, 3], axis=1)
+        d_base = _distance(pts[:, :2], self.base_pose_world[:2, 3])
         pts = pts[d_base > self.config.base_filter_radius_m]
         pts = voxel_downsample(pts, self.config.voxel_m)
         # mplib takes points in the robot base frame

@@ -154,7 +154,10 @@ class WamBHand(BaseAgent):
             n: self.robot.links_map[n]._bodies[0].entity for n in desc.FINGER_LINKS
         }
         self._sensed_bodies = {self.robot.links_map[n]._bodies[0] for n in SENSED_LINKS}
-        self._finger_of_body = {self.robot.links_map[n]._bodies[0]: n for n in desc.FINGER_LINKS}
+        self._finger_names = list(self._finger_entities)
+        self._finger_code_of_body = dict.fromkeys(self._sensed_bodies, len(self._finger_names))
+        self._finger_code_of_body.update(
+            {self.robot.links_map[n]._bodies[0]: i for i, n in enumerate(self._finger_names)})
 
     def set_action(self, action):
         # ManiSkill refuses NaN on the CPU; an infinite target drove the arm into a joint
@@ -212,9 +215,14 @@ class WamBHand(BaseAgent):
     @property
     def hand_command_order(self) -> list[str]:
         """Names of the joints driven by the 4 hand commands, in action order."""
-        ctrl = self.controller.controllers["gripper"]
-        joints = ctrl.joints
-        return [joints[int(i)].name for i in ctrl.control_joint_indices.cpu().numpy()]
+        # read every control step: kept per controller (a torch round trip, 20 us, otherwise)
+        cached = getattr(self, "_hand_command_order", None)
+        if cached is None or cached[0] is not self.controller:
+            ctrl = self.controller.controllers["gripper"]
+            joints = ctrl.joints
+            names = [joints[int(i)].name for i in ctrl.control_joint_indices.cpu().numpy()]
+            cached = self._hand_command_order = (self.controller, names)
+        return list(cached[1])
 
     def hand_action(self, spread: float, flex: tuple[float, float, float]) -> np.ndarray:
         """The 4 hand commands for a spread and the proximal flexions of F1, F2, F3 (rad)."""
@@ -240,28 +248,33 @@ class WamBHand(BaseAgent):
         dt = float(px.timestep)
         # bodies (components) rather than entities: one attribute fetch less per contact body
         sensed = self._sensed_bodies
-        finger_of = self._finger_of_body
+        code_of = self._finger_code_of_body  # finger index, or len(fingers) for the palm and F/T
         pos, imp, owner = [], [], []
         for contact in px.get_contacts():
             b0, b1 = contact.bodies
             in0 = b0 in sensed
             if in0 == (b1 in sensed):  # not touching the hand, or hand touching itself
                 continue
+            points = contact.points
             # impulses act on the first body
-            name = finger_of.get(b0 if in0 else b1)
-            for point in contact.points:
-                pos.append(point.position)
-                imp.append(point.impulse if in0 else -point.impulse)
-                owner.append(name)
-        finger = dict.fromkeys(self._finger_entities, 0.0)
+            if in0:
+                for point in points:
+                    pos.append(point.position)
+                    imp.append(point.impulse)
+            else:
+                for point in points:
+                    pos.append(point.position)
+                    imp.append(-point.impulse)
+            owner += [code_of[b0 if in0 else b1]] * len(points)
+        names = self._finger_names
         if not pos:
-            return np.zeros(3), np.zeros(3), finger
+            return np.zeros(3), np.zeros(3), dict.fromkeys(names, 0.0)
         f = np.asarray(imp, dtype=float) / dt
         r = np.asarray(pos, dtype=float) - self.ft_pose().p
         fn = np.linalg.norm(f, axis=1)
-        for name, mag in zip(owner, fn):
-            if name is not None:
-                finger[name] += float(mag)
+        # per finger, summed in contact order as a running float sum (bincount adds in order)
+        per_finger = np.bincount(owner, weights=fn, minlength=len(names) + 1)
+        finger = dict(zip(names, per_finger[: len(names)].tolist()))
         # r x f per point (np.cross's arithmetic, without its per-call overhead)
         tq = np.stack([r[:, 1] * f[:, 2] - r[:, 2] * f[:, 1], r[:, 2] * f[:, 0] - r[:, 0] * f[:, 2],
                        r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]], axis=1)

@@ -1,0 +1,57 @@
+"""bench/ab_interaction.py: paired interaction times of two checkouts on one core."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pile_task.types import ACTIONS
+
+_ROOT = Path(__file__).resolve().parents[2]
+_SPEC = importlib.util.spec_from_file_location("ab_interaction", _ROOT / "bench" / "ab_interaction.py")
+ab = importlib.util.module_from_spec(_SPEC)
+sys.modules[_SPEC.name] = ab  # (its dataclass looks its module up there)
+_SPEC.loader.exec_module(ab)
+
+
+def test_the_ratio_of_paired_medians_and_its_interval_on_known_inputs():
+    b = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    r = ab.paired_ratio(2 * b, b)
+    assert r["ratio"] == 2.0 and r["median_pair_ratio"] == 2.0 and r["n"] == 5
+    assert r["ci"] == [2.0, 2.0]  # every resample of exact doubles is a double
+    same = ab.paired_ratio(b, b)
+    assert same["ratio"] == 1.0 and same["ci"] == [1.0, 1.0]
+    rng = np.random.default_rng(1)
+    noisy = ab.paired_ratio(b * rng.uniform(1.5, 2.5, 5), b)
+    assert noisy["ci"][0] <= noisy["ratio"] <= noisy["ci"][1]
+    assert ab.paired_ratio(2 * b, b, seed=3) == ab.paired_ratio(2 * b, b, seed=3)
+
+
+@pytest.mark.parametrize("a, b, match", [
+    ([1.0, 2.0], [1.0], "two 1-D arrays of one non-zero length"),
+    ([], [], "two 1-D arrays of one non-zero length"),
+    ([1.0, np.nan], [1.0, 1.0], "finite, positive"),
+    ([1.0, 0.0], [1.0, 1.0], "finite, positive"),
+])
+def test_bad_times_are_refused(a, b, match):
+    with pytest.raises(ValueError, match=match):
+        ab.paired_ratio(a, b)
+
+
+def test_the_actions_are_the_packages(tmp_path):
+    assert tuple(ab.ACTIONS) == tuple(ACTIONS)
+    with pytest.raises(ValueError, match="expected a pile-task checkout"):
+        ab.main(ab.ABArgs(trees=(str(tmp_path), ".")))
+
+
+@pytest.mark.slow
+def test_one_checkout_against_itself_gives_the_same_outcomes(tmp_path):
+    out = ab.main(ab.ABArgs(trees=(str(_ROOT), str(_ROOT)), seeds=1, repeats=1, out=tmp_path / "ab.json"))
+    # the simulator is deterministic on the CPU: the same code gives the same outcome in both workers
+    assert out["same_status"] == out["overall"]["n"] == len(ACTIONS)
+    assert all(r["a"]["status"] == r["b"]["status"] for r in out["rows"])
+    assert out["overall"]["ci"][0] <= out["overall"]["ratio"] <= out["overall"]["ci"][1]
+    assert (tmp_path / "ab.json").exists()
+    assert "| all (4 pairs) |" in ab.report(out)
