@@ -372,12 +372,13 @@ class MotionPlanner:
             if pl.distance_6D(goal[:3], goal[3:], pose[:3], pose[3:]) > 1e-3:
                 continue
             q[self.n_arm:] = q0[self.n_arm:]
+            d = float(np.linalg.norm(q[: self.n_arm] - ref[: self.n_arm]))
+            if d >= best_d:  # no nearer than a valid one: its collision check cannot matter
+                continue
             if self.in_collision(q, use_obstacles):
                 why = "every IK solution collides"
                 continue
-            d = float(np.linalg.norm(q[: self.n_arm] - ref[: self.n_arm]))
-            if d < best_d:
-                best, best_d = q, d
+            best, best_d = q, d
         if best is None:
             return None, f"no IK solution: {why}"
         return best, ""
