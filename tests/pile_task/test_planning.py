@@ -251,10 +251,10 @@ def test_graspable_radii_refuses_a_tolerance_that_never_ends() -> None:
 @pytest.mark.parametrize("dim", [2, 3])
 def test_obstacle_distances_are_numpys_norms_bit_for_bit(dim) -> None:
     """The obstacle filters' distances must not move a point across a radius."""
-    from pile_task.planning import _distance
+    from pile_task.planning import point_distances
 
     rng = np.random.default_rng(7)
     pts = rng.normal(size=(5000, dim)) * rng.choice([1e-3, 1.0, 30.0], size=(5000, 1))
     center = rng.normal(size=dim)
-    assert np.array_equal(_distance(pts, center), np.linalg.norm(pts - center, axis=1))
-    assert _distance(pts[:0], center).shape == (0,)
+    assert np.array_equal(point_distances(pts, center), np.linalg.norm(pts - center, axis=1))
+    assert point_distances(pts[:0], center).shape == (0,)

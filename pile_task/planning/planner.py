@@ -1,28 +1,12 @@
-"""Collision-free motion planning for the WAM with mplib, the scene point cloud as obstacles.
-
-mplib 0.1.1 pitfalls handled here (maniskill-notes): an explicit SRDF is always passed (else
-it samples a million configurations and overwrites the file beside the URDF);
-``plan_qpos_to_pose`` runs IK twice and lets IK move the hand joints, so we run IK once, the
-hand masked; and its random restarts and RRT are unseeded, so IK starts from a fixed seeded
-set, a collision-checked straight joint path is tried before RRT-Connect, and OMPL's global
-seed is set before every RRT-Connect query (:func:`seed_ompl`; mplib does not bind it, the
-OMPL library it ships exports it): a query then gives the same path whatever ran before it in
-the process, so results do not depend on how units are spread over workers.
-"""
+"""The WAM's motion planner: IK from deterministic starts, a collision-checked straight joint
+path before RRT-Connect, TOPP-RA timing, the scene point cloud as obstacles (see the
+package's docstring for the mplib pitfalls handled here)."""
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import functools
-import glob
 import io
-import logging
 import math
-import os
-import re
-import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 
@@ -32,7 +16,8 @@ from pile_task.config_checks import check_non_negative, check_positive, integer_
 from pile_task.robot import description as desc
 from pile_task.robot.kinematics import MAX_WRIST_REACH_M, wrist_distance_m
 
-log = logging.getLogger(__name__)
+from .geometry import point_distances, quat_wxyz_to_rotation, rotation_to_quat_wxyz, voxel_downsample
+from .native import native_stdout_to_log, seed_ompl
 
 #: A timed trajectory must end this close to its goal (each arm joint), rad.
 GOAL_TOLERANCE_RAD = 1e-3
@@ -75,72 +60,6 @@ class PlannerConfig:
             raise ValueError(f"expected PlannerConfig.straight_step_rad <= 0.1 rad, got {self.straight_step_rad!r}")
 
 
-@contextlib.contextmanager
-def native_stdout_to_log():
-    """Keep what mplib's C++ side writes to the process's stdout (file descriptor 1, past
-    Python's ``sys.stdout``: "invalid start state!! (collision)", OMPL's notes) off the
-    user's console; it goes to this module's debug log instead."""
-    sys.stdout.flush()
-    try:
-        saved = os.dup(1)
-    except OSError:  # no stdout to protect
-        with contextlib.redirect_stdout(io.StringIO()):
-            yield
-        return
-    with tempfile.TemporaryFile() as sink:
-        try:
-            os.dup2(sink.fileno(), 1)
-            with contextlib.redirect_stdout(io.StringIO()):
-                yield
-        finally:
-            _libc_fflush()
-            os.dup2(saved, 1)
-            os.close(saved)
-        sink.seek(0)
-        text = sink.read().decode(errors="replace").strip()
-    if text:
-        log.debug("mplib: %s", re.sub(r"\x1b\[[0-9;]*m", "", text))
-
-
-def _libc_fflush() -> None:
-    """Flush C stdio (C++ streams synchronised with it write through its buffer)."""
-    try:
-        ctypes.CDLL(None).fflush(None)
-    except (OSError, AttributeError):
-        pass
-
-
-@functools.lru_cache(maxsize=1)
-def _ompl_set_seed():
-    """``ompl::RNG::setSeed`` of the OMPL library mplib ships, or None when not found."""
-    import mplib
-
-    libs = sorted(glob.glob(os.path.join(os.path.dirname(mplib.__file__), os.pardir, "mplib.libs",
-                                         "libompl*.so*")))
-    for path in libs:
-        try:
-            fn = getattr(ctypes.CDLL(path), "_ZN4ompl3RNG7setSeedEm")
-        except (OSError, AttributeError):
-            continue
-        fn.argtypes, fn.restype = [ctypes.c_ulong], None
-        return fn
-    log.warning("OMPL's setSeed was not found beside mplib (%s): RRT-Connect stays unseeded and "
-                "runs that need it are not reproducible", libs or "no libompl")
-    return None
-
-
-def seed_ompl(seed: int) -> bool:
-    """Set OMPL's global seed: the samplers of the next query draw from it. Returns whether it
-    could be set (``seed`` 0 leaves OMPL alone: OMPL refuses 0)."""
-    if int(seed) <= 0:
-        return False
-    fn = _ompl_set_seed()
-    if fn is None:
-        return False
-    fn(int(seed))
-    return True
-
-
 @dataclass
 class PlanResult:
     """A planned joint trajectory, or the reason there is none."""
@@ -149,61 +68,6 @@ class PlanResult:
     positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
     reason: str = ""
     plan_s: float = 0.0
-
-
-def rotation_to_quat_wxyz(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix."""
-    m = R
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
-        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
-        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
-        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
-    q = np.array(q)
-    return q / np.linalg.norm(q)
-
-
-def quat_wxyz_to_rotation(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = (float(v) for v in np.asarray(q, float) / np.linalg.norm(q))
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def _distance(points: np.ndarray, center) -> np.ndarray:
-    """Euclidean distance of each row of ``points`` (N, 2 or 3) to ``center``: the values of
-    ``np.linalg.norm(points - center, axis=1)`` (the same sums, left to right), without its
-    strided reduction (5 ms on 70 000 points)."""
-    d = points - np.asarray(center, float)
-    sq = d[:, 0] * d[:, 0]
-    for k in range(1, d.shape[1]):
-        sq = sq + d[:, k] * d[:, k]
-    return np.sqrt(sq)
-
-
-def voxel_downsample(points: np.ndarray, voxel_m: float) -> np.ndarray:
-    """One point (the mean) per occupied voxel."""
-    if len(points) == 0:
-        return points.reshape(0, 3)
-    keys = np.floor(points / voxel_m).astype(np.int64)
-    keys -= keys.min(axis=0)
-    dims = keys.max(axis=0) + 1
-    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]  # 1-D unique is fast
-    _, inv, counts = np.unique(flat, return_inverse=True, return_counts=True)
-    # per-voxel sums in point order, as np.add.at would add them (bincount is 10x faster)
-    out = np.stack([np.bincount(inv, weights=points[:, k], minlength=len(counts)) for k in range(3)], axis=1)
-    return out / counts[:, None]
 
 
 class MotionPlanner:
@@ -249,10 +113,10 @@ class MotionPlanner:
             raise ValueError(f"expected obstacle points of shape (M, 3), got {pts.shape}")
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         if keep_out_center is not None and keep_out_radius_m > 0:
-            pts = pts[_distance(pts, keep_out_center) > keep_out_radius_m]
+            pts = pts[point_distances(pts, keep_out_center) > keep_out_radius_m]
         # Self-filter: the pedestal top and the base itself are seen by the camera but are
         # part of the robot's mount, which never moves.
-        d_base = _distance(pts[:, :2], self.base_pose_world[:2, 3])
+        d_base = point_distances(pts[:, :2], self.base_pose_world[:2, 3])
         pts = pts[d_base > self.config.base_filter_radius_m]
         pts = voxel_downsample(pts, self.config.voxel_m)
         # mplib takes points in the robot base frame
