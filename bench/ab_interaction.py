@@ -149,8 +149,8 @@ def _tree(path: str) -> Path:
 def main(args: ABArgs) -> dict:
     from tqdm import tqdm
 
-    if len(args.trees) != 2:
-        raise ValueError(f"expected two checkouts, got {len(args.trees)}")
+    if len(args.trees) != 2 or not all(str(t).strip() for t in args.trees):
+        raise ValueError(f"expected two checkouts (--trees A B), got {list(args.trees)}")
     trees = [_tree(t) for t in args.trees]
     if args.seeds < 1 or args.repeats < 1 or args.max_candidates < 1:
         raise ValueError(f"expected seeds, repeats and max_candidates >= 1, got {args.seeds}, {args.repeats}, "

@@ -44,6 +44,8 @@ def test_the_actions_are_the_packages(tmp_path):
     assert tuple(ab.ACTIONS) == tuple(ACTIONS)
     with pytest.raises(ValueError, match="expected a pile-task checkout"):
         ab.main(ab.ABArgs(trees=(str(tmp_path), ".")))
+    with pytest.raises(ValueError, match="expected two checkouts"):
+        ab.main(ab.ABArgs())  # the first is not given
 
 
 @pytest.mark.slow
