@@ -105,8 +105,11 @@ class ABArgs:
     max_candidates: int = 4
     #: the core both workers are pinned to (default: the first this process may use)
     core: int | None = None
-    #: write every timing here as JSON
+    #: write every timing here as JSON; each pair is also logged as it finishes to
+    #: ``<out>.pairs.jsonl``, which ``--resume`` continues from
     out: Path | None = None
+    #: continue an interrupted run from ``<out>.pairs.jsonl`` (the same settings only)
+    resume: bool = False
     #: the Python of the workers (default: this one)
     python: str = sys.executable
 
@@ -146,6 +149,27 @@ def _tree(path: str) -> Path:
     return p
 
 
+def _resumed_rows(log_path: Path | None, settings: dict) -> list[dict]:
+    """The pairs an interrupted run logged, if its settings are these; else ValueError."""
+    if log_path is None:
+        raise ValueError("expected --out with --resume: the pairs are logged beside it")
+    if not log_path.exists():
+        return []
+    lines = [line for line in log_path.read_text().splitlines() if line.strip()]
+    parsed = []
+    for i, line in enumerate(lines):
+        try:
+            parsed.append(json.loads(line))
+        except json.JSONDecodeError as err:
+            if i == len(lines) - 1 and i > 0:  # a pair cut off by the interruption: run it again
+                break
+            raise ValueError(f"expected JSON lines in {log_path}, got a corrupt line {i + 1} ({err})") from None
+    saved, rows = (parsed[0], parsed[1:]) if parsed else (None, [])
+    if saved != settings:
+        raise ValueError(f"expected a pairs log of the settings {settings}, got {saved} in {log_path}")
+    return rows
+
+
 def main(args: ABArgs) -> dict:
     from tqdm import tqdm
 
@@ -156,19 +180,31 @@ def main(args: ABArgs) -> dict:
         raise ValueError(f"expected seeds, repeats and max_candidates >= 1, got {args.seeds}, {args.repeats}, "
                          f"{args.max_candidates}")
     core = args.core if args.core is not None else sorted(os.sched_getaffinity(0))[0]
-    workers = [_Worker(t, core, args.python, args.max_candidates) for t in trees]
     pairs = [(seed, action) for _ in range(args.repeats) for seed in range(args.seeds) for action in ACTIONS]
-    rows = []
-    try:
-        for k, (seed, action) in enumerate(tqdm(pairs, desc="paired interactions", unit="pair")):
-            order = (0, 1) if k % 2 == 0 else (1, 0)
-            got = {}
-            for w in order:
-                got[w] = workers[w].run(seed, action)
-            rows.append(dict(seed=seed, action=action, a=got[0], b=got[1], a_first=order[0] == 0))
-    finally:
-        for w in workers:
-            w.close()
+    settings = dict(trees=[str(t) for t in trees], seeds=args.seeds, repeats=args.repeats,
+                    max_candidates=args.max_candidates)
+    log_path = None if args.out is None else args.out.with_name(args.out.name + ".pairs.jsonl")
+    rows = _resumed_rows(log_path, settings) if args.resume else []
+    if log_path is not None and not rows:
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        log_path.write_text(json.dumps(settings) + "\n")
+    if len(rows) < len(pairs):
+        workers = [_Worker(t, core, args.python, args.max_candidates) for t in trees]
+        try:
+            for k in tqdm(range(len(rows), len(pairs)), initial=len(rows), total=len(pairs),
+                          desc="paired interactions", unit="pair"):
+                seed, action = pairs[k]
+                order = (0, 1) if k % 2 == 0 else (1, 0)
+                got = {}
+                for w in order:
+                    got[w] = workers[w].run(seed, action)
+                rows.append(dict(seed=seed, action=action, a=got[0], b=got[1], a_first=order[0] == 0))
+                if log_path is not None:
+                    with open(log_path, "a") as f:
+                        f.write(json.dumps(rows[-1]) + "\n")
+        finally:
+            for w in workers:
+                w.close()
     a = np.array([r["a"]["total_s"] for r in rows])
     b = np.array([r["b"]["total_s"] for r in rows])
     out = dict(trees=[str(t) for t in trees], core=core, seeds=args.seeds, repeats=args.repeats,

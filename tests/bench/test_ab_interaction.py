@@ -1,6 +1,7 @@
 """bench/ab_interaction.py: paired interaction times of two checkouts on one core."""
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -48,6 +49,22 @@ def test_the_actions_are_the_packages(tmp_path):
         ab.main(ab.ABArgs())  # the first is not given
 
 
+def test_a_resumed_run_reads_its_pairs_log_and_refuses_another_runs(tmp_path):
+    settings = dict(trees=["/a", "/b"], seeds=1, repeats=1, max_candidates=4)
+    log = tmp_path / "ab.json.pairs.jsonl"
+    assert ab._resumed_rows(log, settings) == []  # nothing logged yet
+    pair = {"seed": 0, "action": "grasp_p", "a": {"total_s": 2.0}, "b": {"total_s": 1.0}}
+    log.write_text(json.dumps(settings) + "\n" + json.dumps(pair) + "\n" + '{"seed": 0, "act')
+    assert ab._resumed_rows(log, settings) == [pair]  # the pair cut off is run again
+    with pytest.raises(ValueError, match="settings"):
+        ab._resumed_rows(log, dict(settings, seeds=2))
+    log.write_text(json.dumps(settings) + "\n{not json\n" + json.dumps(pair) + "\n")
+    with pytest.raises(ValueError, match="corrupt line 2"):
+        ab._resumed_rows(log, settings)
+    with pytest.raises(ValueError, match="expected --out with --resume"):
+        ab._resumed_rows(None, settings)
+
+
 @pytest.mark.slow
 def test_one_checkout_against_itself_gives_the_same_outcomes(tmp_path):
     out = ab.main(ab.ABArgs(trees=(str(_ROOT), str(_ROOT)), seeds=1, repeats=1, out=tmp_path / "ab.json"))
@@ -57,3 +74,7 @@ def test_one_checkout_against_itself_gives_the_same_outcomes(tmp_path):
     assert out["overall"]["ci"][0] <= out["overall"]["ratio"] <= out["overall"]["ci"][1]
     assert (tmp_path / "ab.json").exists()
     assert "| all (4 pairs) |" in ab.report(out)
+    # every pair was logged as it finished: a resume finds nothing left to run
+    again = ab.main(ab.ABArgs(trees=(str(_ROOT), str(_ROOT)), seeds=1, repeats=1, out=tmp_path / "ab.json",
+                              resume=True, python="/nonexistent/python"))
+    assert again["rows"] == out["rows"]
