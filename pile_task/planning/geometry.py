@@ -51,15 +51,31 @@ def point_distances(points: np.ndarray, center) -> np.ndarray:
     return np.sqrt(sq)
 
 
+#: Largest voxel grid (cells) indexed densely by :func:`voxel_downsample`; a larger one is sorted.
+DENSE_VOXEL_CELLS = 1 << 24
+
+
 def voxel_downsample(points: np.ndarray, voxel_m: float) -> np.ndarray:
-    """One point (the mean) per occupied voxel."""
+    """One point (the mean) per occupied voxel, in the order of the voxels' flat index."""
     if len(points) == 0:
         return points.reshape(0, 3)
     keys = np.floor(points / voxel_m).astype(np.int64)
     keys -= keys.min(axis=0)
     dims = keys.max(axis=0) + 1
     flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]  # 1-D unique is fast
-    _, inv, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    cells = int(dims[0]) * int(dims[1]) * int(dims[2])
+    if cells <= DENSE_VOXEL_CELLS:
+        # np.unique's sort (9 ms on 70 000 points) replaced by a mark per cell: the occupied
+        # cells in ascending order and each point's rank among them, as np.unique gives them
+        occupied = np.zeros(cells, dtype=bool)
+        occupied[flat] = True
+        cell = np.flatnonzero(occupied)
+        rank = np.empty(cells, dtype=np.int64)
+        rank[cell] = np.arange(len(cell))
+        inv = rank[flat]
+        counts = np.bincount(inv, minlength=len(cell))
+    else:
+        _, inv, counts = np.unique(flat, return_inverse=True, return_counts=True)
     # per-voxel sums in point order, as np.add.at would add them (bincount is 10x faster)
     out = np.stack([np.bincount(inv, weights=points[:, k], minlength=len(counts)) for k in range(3)], axis=1)
     return out / counts[:, None]

@@ -20,12 +20,12 @@ def tcp_pose_and_jacobian(q: np.ndarray, base_world: np.ndarray) -> tuple[np.nda
     frames = desc.wam_forward_kinematics(q)
     T0 = base_world.copy()
     T0[:3, 3] = base_world[:3, 3] + base_world[:3, 2] * desc.SHOULDER_HEIGHT_M
-    Ts = [T0] + [T0 @ F for F in frames]
+    Ts = np.array([T0] + [T0 @ F for F in frames])  # (8, 4, 4)
     T_tcp = Ts[-1].copy()
     T_tcp[:3, 3] += T_tcp[:3, 2] * FLANGE_TO_TCP_M
     p = T_tcp[:3, 3]
-    Z = np.array([T[:3, 2] for T in Ts[:7]])  # joint axes (7, 3)
-    D = p - np.array([T[:3, 3] for T in Ts[:7]])  # joint origin to TCP (7, 3)
+    Z = Ts[:7, :3, 2]  # joint axes (7, 3)
+    D = p - Ts[:7, :3, 3]  # joint origin to TCP (7, 3)
     J = np.zeros((6, 7))
     # z_i x (p - p_i) for all joints at once (the same arithmetic as np.cross, 7x cheaper)
     J[0] = Z[:, 1] * D[:, 2] - Z[:, 2] * D[:, 1]

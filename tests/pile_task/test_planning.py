@@ -258,3 +258,28 @@ def test_obstacle_distances_are_numpys_norms_bit_for_bit(dim) -> None:
     center = rng.normal(size=dim)
     assert np.array_equal(point_distances(pts, center), np.linalg.norm(pts - center, axis=1))
     assert point_distances(pts[:0], center).shape == (0,)
+
+
+def test_voxel_grid_marks_cells_as_the_sort_would() -> None:
+    """The dense cell marks give np.unique's voxels and means, bit for bit, and large grids
+    still take the sort."""
+    from pile_task.planning import geometry
+
+    rng = np.random.default_rng(11)
+    pts = np.concatenate([rng.uniform([-1, -1, 0], [1, 1, 0.8], size=(20000, 3)),
+                          rng.normal([0.4, 0.1, 0.05], 0.01, size=(5000, 3))])
+    dense = geometry.voxel_downsample(pts, 0.015)
+    # the reference: sorted unique cells, sums in point order
+    keys = np.floor(pts / 0.015).astype(np.int64)
+    _, inv, counts = np.unique(keys - keys.min(axis=0), axis=0, return_inverse=True, return_counts=True)
+    ref = np.stack([np.bincount(inv.ravel(), weights=pts[:, k]) for k in range(3)], axis=1) / counts[:, None]
+    assert np.array_equal(dense, ref)
+    old = geometry.DENSE_VOXEL_CELLS
+    try:
+        geometry.DENSE_VOXEL_CELLS = 10  # every grid here is larger: the sort
+        assert np.array_equal(geometry.voxel_downsample(pts, 0.015), ref)
+    finally:
+        geometry.DENSE_VOXEL_CELLS = old
+    assert geometry.voxel_downsample(pts[:0], 0.015).shape == (0, 3)
+    one = geometry.voxel_downsample(pts[:1], 0.015)
+    assert np.array_equal(one, pts[:1])

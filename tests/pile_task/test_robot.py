@@ -79,6 +79,24 @@ def test_link_frames_match_dh_product(pile_env) -> None:
     assert worst_r < 1e-5, f"worst link rotation error {worst_r:.2e}"
 
 
+def test_forward_kinematics_is_the_dh_product_bit_for_bit() -> None:
+    """The per-step forward kinematics (trig of the link twists taken once, flat arrays) is
+    the textbook product of DH matrices, to the last bit."""
+
+    def dh(a, alpha, d, theta):
+        ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
+        return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                         [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
+
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(desc.WAM_LOWER_RAD, desc.WAM_UPPER_RAD, size=(20, 7)):
+        T = np.eye(4)
+        for (a, alpha, d), qi, F in zip(desc.WAM_DH, q, desc.wam_forward_kinematics(q)):
+            T = T @ dh(a, alpha, d, qi)
+            assert np.array_equal(F, T)
+        assert np.array_equal(desc.dh_transform(0.1, 0.7, 0.2, q[0]), dh(0.1, 0.7, 0.2, q[0]))
+
+
 def test_tcp_matches_analytic_kinematics(pile_env) -> None:
     """bh_tcp in the shoulder frame equals kinematics.tcp_pose_in_shoulder (used by the IK)."""
     agent = pile_env.unwrapped.agent
@@ -272,6 +290,42 @@ def test_ft_reads_mass_on_tilted_palm(block_env) -> None:
     """The same with the palm tilted 25 deg (the weight held by friction)."""
     wrench, _ = _palm_up_reading(block_env, tilt=math.radians(25.0))
     assert np.linalg.norm(wrench[:3]) == pytest.approx(_spec(block_env, "weight").mass_kg * G, rel=0.05)
+
+
+def _reference_contact_wrench(agent) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The hand's contact wrench the plain way: point by point, in Python floats."""
+    px = agent.scene.px
+    finger_of = {agent.robot.links_map[n]._bodies[0]: n for n in agent._finger_names}
+    sensed = agent._sensed_bodies
+    p_ft = np.asarray(agent.ft_pose().p, float)
+    force, torque = np.zeros(3), np.zeros(3)
+    finger = dict.fromkeys(agent._finger_names, 0.0)
+    for c in px.get_contacts():
+        b0, b1 = c.bodies
+        if (b0 in sensed) == (b1 in sensed):
+            continue
+        hand_body, sign = (b0, 1.0) if b0 in sensed else (b1, -1.0)
+        for pt in c.points:
+            f = sign * np.asarray(pt.impulse, float) / px.timestep
+            force += f
+            torque += np.cross(np.asarray(pt.position, float) - p_ft, f)
+            if hand_body in finger_of:
+                finger[finger_of[hand_body]] += float(np.linalg.norm(f))
+    return force, torque, finger
+
+
+def test_contact_wrench_equals_the_point_by_point_sum(block_env) -> None:
+    """The vectorised pass over the contacts (signs, owners, torques about the sensor) gives
+    what a plain loop over every contact point gives, on a load resting on the palm."""
+    _palm_up_reading(block_env, steps=12)
+    agent = block_env.unwrapped.agent
+    force, torque, finger = agent._compute_contact_wrench_world()
+    ref_force, ref_torque, ref_finger = _reference_contact_wrench(agent)
+    assert np.linalg.norm(ref_force) > 1.0  # the weight is on the palm: there is something to sum
+    np.testing.assert_allclose(force, ref_force, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(torque, ref_torque, rtol=1e-12, atol=1e-12)
+    assert finger.keys() == ref_finger.keys()
+    np.testing.assert_allclose(list(finger.values()), list(ref_finger.values()), rtol=1e-12, atol=1e-12)
 
 
 def test_ft_reads_zero_in_free_air(pile_env) -> None:
