@@ -21,7 +21,7 @@ from pile_task.envs.layout import KINECT_K, KINECT_SIZE, CellLayout, PileLayout,
 from pile_task.envs.cell import CellBuilding
 from pile_task.envs.kinect import KinectFrames
 from pile_task.envs.pile_building import PileBuilding, PileExplodedError, _exploded  # noqa: F401  (re-exported)
-from pile_task.envs.render import default_render_backend, skip_brdf_lut
+from pile_task.envs.render import default_render_backend, draw_last, skip_brdf_lut
 from pile_task.objects import build_actor, load_object_set
 from pile_task.robot.kinematics import graspable_radii_cached
 from pile_task.types import pose_fingerprint
@@ -223,6 +223,7 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
         # Every rebuild makes new camera components; a worker's first frame would otherwise
         # wait seconds for a BRDF table that shades nothing here (envs/render.py).
         skip_brdf_lut(self.scene, [*self._sensors.values(), *self._human_render_cameras.values()])
+        draw_last(self.scene, self.ground)  # the same frames, a third faster (envs/render.py)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         rng = np.random.default_rng(self.episode_seed)

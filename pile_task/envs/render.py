@@ -1,4 +1,5 @@
-"""Rendering set-up of the cell: the render backend, and the BRDF table SAPIEN's shaders ask for."""
+"""Rendering set-up of the cell: the render backend, the BRDF table SAPIEN's shaders ask for,
+and the order the floor is drawn in."""
 
 from __future__ import annotations
 
@@ -56,3 +57,33 @@ def skip_brdf_lut(scene, cameras) -> bool:
                 # SAPIEN's renderer on a default device, which ManiSkill then cannot choose
                 component.set_texture(BRDF_LUT_NAME, _black_brdf_lut())
     return True
+
+
+def draw_last(scene, actor) -> bool:
+    """Move ``actor``'s visuals to the end of the renderer's draw order; returns whether it had any.
+
+    The floor is built first (the cell's build order fixes PhysX's), so every camera drew it
+    first: its textured shading then ran under the whole table and pile, only to be drawn
+    over, a third of a Kinect frame's time on lavapipe (55 -> 38 ms). Drawn last, the depth
+    test rejects the hidden floor before it is shaded. Without blending and without a visible
+    surface at the floor's exact depth, which depth wins does not depend on the order, so the
+    frames are the same bit for bit (a test). Only the render component is re-added: PhysX is
+    not touched.
+
+    Parameters
+    ----------
+    scene : mani_skill.envs.scene.ManiSkillScene
+    actor : mani_skill.utils.structs.Actor
+        Built and in the scene (one entity per sub-scene).
+    """
+    if not scene.can_render():
+        return False
+    moved = False
+    for entity in actor._objs:
+        for component in entity.components:
+            if isinstance(component, sapien.render.RenderBodyComponent):
+                # svulkan2 appends a component to its draw list when it is enabled
+                component.disable()
+                component.enable()
+                moved = True
+    return moved

@@ -73,3 +73,41 @@ def test_stand_in_table_gives_the_same_frames(tmp_path) -> None:
     np.testing.assert_array_equal(f.rgb, ref["rgb"])
     np.testing.assert_array_equal(f.depth_m, ref["depth_m"])
     np.testing.assert_array_equal(f.object_ids, ref["object_ids"])
+
+
+@pytest.mark.slow
+def test_floor_drawn_last_gives_the_same_frames() -> None:
+    """The Kinect frame (RGB, camera-space positions, segmentation) and the video camera's
+    image are the same bit for bit whether the floor is drawn last (the env's order) or
+    first (every other visual moved behind it), on two piles."""
+    import sapien
+
+    from pile_task.envs.render import draw_last
+    from pile_task.interaction import SessionConfig, SimSession
+
+    def images(u):
+        u.scene.update_render()
+        u.camera.capture()
+        obs = u.camera.get_obs(rgb=True, depth=False, position=True, segmentation=True,
+                               apply_texture_transforms=False)
+        return (obs["Color"][0].numpy().copy(), obs["PositionSegmentation"][0].numpy().copy(),
+                np.asarray(u.render_rgb_array()).copy())
+
+    s = SimSession(SessionConfig(objects="paper10", depth_noise=False))
+    try:
+        for seed in (0, 3):
+            s.reset(seed)
+            u = s.u
+            last = images(u)
+            ground = u.ground._objs[0]
+            assert not draw_last(u.scene, SimpleNamespace(_objs=[]))  # nothing to move
+            for entity in u.scene.sub_scenes[0].entities:  # the floor first again
+                if entity is not ground and any(isinstance(c, sapien.render.RenderBodyComponent)
+                                                for c in entity.components):
+                    draw_last(u.scene, SimpleNamespace(_objs=[entity]))
+            first = images(u)
+            assert (last[1][..., 3] == int(u.ground.per_scene_id[0])).any()  # the floor is seen
+            for a, b in zip(last, first):
+                np.testing.assert_array_equal(a, b)
+    finally:
+        s.close()
