@@ -64,7 +64,8 @@ def draw_last(scene, actor) -> bool:
 
     The floor is built first (the cell's build order fixes PhysX's), so every camera drew it
     first: its textured shading then ran under the whole table and pile, only to be drawn
-    over, a third of a Kinect frame's time on lavapipe (55 -> 38 ms). Drawn last, the depth
+    over, a third of the rasteriser's time for a Kinect frame on lavapipe (the frame 70 -> 51-55
+    ms on one core, ``bench/bench_render.py``). Drawn last, the depth
     test rejects the hidden floor before it is shaded. Without blending and without a visible
     surface at the floor's exact depth, which depth wins does not depend on the order, so the
     frames are the same bit for bit (a test). Only the render component is re-added: PhysX is
