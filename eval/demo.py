@@ -123,8 +123,18 @@ def beside_readme(args: DemoArgs, rec: dict, expected_path: Path = EXPECTED) -> 
                  f"{facts.get('cpu vector extensions')}, {facts.get('Vulkan driver')}), or the cell "
                  "seen by the camera was changed since the README's numbers; perception and "
                  "everything after it may differ with it.")
+    elif all(rec.get(k) == exp.get(k) for k in ("objects_in_bin", "objects_total", "actions", "stop_reason")):
+        line += " The same settled pile and the same first frame as the README's machine, and the same episode."
     else:
-        line += " The same settled pile and the same first frame as the README's machine."
+        from pile_task.cli import machine_facts
+
+        facts = machine_facts()
+        line += (" The same settled pile and the same first frame as the README's machine, then "
+                 "another episode: a later float path differs (numpy's and the BLAS's vector "
+                 "kernels under the SVM's scores and the perception, PhysX once the hand touches "
+                 f"the pile; here {facts.get('cpu')} with {facts.get('cpu vector extensions')}, "
+                 f"{facts.get('BLAS')}), and where two candidates nearly tie, a difference in "
+                 "the last digits picks the other one and the rest of the episode follows it.")
     return line
 
 

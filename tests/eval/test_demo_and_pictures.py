@@ -65,7 +65,9 @@ def test_demo_prints_its_numbers_beside_the_readmes():
            "pile_fingerprint": exp["pile_fingerprint"], "frame_fingerprint": exp["frame_fingerprint"]}
     same = beside_readme(DemoArgs(), rec)
     assert f"{exp['objects_in_bin']}/10 after {exp['actions']}" in same and "5/10 after 20" in same
-    assert "same settled pile and the same first frame" in same
+    assert "same settled pile and the same first frame" in same and "then another episode" in same
+    ident = beside_readme(DemoArgs(), {**rec, **{k: exp[k] for k in ("objects_in_bin", "actions", "stop_reason")}})
+    assert "same first frame as the README's machine, and the same episode" in ident
     assert "settled the drop otherwise" in beside_readme(DemoArgs(), {**rec, "pile_fingerprint": "0"})
     assert "renderer" in beside_readme(DemoArgs(), {**rec, "frame_fingerprint": "0"})
     assert "default arguments only" in beside_readme(DemoArgs(seed=4), rec)
