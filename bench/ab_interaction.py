@@ -74,8 +74,10 @@ def worker(max_candidates: int) -> None:  # pragma: no cover - runs in a child p
 
 # ---- statistics -------------------------------------------------------------------------
 def paired_ratio(a_s, b_s, n_boot: int = 10000, seed: int = 0) -> dict:
-    """Ratio of the medians ``median(a) / median(b)`` of paired times, a 95 % bootstrap
-    interval (pairs resampled together) and the median of the per-pair ratios."""
+    """Ratio of the medians ``median(a) / median(b)`` of paired times and the median of the
+    per-pair ratios, each with a 95 % bootstrap interval (pairs resampled together). The
+    second does not jump when the times fall in groups (pushes and grasps) and the median of
+    the whole sits in the gap between them."""
     a, b = np.asarray(a_s, float), np.asarray(b_s, float)
     if a.ndim != 1 or a.shape != b.shape or len(a) == 0:
         raise ValueError(f"expected two 1-D arrays of one non-zero length, got {a.shape} and {b.shape}")
@@ -85,8 +87,11 @@ def paired_ratio(a_s, b_s, n_boot: int = 10000, seed: int = 0) -> dict:
     idx = rng.integers(0, len(a), size=(int(n_boot), len(a)))
     boot = np.median(a[idx], axis=1) / np.median(b[idx], axis=1)
     lo, hi = np.percentile(boot, [2.5, 97.5])
+    boot_pair = np.median((a / b)[idx], axis=1)
+    plo, phi = np.percentile(boot_pair, [2.5, 97.5])
     return dict(ratio=float(np.median(a) / np.median(b)), ci=[float(lo), float(hi)],
-                median_pair_ratio=float(np.median(a / b)), n=int(len(a)))
+                median_pair_ratio=float(np.median(a / b)), median_pair_ratio_ci=[float(plo), float(phi)],
+                n=int(len(a)))
 
 
 # ---- the driver -------------------------------------------------------------------------
@@ -230,8 +235,10 @@ def report(out: dict) -> str:
     lines.append(f"| all ({o['n']} pairs) | {out['median_a_s']:.2f} | {out['median_b_s']:.2f} | "
                  f"**{o['ratio']:.2f}x** [{o['ci'][0]:.2f}, {o['ci'][1]:.2f}] |")
     lines.append("")
+    pci = o.get("median_pair_ratio_ci")  # (absent from runs before it was reported)
+    pci = f" [{pci[0]:.2f}, {pci[1]:.2f}]" if pci else ""
     lines.append(f"A = {out['trees'][0]}, B = {out['trees'][1]}, one core ({out['core']}); median of the "
-                 f"per-interaction ratios {o['median_pair_ratio']:.2f}x; the same outcome status on "
+                 f"per-interaction ratios {o['median_pair_ratio']:.2f}x{pci}; the same outcome status on "
                  f"{out['same_status']} of {o['n']} pairs")
     return "\n".join(lines)
 

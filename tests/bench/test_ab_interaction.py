@@ -22,11 +22,13 @@ def test_the_ratio_of_paired_medians_and_its_interval_on_known_inputs():
     r = ab.paired_ratio(2 * b, b)
     assert r["ratio"] == 2.0 and r["median_pair_ratio"] == 2.0 and r["n"] == 5
     assert r["ci"] == [2.0, 2.0]  # every resample of exact doubles is a double
+    assert r["median_pair_ratio_ci"] == [2.0, 2.0]
     same = ab.paired_ratio(b, b)
     assert same["ratio"] == 1.0 and same["ci"] == [1.0, 1.0]
     rng = np.random.default_rng(1)
     noisy = ab.paired_ratio(b * rng.uniform(1.5, 2.5, 5), b)
     assert noisy["ci"][0] <= noisy["ratio"] <= noisy["ci"][1]
+    assert noisy["median_pair_ratio_ci"][0] <= noisy["median_pair_ratio"] <= noisy["median_pair_ratio_ci"][1]
     assert ab.paired_ratio(2 * b, b, seed=3) == ab.paired_ratio(2 * b, b, seed=3)
 
 
