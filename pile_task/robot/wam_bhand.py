@@ -246,42 +246,38 @@ class WamBHand(BaseAgent):
     def _compute_contact_wrench_world(self) -> tuple[np.ndarray, np.ndarray, dict]:
         px = self.scene.px
         dt = float(px.timestep)
-        # bodies (components) rather than entities: one attribute fetch less per contact body;
-        # the finger index of a hand body, or len(fingers) for the palm and F/T, None off the hand
-        code = self._finger_code_of_body.get
-        pos, imp, owner, sign = [], [], [], []
+        # bodies (components) rather than entities: one attribute fetch less per contact body
+        sensed = self._sensed_bodies
+        code_of = self._finger_code_of_body  # finger index, or len(fingers) for the palm and F/T
+        pos, imp, owner = [], [], []
         for contact in px.get_contacts():
             b0, b1 = contact.bodies
-            c0, c1 = code(b0), code(b1)
-            if (c0 is None) == (c1 is None):  # not touching the hand, or hand touching itself
+            in0 = b0 in sensed
+            if in0 == (b1 in sensed):  # not touching the hand, or hand touching itself
                 continue
             points = contact.points
-            k = len(points)
             # impulses act on the first body
-            if c0 is not None:
-                owner += [c0] * k
-                sign += [1.0] * k
+            if in0:
+                for point in points:
+                    pos.append(point.position)
+                    imp.append(point.impulse)
             else:
-                owner += [c1] * k
-                sign += [-1.0] * k
-            for point in points:
-                pos.append(point.position)
-                imp.append(point.impulse)
+                for point in points:
+                    pos.append(point.position)
+                    imp.append(-point.impulse)
+            owner += [code_of[b0 if in0 else b1]] * len(points)
         names = self._finger_names
         if not pos:
             return np.zeros(3), np.zeros(3), dict.fromkeys(names, 0.0)
-        # (a sign flip is exact: the same values as negating each impulse)
-        f = np.asarray(imp, dtype=float) * np.asarray(sign)[:, None] / dt
+        f = np.asarray(imp, dtype=float) / dt
         r = np.asarray(pos, dtype=float) - self.ft_pose().p
-        f0, f1, f2 = f[:, 0], f[:, 1], f[:, 2]
-        r0, r1, r2 = r[:, 0], r[:, 1], r[:, 2]
-        # |f| per point: np.linalg.norm(f, axis=1)'s sums, left to right, without its overhead
-        fn = np.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+        fn = np.linalg.norm(f, axis=1)
         # per finger, summed in contact order as a running float sum (bincount adds in order)
         per_finger = np.bincount(owner, weights=fn, minlength=len(names) + 1)
         finger = dict(zip(names, per_finger[: len(names)].tolist()))
         # r x f per point (np.cross's arithmetic, without its per-call overhead)
-        tq = np.stack([r1 * f2 - r2 * f1, r2 * f0 - r0 * f2, r0 * f1 - r1 * f0], axis=1)
+        tq = np.stack([r[:, 1] * f[:, 2] - r[:, 2] * f[:, 1], r[:, 2] * f[:, 0] - r[:, 0] * f[:, 2],
+                       r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]], axis=1)
         return f.sum(axis=0), tq.sum(axis=0), finger
 
     def wrist_wrench(self) -> np.ndarray:
