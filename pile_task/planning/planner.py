@@ -98,6 +98,7 @@ class MotionPlanner:
         q = rotation_to_quat_wxyz(self.base_pose_world[:3, :3])
         self._planner.set_base_pose(np.concatenate([p, q]))
         self._has_cloud = False
+        self._last_cloud = None  # (input points, keep-out, points kept) of mplib's current cloud
         self.n_arm = n_arm
 
     # ---- obstacles ----------------------------------------------------------------------
@@ -111,6 +112,17 @@ class MotionPlanner:
         pts = np.asarray(points_world, float)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise ValueError(f"expected obstacle points of shape (M, 3), got {pts.shape}")
+        # mplib holds one cloud, and "no obstacles" only switches it off: the same points with
+        # the same keep-out as the cloud it holds need no new octree (20 ms). Lookaheads and
+        # retries after a planning failure set the same frame's cloud again and again.
+        keep = (None if keep_out_center is None or not keep_out_radius_m > 0
+                else (tuple(np.asarray(keep_out_center, float).ravel().tolist()), float(keep_out_radius_m)))
+        last = self._last_cloud
+        if (last is not None and last[1] == keep and last[0].shape == pts.shape
+                and np.array_equal(last[0], pts, equal_nan=True)):
+            self._has_cloud = True
+            return last[2]
+        given = pts.copy()
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         if keep_out_center is not None and keep_out_radius_m > 0:
             pts = pts[point_distances(pts, keep_out_center) > keep_out_radius_m]
@@ -122,8 +134,10 @@ class MotionPlanner:
         # mplib takes points in the robot base frame
         inv = np.linalg.inv(self.base_pose_world)
         pts_base = pts @ inv[:3, :3].T + inv[:3, 3]
+        self._last_cloud = None  # (an update that fails leaves mplib's cloud unknown)
         self._planner.update_point_cloud(pts_base, radius=self.config.point_radius_m)
         self._has_cloud = True
+        self._last_cloud = (given, keep, len(pts))
         return len(pts)
 
     # ---- queries ------------------------------------------------------------------------

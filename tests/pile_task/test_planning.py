@@ -283,3 +283,38 @@ def test_voxel_grid_marks_cells_as_the_sort_would() -> None:
     assert geometry.voxel_downsample(pts[:0], 0.015).shape == (0, 3)
     one = geometry.voxel_downsample(pts[:1], 0.015)
     assert np.array_equal(one, pts[:1])
+
+
+def test_the_cloud_mplib_holds_is_not_rebuilt_for_the_same_points():
+    """Setting the cloud mplib already holds (the same points and keep-out, after a pause
+    with no obstacles) builds no new octree and collides as before; other points, another
+    keep-out or an edited array in place rebuild it."""
+    from pile_task.primitives.driver import tcp_pose_and_jacobian
+
+    planner = _standalone_planner()
+    n = len(planner._planner.user_joint_names)
+    q = np.zeros(n)
+    q[:7] = [0.0, 1.0, 0.0, 1.2, 0.0, 0.9, 0.0]
+    T, _ = tcp_pose_and_jacobian(q[:7], np.eye(4))
+    cube = np.stack(np.meshgrid(*[np.linspace(-0.05, 0.05, 7)] * 3), -1).reshape(-1, 3) + T[:3, 3]
+    builds = []
+    update = planner._planner.update_point_cloud
+
+    def counted(*a, **k):  # counts mplib's octree builds, and builds them
+        builds.append(1)
+        return update(*a, **k)
+
+    planner._planner.update_point_cloud = counted
+    kept = planner.set_obstacles(cube)
+    assert planner.in_collision(q) and len(builds) == 1
+    assert planner.set_obstacles(None) == 0 and not planner.in_collision(q)
+    assert planner.set_obstacles(cube.copy()) == kept and len(builds) == 1  # equal values suffice
+    assert planner.in_collision(q)
+    # a keep-out around the hand removes the cube: a new cloud, then the full one again
+    assert planner.set_obstacles(cube, keep_out_center=T[:3, 3], keep_out_radius_m=0.25) == 0
+    assert len(builds) == 2 and not planner.in_collision(q)
+    planner.set_obstacles(cube)
+    assert len(builds) == 3 and planner.in_collision(q)
+    cube[:, 2] += 1.0  # edited in place: compared by value, not by identity
+    planner.set_obstacles(cube)
+    assert len(builds) == 4 and not planner.in_collision(q)
