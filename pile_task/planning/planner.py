@@ -113,7 +113,7 @@ class MotionPlanner:
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise ValueError(f"expected obstacle points of shape (M, 3), got {pts.shape}")
         # mplib holds one cloud, and "no obstacles" only switches it off: the same points with
-        # the same keep-out as the cloud it holds need no new octree (20 ms). Lookaheads and
+        # the same keep-out as the cloud it holds need no new octree (about 17 ms). Lookaheads and
         # retries after a planning failure set the same frame's cloud again and again.
         keep = (None if keep_out_center is None or not keep_out_radius_m > 0
                 else (tuple(np.asarray(keep_out_center, float).ravel().tolist()), float(keep_out_radius_m)))
