@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
 from pile_task.config_checks import all_json_numbers
-from pile_task.files import package_version
+from pile_task.files import package_version, write_atomic
 from pile_task.types import AFFORDANCES, FEATURE_NAMES
 
 from .affordance_svm import AffordanceSVM
@@ -70,18 +69,7 @@ def save_model(model: AffordanceSVM, path: str | os.PathLike, training: dict | N
         "training": training if training is not None else getattr(model, "training_summary_", {}),
     }
     text = json.dumps(doc, indent=1, allow_nan=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # Write to a temporary file then rename, so a crash never leaves a half-written model.
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomic(path, text + "\n")  # a crash never leaves a half-written model
     return path
 
 

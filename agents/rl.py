@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from pile_task.config_checks import all_json_numbers
-from pile_task.files import file_sha256
+from pile_task.files import file_sha256, write_atomic
 from pile_task.types import CandidateSet
 
 from .base import Agent, Pair
@@ -65,10 +65,7 @@ def write_policy(layers: list[dict], path, k: int, proposer_model: str | None,
            "proposer_model_sha256": None if own is None or not own.is_file() else file_sha256(own),
            "layers": layers, "training": training or {}}
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc))
-    tmp.replace(path)
+    write_atomic(path, json.dumps(doc))
     return path
 
 

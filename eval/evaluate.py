@@ -29,12 +29,12 @@ from __future__ import annotations
 import copy
 import json
 import logging
-import os
 import shutil
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from pile_task.files import write_atomic
 from pile_task.registration import CONTACT_OFFSET_M, RIM_HEIGHT_M
 
 from .compare import check_trial, paired_report, with_repeats
@@ -179,10 +179,7 @@ def _check_resume_config(out: Path, args: EvalArgs) -> None:
         # trials without the settings they ran under: adopting them would mix runs
         raise ValueError(f"{out} holds trials but no config.json, so their settings cannot be "
                          "checked; choose another --out or delete that folder")
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = cfg_path.with_name("config.json.tmp")
-    tmp.write_text(json.dumps(want, indent=2) + "\n", encoding="utf-8")
-    os.replace(tmp, cfg_path)
+    write_atomic(cfg_path, json.dumps(want, indent=2) + "\n")
 
 
 def _read_done(trials_path: Path) -> dict[tuple[str, int], dict]:
@@ -224,13 +221,7 @@ def _write_sorted(trials_path: Path, done: dict[tuple[str, int], dict],
     """Rewrite trials.jsonl in (agent, trial) order, atomically: the same file whatever the
     backend, the number of workers or the order units finished in."""
     rank = lambda u: (order.get(u[0], len(order)), u[0], u[1])  # noqa: E731
-    tmp = trials_path.with_name(trials_path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        for unit in sorted(done, key=rank):
-            f.write(dumps_record(done[unit]) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, trials_path)
+    write_atomic(trials_path, "".join(dumps_record(done[unit]) + "\n" for unit in sorted(done, key=rank)))
 
 
 def main(args: EvalArgs, session_factory: Callable[[EvalArgs], Any] | None = None,

@@ -38,7 +38,6 @@ import concurrent.futures as cf
 import json
 import logging
 import multiprocessing
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from pile_task.files import write_atomic
 from pile_task.config_checks import integer_at_least
 from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
 
@@ -93,7 +93,7 @@ class LearnArgs:
 
 
 def _chain_config(args: LearnArgs) -> dict:
-    from .evaluate import file_sha256
+    from pile_task.files import file_sha256
 
     return {"learner": args.agent, "start_model": str(args.start_model), "seed": int(args.seed),
             "objects": args.objects, "num_objects": args.num_objects, "layout": args.layout,
@@ -102,12 +102,7 @@ def _chain_config(args: LearnArgs) -> dict:
 
 
 def _write_json_atomic(path: Path, doc: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(json.dumps(doc, indent=1) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(doc, indent=1) + "\n")
 
 
 def _eval_args(args: LearnArgs, model: Path | None, out: Path, workers: int = 1):
@@ -291,13 +286,7 @@ def make_online_agent(name: str, model_path: Path):
 
 
 def _write_trials(path: Path, trials: list[dict]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        for t in trials:
-            f.write(dumps_record(t) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_atomic(path, "".join(dumps_record(t) + "\n" for t in trials))
 
 
 def running_band(values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from pile_task.files import write_atomic
+
 __all__ = [
     "PAPER_RESULTS", "write_table3", "table3_markdown", "write_summary", "summary_markdown",
     "plot_fig6", "plot_fig7",
@@ -139,11 +141,8 @@ def write_summary(summary: Mapping[str, Any], path: str | os.PathLike) -> Path:
     from .logs import to_jsonable
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     doc = {"agents": to_jsonable(dict(summary)), "paper": to_jsonable(PAPER_RESULTS)}
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)  # atomic: a killed run never leaves half a summary
+    write_atomic(path, json.dumps(doc, indent=2, allow_nan=False) + "\n")  # a killed run never leaves half a summary
     return path
 
 

@@ -22,13 +22,14 @@ the object set, or the folder's name).
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from pile_task.files import write_atomic
 
 from .backends import check_backend, run_units
 from .logs import JsonlWriter, dumps_record, read_jsonl, repair_jsonl
@@ -212,13 +213,10 @@ def main(args: SoakArgs) -> dict:
         raise RuntimeError(f"{len(errors)} pile(s) failed outside the checks, first "
                            f"{errors[0][0]}: {errors[0][1]!r}; finished piles are saved") from errors[0][1]
     rows = [done[s] for s in seeds]
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        for r in sorted(others + list(done.values()),
-                        key=lambda r: (str(r.get("objects")), str(r.get("layout")), str(r.get("num_objects")),
-                                       int(r["seed"]))):
-            f.write(dumps_record(r) + "\n")
-    os.replace(tmp, path)
+    ordered = sorted(others + list(done.values()),
+                     key=lambda r: (str(r.get("objects")), str(r.get("layout")), str(r.get("num_objects")),
+                                    int(r["seed"])))
+    write_atomic(path, "".join(dumps_record(r) + "\n" for r in ordered))
     s = _summary(rows, args)
     md = _markdown(s)
     (out / f"soak-{slug}.md").write_text(md, encoding="utf-8")

@@ -14,19 +14,28 @@ from pathlib import Path
 __all__ = ["write_atomic", "sha256_hex", "file_sha256", "package_version"]
 
 
-def write_atomic(path: str | os.PathLike, data: bytes | str, skip_unchanged: bool = False) -> None:
+def write_atomic(path: str | os.PathLike, data: bytes | str, skip_unchanged: bool = False,
+                 fsync: bool = True) -> None:
     """Write ``data`` (bytes, or text as UTF-8) to ``path`` through a temporary file in the
     same folder, so that a reader never sees half a file; ``skip_unchanged``: leave a file
-    that already holds exactly this content alone (its time stamp too)."""
+    that already holds exactly this content alone (its time stamp too); ``fsync``: flush the
+    bytes to the disk before the rename, so that a crash of the machine (not only of the
+    process) leaves the old file or the new one.
+
+    The temporary file is ``.NAME.XXXX.tmp``: no pattern on the file's own suffix (a run's
+    ``*.jsonl``, ``*.json``) picks up one left behind by a killed process."""
     path = Path(path)
     raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
     if skip_unchanged and path.is_file() and path.read_bytes() == raw:
         return
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(raw)
+            if fsync:
+                f.flush()
+                os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -20,7 +20,6 @@ interrupted run resumes without losing or duplicating scenes.
 from __future__ import annotations
 
 import json
-import os
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -28,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pile_task.files import write_atomic
 from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
 from pile_task.types import ACTIONS, AFFORDANCES
 
@@ -92,9 +92,7 @@ def _check_settings(out: Path, settings: dict, has_scenes: bool) -> None:
     if has_scenes:
         warnings.warn(f"{out} has no settings file ({path.name}): its scenes are taken to be labelled "
                       f"with {settings}", stacklevel=3)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(settings, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(settings, indent=1, sort_keys=True) + "\n")
 
 
 def _make_session(args: dict):

@@ -38,7 +38,6 @@ of the last update, ``ppo-NNNN.zip`` (for resuming only; never loaded by the age
 from __future__ import annotations
 
 import json
-import os
 import random
 import time
 import warnings
@@ -48,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from pile_task.files import write_atomic
 from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
 from pile_task.types import ACTIONS, GRASPS
 from train.rl_envs import LabelledSceneEnv, SeedSchedule, _make_sim_env, _vec_env
@@ -159,12 +159,7 @@ def _set_rng_state(doc: dict) -> None:
 
 
 def _write_json(path: Path, doc: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(doc, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(doc))
 
 
 #: Settings a resumed run must share (the budget, ``timesteps``, may grow or shrink: a run
@@ -180,7 +175,7 @@ def _settings(args: TrainRLArgs, fields: tuple[str, ...] = _RESULT_FIELDS) -> di
            for k in fields}
     # the model's content, not only its path: another model under the same name would leave
     # a policy half trained on each ranker
-    from eval.evaluate import file_sha256
+    from pile_task.files import file_sha256
 
     sha = file_sha256(args.model)
     if sha is not None:

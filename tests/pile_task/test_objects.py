@@ -132,7 +132,7 @@ def test_files_are_named_by_content_hash_and_written_atomically(cache: Path) -> 
         digest = po.cache.sha256_hex(Path(f).read_bytes())
         assert Path(f).stem.endswith(digest[: po.cache.HASH_CHARS])
         assert Path(f).parent == cache.absolute()
-    assert not list(cache.glob(".tmp-*"))
+    assert not list(cache.glob(".*.tmp"))
 
 
 def test_generate_object_rejects_bad_input(cache: Path) -> None:
