@@ -23,7 +23,7 @@ from .logs import read_json_object, read_jsonl
 from .paired import agent_intervals, paired_markdown, paired_table, repeated_failures
 from .run_config import _LEGACY_RESULT_VALUES
 
-__all__ = ["CompareArgs", "main", "load_run", "with_repeats", "paired_report"]
+__all__ = ["CompareArgs", "main", "load_run", "with_repeats", "trial_attempts", "paired_report", "check_trial"]
 
 log = logging.getLogger(__name__)
 
@@ -49,13 +49,33 @@ class CompareArgs:
     pile in two of them is refused"""
 
 
+def trial_attempts(trial: Mapping[str, Any], path: Path) -> list:
+    """The records of a finished trial's attempt log, checked against the trial: a trial
+    logs one attempt record per action it counts, so a log with more or fewer (emptied,
+    cut short, another trial's) would give the run's statistics silently wrong."""
+    records = list(read_jsonl(path))
+    n = sum(1 for r in records if not isinstance(r, Mapping) or r.get("kind", "attempt") == "attempt")
+    if n != int(trial["actions"]):
+        raise ValueError(f"{path}: expected {trial['actions']} attempt records (the trial's actions), got {n}; "
+                         "the log was cut short, emptied or belongs to another run")
+    return records
+
+
 def with_repeats(trials: Sequence[Mapping[str, Any]], attempts_dir: Path) -> list[dict]:
     """Copies of ``trials`` with ``repeat_failures`` counted from their attempt logs
-    (``attempts/{agent}-{trial:03d}.jsonl``); None where the log is missing."""
+    (``attempts/{agent}-{trial:03d}.jsonl``); None where the log is missing. A log that does
+    not match its trial (:func:`trial_attempts`) or holds a malformed record is refused."""
     out = []
     for t in trials:
         path = Path(attempts_dir) / f"{t['agent']}-{int(t['trial']):03d}.jsonl"
-        rep = repeated_failures(read_jsonl(path)) if path.is_file() else None
+        rep = None
+        if path.is_file():
+            try:
+                rep = repeated_failures(trial_attempts(t, path))
+            except ValueError as e:
+                if str(e).startswith(str(path)):
+                    raise
+                raise ValueError(f"{path}: {e}") from None
         out.append({**t, "repeat_failures": rep})
     return out
 

@@ -135,7 +135,12 @@ def main(args: GraspReportArgs) -> dict:
     att_dir = run_dir / "attempts"
     if not att_dir.is_dir() or not (run_dir / "trials.jsonl").is_file():
         raise FileNotFoundError(f"expected a pile eval folder with attempts/ and trials.jsonl, got {run_dir}")
-    units = sorted({(str(r["agent"]), int(r["trial"])) for r in read_jsonl(run_dir / "trials.jsonl")})
+    from eval.compare import check_trial, trial_attempts
+
+    trials = list(read_jsonl(run_dir / "trials.jsonl"))
+    for n, t in enumerate(trials, 1):
+        check_trial(t, f"{run_dir / 'trials.jsonl'}: record {n}")
+    units = sorted({(str(r["agent"]), int(r["trial"])) for r in trials})
     order = list(read_json_object(run_dir / "summary.json", "run summary").get("agents", {})) \
         if (run_dir / "summary.json").is_file() else []
     rank = {a: i for i, a in enumerate(order)}
@@ -144,6 +149,9 @@ def main(args: GraspReportArgs) -> dict:
     missing = [str(p) for p in paths if not p.is_file()]
     if missing:
         raise FileNotFoundError(f"expected the attempt log of every trial of {run_dir}, got none at {missing[:3]}")
+    by_unit = {(str(t["agent"]), int(t["trial"])): t for t in trials}
+    for (a, tr), p in zip(units, paths):
+        trial_attempts(by_unit[(a, tr)], p)  # a log emptied or cut short is refused, not counted short
     return write_report(run_dir, paths)
 
 

@@ -126,11 +126,15 @@ def paired_difference(a: Sequence[float | None], b: Sequence[float | None],
     return out
 
 
-def _facet_key(rec: Mapping[str, Any]) -> np.ndarray | None:
+def _facet_key(rec: Mapping[str, Any], where: str) -> np.ndarray | None:
     f = rec.get("features")
     if not isinstance(f, (list, tuple)) or len(f) <= _ANGLE:
         return None
-    return np.array([f[_DIST], f[_HEIGHT], f[_LENGTH], f[_WIDTH], f[_ANGLE]], float)
+    key = [f[_DIST], f[_HEIGHT], f[_LENGTH], f[_WIDTH], f[_ANGLE]]
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in key):
+        raise ValueError(f"{where}: expected numeric features, got {key!r} at indices "
+                         f"{[_DIST, _HEIGHT, _LENGTH, _WIDTH, _ANGLE]}")
+    return np.array(key, float)
 
 
 def repeated_failures(attempts: Iterable[Mapping[str, Any]], tol_m: float = 0.01,
@@ -147,13 +151,18 @@ def repeated_failures(attempts: Iterable[Mapping[str, Any]], tol_m: float = 0.01
     tol = np.array([tol_m, tol_m, tol_m, tol_m, math.radians(tol_deg)])
     failed: list[tuple[str, Any, np.ndarray]] = []
     n = 0
-    for rec in attempts:
+    for i, rec in enumerate(attempts, 1):
+        where = f"record {i}"
+        if not isinstance(rec, Mapping):
+            raise ValueError(f"{where}: expected a JSON object, got {type(rec).__name__}")
         if rec.get("kind", "attempt") != "attempt":
             continue
         outcome = rec.get("outcome") or {}
+        if not isinstance(outcome, Mapping):
+            raise ValueError(f"{where}: expected outcome a JSON object, got {outcome!r}")
         if outcome.get("status") == "success":
             continue
-        key = _facet_key(rec)
+        key = _facet_key(rec, where)
         if key is None:
             continue
         action, target = rec.get("action"), outcome.get("target")

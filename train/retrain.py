@@ -68,6 +68,13 @@ def _log_files(paths) -> list[Path]:
             raise FileNotFoundError(f"no attempt log at {p}")
     if not files:
         raise ValueError(f"no .jsonl attempt logs found in {[str(p) for p in paths]}")
+    seen: dict[Path, Path] = {}
+    for f in files:  # a log named twice (or a folder and a file in it) would count its attempts twice
+        r = f.resolve()
+        if r in seen:
+            raise ValueError(f"expected each attempt log once, got {f} twice (as {seen[r]} and {f}); "
+                             "name a folder or the files in it, not both")
+        seen[r] = f
     return files
 
 

@@ -15,6 +15,11 @@ def _describe(x) -> str:
     return f"{type(x).__name__}"
 
 
+#: The largest median valid depth a frame may have: a Kinect reads 0.5-4.5 m, outdoor
+#: stereo and ToF sensors a few tens of metres; a frame in millimetres has a median of hundreds.
+MAX_MEDIAN_DEPTH_M = 50.0
+
+
 def check_depth(depth_m, name: str = "depth_m", allow_all_missing: bool = False) -> np.ndarray:
     """Return ``depth_m`` as (H, W) float32 with missing readings (NaN, inf, <= 0) set to 0.
 
@@ -33,14 +38,20 @@ def check_depth(depth_m, name: str = "depth_m", allow_all_missing: bool = False)
     d[~np.isfinite(d) | (d <= 0)] = 0.0
     if not allow_all_missing and not d.any():
         raise ValueError(f"expected {name} with at least one valid (> 0, finite) pixel, got all missing")
+    # a frame in millimetres passed every check above and came out as facets a hundred metres
+    # long, or none at all; no depth camera reads its typical pixel beyond tens of metres
+    valid = d[d > 0]
+    if valid.size and float(np.median(valid)) > MAX_MEDIAN_DEPTH_M:
+        raise ValueError(f"expected {name} in metres (a median under {MAX_MEDIAN_DEPTH_M:g} m), got a median "
+                         f"of {float(np.median(valid)):.4g}; millimetres? divide by 1000")
     return d
 
 
 def check_K(K) -> np.ndarray:
     """Return the (3, 3) pinhole intrinsics as float64; finite, positive focal lengths."""
     K = np.asarray(K) if not isinstance(K, np.ndarray) else K
-    if K.shape != (3, 3) or not np.issubdtype(K.dtype, np.number):
-        raise ValueError(f"expected K as a (3, 3) numeric array, got {_describe(K)}")
+    if K.shape != (3, 3) or not np.issubdtype(K.dtype, np.number) or np.iscomplexobj(K):
+        raise ValueError(f"expected K as a (3, 3) real numeric array, got {_describe(K)}")
     K = K.astype(np.float64)
     if not np.all(np.isfinite(K)):
         raise ValueError(f"expected a finite K, got {K.tolist()}")
@@ -63,8 +74,8 @@ def check_cam2world(cam2world, tol: float = 1e-5) -> np.ndarray:
     Rigid: finite, orthonormal rotation with determinant +1, last row ``0 0 0 1``.
     """
     T = np.asarray(cam2world) if not isinstance(cam2world, np.ndarray) else cam2world
-    if T.shape != (4, 4) or not np.issubdtype(T.dtype, np.number):
-        raise ValueError(f"expected cam2world as a (4, 4) numeric array, got {_describe(T)}")
+    if T.shape != (4, 4) or not np.issubdtype(T.dtype, np.number) or np.iscomplexobj(T):
+        raise ValueError(f"expected cam2world as a (4, 4) real numeric array, got {_describe(T)}")
     T = T.astype(np.float64)
     if not np.all(np.isfinite(T)):
         raise ValueError("expected a finite cam2world, got non-finite entries")

@@ -14,6 +14,11 @@ def _att(agent, action, status, zone, target=0, failure="", dev=0.0):
             "outcome": {"status": status, "failure": failure, "target": target, "launch_deviation_deg": dev}}
 
 
+def _trial(trial, actions=6):
+    return json.dumps({"agent": "svm", "seed": trial, "trial": trial, "actions": actions, "cleared": True,
+                       "objects_in_bin": 1, "objects_total": 10, "grasp_attempts": 4, "grasp_successes": 1}) + "\n"
+
+
 RECORDS = [
     _att("svm", "grasp_s", "success", True, 0),
     _att("svm", "grasp_p", "planning_failure", True, 1, "planning"),
@@ -64,7 +69,7 @@ def test_main_reads_a_run_folder_and_refuses_others(tmp_path):
     (tmp_path / "attempts" / "svm-000.jsonl").write_text("".join(json.dumps(r) + "\n" for r in RECORDS))
     with pytest.raises(FileNotFoundError, match="trials.jsonl"):
         main(GraspReportArgs(tmp_path))
-    (tmp_path / "trials.jsonl").write_text(json.dumps({"agent": "svm", "trial": 0}) + "\n")
+    (tmp_path / "trials.jsonl").write_text(_trial(0))
     alone = main(GraspReportArgs(tmp_path))
     # a log another run left in the folder is not one of this run's units
     (tmp_path / "attempts" / "svm-007.jsonl").write_text("".join(json.dumps(r) + "\n" for r in RECORDS))
@@ -72,6 +77,22 @@ def test_main_reads_a_run_folder_and_refuses_others(tmp_path):
     assert (tmp_path / "grasps.md").read_text().startswith("| agent |")
     assert json.loads((tmp_path / "grasps.json").read_text())["svm"]["attempts"] == 4
     assert out["breakdown"] == alone["breakdown"]
-    (tmp_path / "trials.jsonl").write_text(json.dumps({"agent": "svm", "trial": 1}) + "\n")
+    (tmp_path / "trials.jsonl").write_text(_trial(1))
     with pytest.raises(FileNotFoundError, match="attempt log of every trial"):
+        main(GraspReportArgs(tmp_path))
+
+
+def test_main_refuses_a_malformed_trial_and_a_log_that_does_not_match_it(tmp_path):
+    (tmp_path / "attempts").mkdir()
+    log = tmp_path / "attempts" / "svm-000.jsonl"
+    log.write_text("".join(json.dumps(r) + "\n" for r in RECORDS))
+    for bad, match in ((json.dumps({"agent": "svm", "seed": 0, "actions": 6}), "has no 'cleared'"),
+                       (_trial(0).replace('"trial": 0', '"trial": "x"'), "trial a non-negative integer")):
+        (tmp_path / "trials.jsonl").write_text(bad + "\n")
+        with pytest.raises(ValueError, match=match):
+            main(GraspReportArgs(tmp_path))
+    (tmp_path / "trials.jsonl").write_text(_trial(0))
+    main(GraspReportArgs(tmp_path))
+    log.write_text("")  # emptied: its grasps would silently drop out of the report
+    with pytest.raises(ValueError, match="expected 6 attempt records .* got 0"):
         main(GraspReportArgs(tmp_path))

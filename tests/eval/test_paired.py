@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eval.compare import CompareArgs, main as compare
+from eval.compare import CompareArgs, main as compare, with_repeats
 from eval.paired import (
     bootstrap_mean_ci, gap_closed, paired_difference, paired_table, pile_metrics,
     repeated_failures,
@@ -114,6 +114,26 @@ def _run(folder: Path, agent: str, seeds, actions, cap=50, **config):
         for k, (s, a) in enumerate(zip(seeds, actions)):
             f.write(json.dumps(_trial(agent, s, actions=a, trial=k)) + "\n")
     return folder
+
+
+def test_repeats_refuse_malformed_records_and_logs_that_do_not_match_their_trial(tmp_path):
+    f = [0.0] * 41
+    with pytest.raises(ValueError, match="record 1: expected outcome a JSON object"):
+        repeated_failures([{"kind": "attempt", "action": "push", "features": f, "outcome": "failed"}])
+    g = list(f)
+    g[2] = "x"
+    with pytest.raises(ValueError, match="record 2: expected numeric features"):
+        repeated_failures([_attempt("push", "success", 1, f), _attempt("push", "execution_failure", 1, g)])
+    run = _run(tmp_path / "r", "svm", [5], [2])
+    log = run / "attempts" / "svm-000.jsonl"
+    log.write_text("".join(json.dumps(_attempt("push", "execution_failure", 1, f)) + "\n" for _ in range(2)))
+    assert with_repeats([_trial("svm", 5, actions=2, trial=0)], run / "attempts")[0]["repeat_failures"] == 1
+    log.write_text(json.dumps(_attempt("push", "execution_failure", 1, f)) + "\n")  # cut short
+    with pytest.raises(ValueError, match=r"svm-000.jsonl: expected 2 attempt records .* got 1"):
+        compare(CompareArgs(runs=[run], out=tmp_path / "cmp"))
+    log.write_text("".join(json.dumps(_attempt("push", "execution_failure", 1, h)) + "\n" for h in (f, g)))
+    with pytest.raises(ValueError, match=r"svm-000.jsonl: record 2: expected numeric features"):
+        compare(CompareArgs(runs=[run], out=tmp_path / "cmp"))
 
 
 def test_compare_pairs_runs_and_names_colliding_agents(tmp_path):

@@ -15,3 +15,25 @@ def test_atomic_write_text_bytes_and_unchanged(tmp_path):
     assert sorted(x.name for x in p.parent.iterdir()) == ["f.json"]  # no temporary left behind
     assert file_sha256(None) is None and file_sha256(tmp_path / "none") is None
     assert isinstance(package_version(), str)
+
+
+def test_atomic_write_failure_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
+    import os
+
+    p = tmp_path / "trials.jsonl"
+    write_atomic(p, "old\n", fsync=False)
+
+    def broken_replace(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", broken_replace)
+    try:
+        write_atomic(p, "new\n")
+    except OSError:
+        pass
+    else:  # pragma: no cover - the failure must surface
+        raise AssertionError("a failed rename must raise")
+    monkeypatch.undo()
+    assert p.read_text() == "old\n"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["trials.jsonl"]
+    assert not list(tmp_path.glob("*.jsonl"))[1:]  # a run's pattern sees the one file

@@ -213,6 +213,9 @@ def test_segmentation_intermediates_and_support_plane():
         (dict(depth_m=np.ones((480, 640), np.uint16)), "float32 or float64"),
         (dict(depth_m=np.zeros((480, 640), np.float32)), "all missing"),
         (dict(depth_m=np.full((480, 640), np.nan, np.float32)), "all missing"),
+        (dict(depth_m=np.full((480, 640), 1000.0, np.float32)), "millimetres"),
+        (dict(K=np.array([[525, 0, 320], [0, 525, 240], [0, 0, 1]], complex)), "real numeric"),
+        (dict(cam2world=np.eye(4, dtype=complex)), "real numeric"),
         (dict(K=np.eye(4)), r"\(3, 3\)"),
         (dict(K=np.array([[525, 0, np.nan], [0, 525, 240], [0, 0, 1.0]])), "finite K"),
         (dict(K=np.array([[1e-300, 0, 320], [0, 1e-300, 240], [0, 0, 1.0]])), "at least 1e-6 px"),
@@ -229,6 +232,13 @@ def test_bad_inputs_raise(args, match):
     kw = dict(depth_m=depth, K=K, cam2world=T) | args
     with pytest.raises(ValueError, match=match):
         detect_facets(**kw)
+
+
+def test_a_frame_in_millimetres_is_refused_and_the_same_frame_in_metres_is_not():
+    depth, _, T = render([Plane(), Box((0.0, 0.0, 0.04), (0.1, 0.06, 0.08))])
+    assert len(detect_facets(depth, K, T)) >= 1
+    with pytest.raises(ValueError, match="millimetres"):
+        detect_facets(depth * 1000.0, K, T)
 
 
 # ---------------------------------------------------------------------------- features

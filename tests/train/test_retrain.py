@@ -24,6 +24,15 @@ def _model(tmp_path, rng):
     return save_model(AffordanceSVM().fit(X, Y), tmp_path / "m.json")
 
 
+def test_a_log_named_twice_is_refused_not_counted_twice(tmp_path):
+    f = tmp_path / "a.jsonl"
+    _write_log(f, [(np.ones(41), "push", "success")])
+    assert len(read_attempts([f])[0]) == 1
+    for paths in ([f, f], [tmp_path, f], [tmp_path, tmp_path / "." / "a.jsonl"]):
+        with pytest.raises(ValueError, match="expected each attempt log once"):
+            read_attempts(paths)
+
+
 def test_read_attempts_labels_only_the_tried_class(tmp_path):
     f = tmp_path / "a.jsonl"
     _write_log(f, [(np.ones(41), "push", "success"), (np.zeros(41), "grasp_s", "planning_failure")])
