@@ -22,6 +22,13 @@ __all__ = ["MODEL_FORMAT", "MODEL_VERSION", "save_model", "load_model", "package
 MODEL_FORMAT = "pile-task-affordance-svm"
 MODEL_VERSION = 1
 
+#: The largest magnitude a stored number may have, and the smallest scaler deviation: a
+#: fitted model's weights, intercepts, feature means and deviations lie within a few
+#: thousand (the shipped model's: 1.5, 1.1, 954, 0.005-1301), and a file with weights of
+#: 1e308 or a deviation of 1e-300 passed as finite, then scored candidates +-inf.
+MAX_ABS_PARAM = 1e9
+MIN_SCALER_STD = 1e-9
+
 
 def _finite_list(a) -> list[float]:
     a = np.asarray(a, dtype=np.float64)
@@ -68,7 +75,12 @@ def save_model(model: AffordanceSVM, path: str | os.PathLike, training: dict | N
         "n_updates": int(getattr(model, "n_updates_", 0)),
         "training": training if training is not None else getattr(model, "training_summary_", {}),
     }
-    text = json.dumps(doc, indent=1, allow_nan=False)
+    if path.is_dir():
+        raise ValueError(f"expected a model file path, got the folder {path}")
+    try:
+        text = json.dumps(doc, indent=1, allow_nan=False, default=_plain)
+    except ValueError as e:
+        raise ValueError(f"expected a training summary of finite JSON values, got one with {e}") from None
     write_atomic(path, text + "\n")  # a crash never leaves a half-written model
     return path
 
@@ -79,6 +91,15 @@ class _NonFinite(Exception):
 
 def _reject_constant(token: str):
     raise _NonFinite(token)
+
+
+def _plain(o):
+    """numpy scalars and arrays in a training summary, as the JSON they stand for."""
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"expected a training summary of JSON values, got a {type(o).__name__}: {o!r:.60}")
 
 
 def _numbers(value, shape: tuple[int, ...], what: str, path: Path) -> np.ndarray:
@@ -92,6 +113,8 @@ def _numbers(value, shape: tuple[int, ...], what: str, path: Path) -> np.ndarray
         raise ValueError(f"model file {path}: expected {what} of shape {shape}, got {a.shape}")
     if not np.isfinite(a).all():
         raise ValueError(f"model file {path}: expected finite numbers in {what}, got NaN or infinity")
+    if a.size and float(np.abs(a).max()) > MAX_ABS_PARAM:
+        raise ValueError(f"model file {path}: expected {what} within +-{MAX_ABS_PARAM:g}, got {float(np.abs(a).max()):g}")
     return a
 
 
@@ -122,6 +145,8 @@ def load_model(
         other features, has wrongly shaped arrays or non-finite numbers.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"expected a model file, got the folder {path}")
     raw = path.read_bytes()
     try:
         doc = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
@@ -129,6 +154,8 @@ def load_model(
         raise ValueError(f"model file {path}: expected finite numbers, got {e.args[0]}") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise ValueError(f"model file {path} is corrupt or truncated (not valid JSON: {e})") from None
+    except RecursionError:
+        raise ValueError(f"model file {path} is corrupt: expected a model file, got JSON nested too deep") from None
     if not isinstance(doc, dict):
         raise ValueError(f"model file {path} is corrupt: expected a JSON object, got {type(doc).__name__}")
     if doc.get("format") != MODEL_FORMAT:
@@ -160,8 +187,8 @@ def load_model(
     d = len(expected)
     mean = _numbers(scaler.get("mean") if isinstance(scaler, dict) else None, (d,), "scaler mean", path)
     std = _numbers(scaler.get("std") if isinstance(scaler, dict) else None, (d,), "scaler std", path)
-    if (std <= 0).any():
-        raise ValueError(f"model file {path}: expected positive scaler std, got {std.min()}")
+    if (std < MIN_SCALER_STD).any():
+        raise ValueError(f"model file {path}: expected scaler std of at least {MIN_SCALER_STD:g}, got {std.min()}")
     coef = np.zeros((len(AFFORDANCES), d))
     intercept = np.zeros(len(AFFORDANCES))
     notes = {}

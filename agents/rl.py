@@ -24,6 +24,8 @@ from .registry import register
 
 POLICY_FORMAT = "pile-task-rl-policy"
 POLICY_VERSION = 1
+#: The largest weight a policy file may hold (trained ones stay within a few hundred).
+MAX_ABS_WEIGHT = 1e9
 DEFAULT_POLICY_PATH = Path(__file__).resolve().parents[1] / "assets" / "models" / "rl_policy.json"
 _ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0), "identity": lambda x: x}
 
@@ -80,9 +82,13 @@ def load_policy(path) -> dict:
         doc = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"RL policy {path} is corrupt or truncated: {e}") from None
+    except RecursionError:
+        raise ValueError(f"RL policy {path} is corrupt: expected a policy file, got JSON nested too deep") from None
     if (not isinstance(doc, dict) or doc.get("format") != POLICY_FORMAT or doc.get("version") != POLICY_VERSION
             or isinstance(doc.get("version"), bool)):
-        raise ValueError(f"{path} is not a {POLICY_FORMAT} v{POLICY_VERSION} file")
+        got = (f"format {doc.get('format')!r} version {doc.get('version')!r}" if isinstance(doc, dict)
+               else f"a JSON {type(doc).__name__}")
+        raise ValueError(f"{path}: expected a {POLICY_FORMAT} v{POLICY_VERSION} file, got {got}")
     k = doc.get("k")
     if not isinstance(k, int) or isinstance(k, bool) or k < 1:
         raise ValueError(f"{path}: expected a positive int k, got {k!r}")
@@ -104,6 +110,9 @@ def load_policy(path) -> dict:
             raise ValueError(f"{path}: layer {j} has shape {W.shape}/{b.shape}, expected (*, {n_in})")
         if not (np.isfinite(W).all() and np.isfinite(b).all()):
             raise ValueError(f"{path}: layer {j} has non-finite weights")
+        big = max(float(np.abs(W).max(initial=0.0)), float(np.abs(b).max(initial=0.0)))
+        if big > MAX_ABS_WEIGHT:  # finite, but its logits overflow to inf and rank nothing
+            raise ValueError(f"{path}: layer {j}: expected weights within +-{MAX_ABS_WEIGHT:g}, got {big:g}")
         if not isinstance(L.get("act"), str) or L.get("act") not in _ACTIVATIONS:
             raise ValueError(f"{path}: layer {j} has unknown activation {L.get('act')!r}")
         layers.append((W, b, L["act"]))

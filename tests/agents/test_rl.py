@@ -49,7 +49,8 @@ def test_rank_puts_the_highest_logit_row_first(tmp_path):
 
 
 @pytest.mark.parametrize("mutate, match", [
-    (lambda d: d.update(format="x"), "not a"),
+    (lambda d: d.update(format="x"), "expected a pile-task-rl-policy v1 file, got format 'x'"),
+    (lambda d: d["layers"][0]["W"][0].__setitem__(0, 1e308), "layer 0: expected weights within"),
     (lambda d: d.update(k=0), "positive int k"),
     (lambda d: d["layers"][0].update(act="gelu"), "unknown activation"),
     (lambda d: d["layers"][0]["W"][0].__setitem__(0, float("nan")), "non-finite"),
@@ -61,7 +62,7 @@ def test_rank_puts_the_highest_logit_row_first(tmp_path):
     (lambda d: d.update(proposer_model=5), "proposer_model a model path"),  # failed later, in rank
     (lambda d: d["layers"][0]["W"][0].__setitem__(0, "1"), "layer 0: expected numeric W"),  # read as 1.0
     (lambda d: d["layers"][1]["b"].__setitem__(0, True), "layer 1: expected numeric W"),
-    (lambda d: d.update(version=True), "not a"),
+    (lambda d: d.update(version=True), "got format .* version True"),
     (lambda d: d.update(k=True), "positive int k"),
 ])
 def test_bad_policy_files_are_refused(tmp_path, mutate, match):
@@ -80,6 +81,9 @@ def test_truncated_and_missing_policy(tmp_path):
         load_policy(p)
     with pytest.raises(FileNotFoundError, match="pile train-rl"):
         load_policy(tmp_path / "none.json")
+    p.write_text("[" * 100000 + "]" * 100000)
+    with pytest.raises(ValueError, match="nested too deep"):
+        load_policy(p)
 
 
 def test_a_model_for_the_run_must_be_the_policys_own(tmp_path):

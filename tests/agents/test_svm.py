@@ -512,7 +512,11 @@ def test_model_file_refusals(fitted, tmp_path):
         (lambda d: d["feature_names"].pop(), "expected 41 feature names, got 40"),
         (lambda d: d["classifiers"]["push"]["coef"].pop(), "push coef of shape"),
         (lambda d: d["scaler"].__setitem__("mean", d["scaler"]["mean"][:5]), "scaler mean of shape"),
-        (lambda d: d["scaler"]["std"].__setitem__(0, 0.0), "positive scaler std"),
+        (lambda d: d["scaler"]["std"].__setitem__(0, 0.0), "scaler std of at least 1e-09"),
+        (lambda d: d["scaler"]["std"].__setitem__(0, 1e-300), "scaler std of at least 1e-09"),
+        # finite, but scored every candidate +-inf
+        (lambda d: d["classifiers"]["push"].__setitem__("coef", [1e308] * 41), "push coef within"),
+        (lambda d: d["classifiers"]["push"].__setitem__("intercept", -1e200), "push intercept within"),
         (lambda d: d["classifiers"].pop("pull"), "expected classifiers"),
         (lambda d: d["classifiers"]["pull"].__setitem__("intercept", "x"), "expected numbers"),
         # numpy reads these as numbers; a damaged file must not load as a model
@@ -688,3 +692,17 @@ def test_refit_agent_replay_equals_the_same_outcomes_observed():
 def test_refit_agent_refuses_bad_base_rows(fitted, base, match):
     with pytest.raises(ValueError, match=match):
         RefitSVMAgent(fitted[0], *base)
+
+
+def test_model_file_numpy_summary_folders_and_deep_json(fitted, tmp_path):
+    model, _, _ = fitted
+    p = save_model(model, tmp_path / "m.json", training={"facets": np.int64(26), "share": np.float32(0.5),
+                                                          "counts": np.arange(3)})
+    assert load_model(p).training_summary_ == {"facets": 26, "share": 0.5, "counts": [0, 1, 2]}
+    with pytest.raises(ValueError, match="expected a model file, got the folder"):
+        load_model(tmp_path)
+    with pytest.raises(ValueError, match="expected a model file path, got the folder"):
+        save_model(model, tmp_path)
+    deep = _write(tmp_path / "deep.json", "[" * 100000 + "]" * 100000)
+    with pytest.raises(ValueError, match="nested too deep"):
+        load_model(deep)
