@@ -18,14 +18,19 @@ class DemoArgs:
     """One pile-clearing episode (default: the shipped SVM): Table III row, video, step pictures."""
 
     agent: str = "svm"
-    """any agent name (svm, heuristic, random_grasp, all_random, oracle, rl, svm_online)"""
+    """any agent name (svm, heuristic, random_grasp, all_random, oracle, rl, svm_online, svm_online_refit)"""
     seed: int = 0
+    """pile seed (the same seed gives the same pile on one machine)"""
     objects: str = "paper10"
+    """object set name (paper10, all, ...) or a folder of meshes"""
     num_objects: int | None = None
+    """objects in the pile (None: every object of the set)"""
     layout: str = "paper"
     """pile layout: paper, straddle or far (pile_task.envs.layout.PILE_LAYOUTS)"""
     out: Path = Path("results/demo")
+    """folder of the video, step pictures, attempt log and Table III row (overwritten)"""
     action_cap: int = 50
+    """actions before the episode ends uncleared"""
     video: bool = True
     """write an mp4 of the episode (CPU rendering: slower)"""
     video_every: int = 6

@@ -366,7 +366,7 @@ def main(args: GraspBenchArgs) -> dict:
     records = [done[(u[0], u[3])] for u in units]
     summary = summarize_bench(records, tuple(args.grasps))
     md = bench_markdown(summary, tuple(args.grasps))
-    header = (f"Grasp bench: objects {args.objects} (object seed {args.object_seed}), {args.trials} trials per "
+    header = (f"Grasp bench: objects {args.objects} (object seed {args.object_seed}), {args.trials} trial{'s' if args.trials != 1 else ''} per "
               f"object, seed {args.seed}, depth noise {'on' if args.depth_noise else 'off'}, drop distance "
               f"{args.r_range_m[0]:.2f}-{args.r_range_m[1]:.2f} m")
     if args.solver_iterations != 20:

@@ -35,11 +35,12 @@ __all__ = ["KillSoakArgs", "main", "compare_eval_runs", "compare_datasets"]
 
 @dataclass
 class KillSoakArgs:
-    """SIGKILL pile eval / pile label at random moments, resume, compare with an uninterrupted run."""
+    """SIGKILL pile eval / label / train-rl at random moments, resume, compare with an uninterrupted run."""
 
     command: str = "eval"
     """eval, label or train-rl"""
     kills: int = 10
+    """SIGKILLs in all, each followed by a resume"""
     seed: int = 0
     """seed of the kill moments"""
     min_s: float = 8.0
@@ -47,12 +48,17 @@ class KillSoakArgs:
     max_s: float = 30.0
     """latest kill after a (re)start, s"""
     out: Path = Path("results/kill_soak")
+    """folder of the killed and the uninterrupted runs and the report"""
     trials: int = 4
     """pile eval: trials per agent (label: scenes; train-rl: PPO updates of 8 steps per env)"""
     agents: str = "heuristic,svm"
+    """pile eval: agents of the runs"""
     num_objects: int | None = 4
+    """objects per pile (small: the soak is about resuming, not clearing)"""
     workers: int = 2
+    """worker processes of each run (the kill hits the driver and its workers)"""
     action_cap: int = 12
+    """actions per pile"""
     max_facets: int = 4
     """pile label: facets labelled per scene"""
     reference: Path | None = None
@@ -205,7 +211,7 @@ def main(args: KillSoakArgs) -> dict:
         cmp = compare_datasets(ref / "dataset.jsonl", got / "dataset.jsonl")
         what = f"{cmp['scenes']} scenes, {cmp['facets']} facets"
     ok = not cmp["problems"]
-    md = (f"kill-soak of pile {args.command}: {kills_done} SIGKILLs of the whole process group "
+    md = (f"kill-soak of pile {args.command}: {kills_done} SIGKILL{'s' if kills_done != 1 else ''} of the whole process group "
           f"({args.min_s:g}-{args.max_s:g} s after each start, seed {args.seed}), then a final "
           f"resume; reference {t_ref:.0f} s, killed run {t_got:.0f} s in all. Compared {what}: "
           + ("identical to the uninterrupted run (wall times aside), nothing lost or doubled."

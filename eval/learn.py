@@ -76,20 +76,27 @@ class LearnArgs:
     seed: int = 2000
     """seed of the first pile (keep it apart from the labelled scenes, 1000-1079)"""
     objects: str = "paper10"
+    """object set name (paper10, all, ...) or a folder of meshes"""
     num_objects: int | None = None
+    """objects per pile (None: every object of the set)"""
     layout: str = "paper"
+    """pile layout: paper, straddle or far (pile_task.envs.layout.PILE_LAYOUTS)"""
     rim_height_m: float = RIM_HEIGHT_M
     """height of both reach rims, m (as pile eval's)"""
     action_cap: int = 50
+    """actions per pile before it counts as uncleared"""
     stall_limit: int | None = 10
+    """end a pile after more than this many failed actions in a row (VPG's rule: 10; None: never)"""
     workers: int = 1
     """worker processes; >= 2 runs the online chain beside the fixed runs"""
     fixed: bool = True
     """also run the fixed start and reference models on the same piles"""
     out: Path = Path("results/learning")
+    """run folder: online/, fixed-start/, fixed-reference/, learn.md, learning_curve.png"""
     window: int = 10
     """piles in the running mean of the figure"""
     progress: bool = True
+    """show progress bars"""
 
 
 def _chain_config(args: LearnArgs) -> dict:

@@ -45,6 +45,7 @@ class PerceptionEvalArgs:
     out: Path | None = None
     """folder for figures of the first pile (Figure 3 and 4 style); none when unset"""
     progress: bool = True
+    """show a progress bar"""
 
 
 def _boundaries(labels: np.ndarray) -> np.ndarray:
@@ -148,7 +149,7 @@ def main(args: PerceptionEvalArgs) -> dict:
         lines.append(f"| {'Kinect noise' if tag == 'noise' else 'ground truth'} | {a['facets']:.1f} | "
                      f"{100 * a['under_segmented']:.1f} % | {100 * a['coverage']:.1f} % | "
                      f"{a['boundary_precision']:.2f} | {a['boundary_recall']:.2f} | {a['boundary_f']:.2f} |")
-    md = "\n".join(lines) + f"\n\n{args.piles} piles of {args.objects}, seeds {args.seed}..{args.seed + args.piles - 1}"
+    md = "\n".join(lines) + f"\n\n{args.piles} pile{'s' if args.piles != 1 else ''} of {args.objects}, seeds {args.seed}..{args.seed + args.piles - 1}"
     if not args.colour_edges:
         md += ", without the colour edges"
     return {"results": results, "markdown": md}

@@ -34,7 +34,8 @@ _LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None, "conta
 
 @dataclass
 class EvalArgs:
-    """Settings of one evaluation run.
+    """Run (or resume) agents on the same seeded piles: Table III, per-trial results, paired
+    statistics and figures in one folder. The fields are the settings of one evaluation run.
 
     Attributes
     ----------
@@ -225,3 +226,9 @@ def check_simulator_inputs(args: EvalArgs, sessions: bool = True, agents: bool =
             from agents.rl import load_policy
 
             load_policy(args.policy)
+        if args.model is not None and "rl" in args.agent_list():
+            # rl ranks with its policy's own model and refuses another: refused in its unit,
+            # after the other agents' units had run and config.json held the wrong --model
+            from agents.rl import _make_rl
+
+            _make_rl(model_path=args.model, policy_path=args.policy)

@@ -46,16 +46,25 @@ class SoakArgs:
     """Build and settle many seeded piles: blow-ups, objects off the table, piles not at rest."""
 
     piles: int = 100
+    """piles to build and settle"""
     seed: int = 0
+    """seed of the first pile (SEED, SEED+1, ...)"""
     objects: str = "paper10"
     """object set name (paper10, all, ...) or a folder of meshes"""
     num_objects: int | None = None
+    """objects per pile (None: every object of the set)"""
     layout: str = "paper"
+    """pile layout: paper, straddle or far (pile_task.envs.layout.PILE_LAYOUTS)"""
     workers: int = 1
+    """worker processes (or Ray tasks at a time)"""
     backend: str = "process"
+    """where piles are settled: process (a pool of spawned processes) or ray (pip install -e .[ray])"""
     address: str | None = None
+    """address of a running Ray cluster (only with --backend ray); None starts a local one"""
     out: Path = Path("results/soak")
+    """folder of soak-*.jsonl (one record per pile, resumed) and the soak-*.md / .json summary"""
     progress: bool = True
+    """show a progress bar"""
 
 
 _ENV: tuple[tuple, Any] | None = None
@@ -135,7 +144,7 @@ def _summary(rows: list[dict], args: SoakArgs) -> dict:
 
 def _markdown(s: dict) -> str:
     f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
-    lines = [f"# Settle soak: {s['piles']} piles of `{s['objects']}`", "",
+    lines = [f"# Settle soak: {s['piles']} pile{'s' if s['piles'] != 1 else ''} of `{s['objects']}`", "",
              "| blow-ups | piles with objects off the table | objects off the table | piles not at "
              "rest | re-drops | fallback placements | settle s (median / p90 / p99 / max) | reset "
              "wall s (median / p90 / max) |", "|---:|---:|---:|---:|---:|---:|---:|---:|",

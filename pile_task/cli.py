@@ -101,9 +101,12 @@ def machine_facts() -> dict[str, str]:
     try:
         from threadpoolctl import threadpool_info
 
-        facts["BLAS"] = ", ".join(f"{d.get('internal_api')} {d.get('version')} "
+        # numpy's own, the one its matrix products run on: scipy and OpenCV bundle OpenBLAS
+        # builds of their own, listed or not by what the process had imported so far
+        facts["BLAS"] = ", ".join(f"{d.get('internal_api')} {d.get('version') or '?'} "
                                   f"({d.get('num_threads')} thread(s), {d.get('architecture')})"
-                                  for d in threadpool_info() if d.get("user_api") == "blas") or "-"
+                                  for d in threadpool_info() if d.get("user_api") == "blas"
+                                  and "numpy" in Path(str(d.get("filepath", ""))).parent.name) or "-"
     except ImportError:
         facts["BLAS"] = "unknown (threadpoolctl missing)"
     try:
@@ -285,7 +288,7 @@ COMMANDS: dict[str, Command] = {
     "operate": Command("eval.operate.server:OperateArgs", "eval.operate.server:main",
                        "The human operator as a local web page (or --label FRAMES: label affordances)."),
     "kill-soak": Command("eval.kill_soak:KillSoakArgs", "eval.kill_soak:main",
-                         "SIGKILL pile eval / pile label at random moments, resume, compare with an uninterrupted run."),
+                         "SIGKILL pile eval / label / train-rl at random moments, resume, compare with an uninterrupted run."),
     "soak": Command("eval.soak:SoakArgs", "eval.soak:main",
                     "Build and settle many seeded piles: blow-ups, objects off the table, piles not at rest."),
     "label": Command("train.label:LabelArgs", "train.label:main",
@@ -371,13 +374,14 @@ def run(argv: Sequence[str] | None = None) -> None:
     try:
         main(argv)
     except KeyboardInterrupt:
-        print(f"\npile {name}: interrupted; what was written is kept (run the same command to resume "
-              "where the command resumes)", file=sys.stderr)
+        print(f"\npile {name}: interrupted; what was written is kept (a run of eval, label, learn, soak, "
+              "grasp-bench or operate goes on where it stopped when the same command is run again; "
+              "train-rl with --resume)", file=sys.stderr)
         raise SystemExit(130) from None
     except USER_ERRORS as e:
         if os.environ.get("PILE_TRACEBACK"):
             raise
-        print(f"pile {name}: error: {type(e).__name__}: {e}\n(PILE_TRACEBACK=1 shows the traceback)",
+        print(f"pile {name}: error: {type(e).__name__}: {e} (PILE_TRACEBACK=1 shows the traceback)",
               file=sys.stderr)
         raise SystemExit(1) from None
 

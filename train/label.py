@@ -40,8 +40,8 @@ class LabelArgs:
     """dataset file (JSON lines); an existing file is resumed"""
     scenes: int = 40
     """number of piles (scene seeds seed, seed+1, ...)"""
-    seed: int = 0
-    """first scene seed"""
+    seed: int = 1000
+    """first scene seed (the shipped dataset's scenes are 1000-1079; Table III's evaluation piles are 0-9, kept apart)"""
     workers: int = 1
     """worker processes (with --backend ray and no --address: CPUs of the local Ray cluster)"""
     backend: str = "process"
@@ -49,7 +49,9 @@ class LabelArgs:
     address: str | None = None
     """address of a running Ray cluster (only with --backend ray); None starts a local one"""
     objects: str = "paper10"
+    """object set name (paper10, all, ...) or a folder of meshes"""
     num_objects: int | None = None
+    """objects per scene (None: every object of the set)"""
     layout: str = "paper"
     """pile layout: paper, straddle or far (pile_task.envs.layout.PILE_LAYOUTS)"""
     rim_height_m: float = RIM_HEIGHT_M
@@ -61,7 +63,9 @@ class LabelArgs:
     purity_min: float = 0.8
     """actionable = at least this share of the facet's pixels on one object"""
     depth_noise: bool = True
+    """perceive with the simulated Kinect's depth noise (as pile eval does)"""
     progress: bool = True
+    """show a progress bar"""
 
 
 #: What a scene's labels depend on, beside its seed: a resumed file must keep them.

@@ -37,6 +37,7 @@ class RetrainArgs:
     model: Path = Path("assets/models/svm_default.json")
     """starting model"""
     out: Path = Path("results/retrained/svm_retrained.json")
+    """the retrained model file (JSON)"""
     mode: str = "partial"
     """partial (online SGD steps from --model) or refit (dataset + logs)"""
     data: Path | None = None
@@ -48,12 +49,15 @@ class RetrainArgs:
     eval_seed: int = 2000
     """first fresh pile seed (the logged piles' seeds are refused)"""
     eval_workers: int = 1
+    """worker processes of the evaluation runs"""
     eval_out: Path | None = None
     """folder of the two evaluation runs and compare.md (default: beside --out, eval/)"""
     eval_start_run: Path | None = None
     """an existing pile eval run of --model (agent svm) on those seeds to reuse/resume"""
     eval_objects: str = "paper10"
+    """object set of the evaluation piles"""
     eval_action_cap: int = 50
+    """actions per evaluation pile before it counts as uncleared"""
 
 
 def _log_files(paths) -> list[Path]:

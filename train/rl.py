@@ -63,8 +63,8 @@ TRAIN_SEED = 100_000
 class TrainRLArgs:
     """Train the RL agent that orders the ranked candidates."""
 
-    out: Path = Path("assets/models/rl_policy.json")
-    """exported policy (JSON)"""
+    out: Path = Path("results/rl/rl_policy.json")
+    """exported policy (JSON); the shipped one, assets/models/rl_policy.json, is replaced only when named here"""
     data: Path = Path("assets/data/affordances.jsonl")
     """labelled dataset (offline mode)"""
     model: Path | None = Path("assets/models/svm_default.json")
@@ -76,6 +76,7 @@ class TrainRLArgs:
     timesteps: int = 1536
     """environment steps (attempts) in all"""
     k: int = 8
+    """candidate rows the policy chooses among (the ranker's first k)"""
     seed: int = 0
     """seed of the policy's initialisation and sampling"""
     workers: int = 1
@@ -83,20 +84,29 @@ class TrainRLArgs:
     n_steps: int = 32
     """steps per env between PPO updates"""
     batch_size: int = 32
+    """PPO minibatch size"""
     n_epochs: int = 4
+    """PPO epochs over each rollout"""
     learning_rate: float = 3e-4
+    """PPO learning rate"""
     gamma: float = 0.95
+    """discount factor per action"""
     warm_logit: float = 3.0
     """initial bias of row 0 (the ranker's choice); 0: a uniform start"""
     train_seed: int = TRAIN_SEED
     """first training pile seed (sim mode)"""
     objects: str = "paper10"
+    """object set of the training piles"""
     num_objects: int | None = None
+    """objects per training pile (None: every object of the set)"""
     layout: str = "paper"
+    """pile layout: paper, straddle or far (pile_task.envs.layout.PILE_LAYOUTS)"""
     rim_height_m: float = RIM_HEIGHT_M
     """height of both reach rims, m (as pile eval's)"""
     action_cap: int = 50
+    """actions per training pile before the episode ends"""
     action_cost: float = 0.05
+    """reward subtracted for every action (every object newly in the bin earns 1)"""
     move_reward: float = 0.2
     """offline reward of a successful push or pull (a grasp into the bin earns 1)"""
     run_dir: Path | None = None
@@ -104,6 +114,7 @@ class TrainRLArgs:
     resume: bool = False
     """continue the run in run_dir from its last checkpoint"""
     progress: bool = False
+    """show progress bars"""
     stop_after_updates: int | None = None
     """stop after this many PPO updates in this call (to test resuming)"""
     dagger_iterations: int = 3
@@ -115,8 +126,11 @@ class TrainRLArgs:
     dagger_hidden: int = 8
     """dagger mode: hidden units per row of the row scorer (two tanh layers)"""
     dagger_epochs: int = 300
+    """dagger mode: full-batch epochs of each student fit"""
     dagger_lr: float = 1e-2
+    """dagger mode: Adam learning rate of the student fit"""
     dagger_weight_decay: float = 1e-4
+    """dagger mode: weight decay of the student fit"""
     lookahead_budget: int = 8
     """dagger mode: rows the expert looks ahead on per table, in the ranker's order"""
 

@@ -48,10 +48,15 @@ class OperateArgs:
     seed: int = 0
     """pile seed of trial 0 (the agents' Table III runs use 0)"""
     trials: int = 1
+    """piles to operate, seeds SEED, SEED+1, ..."""
     objects: str = "paper10"
+    """object set name (paper10, all, ...) or a folder of meshes"""
     num_objects: int | None = None
+    """objects per pile (None: every object of the set)"""
     layout: str = "paper"
+    """pile layout: paper, straddle or far (pile_task.envs.layout.PILE_LAYOUTS)"""
     action_cap: int = 50
+    """actions per pile before it counts as uncleared"""
     stall_limit: int | None = None
     """as the paper's runs: no stall rule"""
     label: str | None = None
@@ -59,7 +64,9 @@ class OperateArgs:
     label_out: Path = Path("results/labels/human.jsonl")
     """dataset file the labels go to (labelling mode)"""
     host: str = "127.0.0.1"
+    """interface the page is served on (loopback unless --allow-remote)"""
     port: int = 8765
+    """TCP port of the page (refused when another server holds it)"""
     allow_remote: bool = False
     """needed to bind to another interface than loopback; a token is then required"""
 
@@ -211,6 +218,25 @@ def create_app(session: Any, token: str | None = None, close_on_shutdown: bool =
     return app
 
 
+def check_port_free(host: str, port: int) -> None:
+    """Refuse a port another server listens on: uvicorn found it only after the page's URL
+    (the other server's) had been printed, and exited with a log line of its own."""
+    import socket
+
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as e:
+        raise OSError(f"expected a host name or address for --host, got {host!r}: {e}") from None
+    family, _, _, _, addr = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn binds
+        try:
+            s.bind(addr)
+        except OSError as e:
+            raise OSError(f"expected a free port, got {port} in use on {host} ({e.strerror}): "
+                          "pass another --port") from None
+
+
 def main(args: OperateArgs, session_factory=None) -> dict:
     """Serve the page until interrupted (Ctrl-C); prints its URL first. Returns what was done."""
     import uvicorn
@@ -223,6 +249,7 @@ def main(args: OperateArgs, session_factory=None) -> dict:
     if args.label is None:
         integer_at_least("--trials", args.trials, 1)  # 0 served a page "operating 0 trial(s)"
     token = check_host(args.host, args.allow_remote)
+    check_port_free(args.host, int(args.port))  # before the URL is printed and the simulator built
     session = make_session(args, session_factory)
     app = create_app(session, token, close_on_shutdown=True)
     config = uvicorn.Config(app, host=args.host, port=int(args.port), log_level="warning")
@@ -233,6 +260,8 @@ def main(args: OperateArgs, session_factory=None) -> dict:
     print(f"pile operate ({mode}): open {url}  (Ctrl-C stops; runs resume)", flush=True)
     try:
         server.run()
+    except SystemExit:  # uvicorn exits when it cannot bind (the port taken since the check)
+        raise OSError(f"expected a free port, got {args.port} in use on {args.host}: pass another --port") from None
     finally:
         session.close()
     if args.label:

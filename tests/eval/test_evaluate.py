@@ -495,6 +495,10 @@ def test_every_unit_keeps_its_own_video(tmp_path):
         assert len(videos) == 1 and videos[0].stat().st_size > 0, agent
 
 
+def _weak_model() -> Path:
+    return Path(__file__).resolve().parents[2] / "assets" / "models" / "svm_weak4.json"
+
+
 def test_simulator_inputs_are_read_before_the_run_is_recorded(tmp_path):
     """An objects folder that does not load, or a model or policy of the wrong kind, failed
     in every unit after config.json had recorded it, and the corrected run was then refused
@@ -506,7 +510,12 @@ def test_simulator_inputs_are_read_before_the_run_is_recorded(tmp_path):
     for kw, exc, match in ((dict(objects=str(tmp_path / "nowhere")), FileNotFoundError, "object set"),
                            (dict(objects=str(tmp_path / "empty")), ValueError, "no mesh files"),
                            (dict(model=DEFAULT_POLICY_PATH), ValueError, "expected format"),
-                           (dict(agents="rl", policy=DEFAULT_MODEL_PATH), ValueError, "not a pile-task-rl-policy")):
+                           (dict(agents="rl", policy=DEFAULT_MODEL_PATH), ValueError,
+                            "expected a pile-task-rl-policy v1 file"),
+                           # rl ranks with its policy's own model: refused in its unit, after
+                           # svm's units had run under the recorded --model
+                           (dict(agents="svm,rl", model=str(_weak_model())), ValueError,
+                            "expected --model to be the model the rl policy ranks with")):
         out = tmp_path / "run"
         with pytest.raises(exc, match=match):
             main(_args(out, trials=1, **{"agents": "heuristic", **kw}))  # the default factories

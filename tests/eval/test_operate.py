@@ -398,3 +398,20 @@ def test_bad_ports_and_trial_counts_are_refused_before_serving(tmp_path, kw, mat
     with pytest.raises(ValueError, match=match):
         main(OperateArgs(out=tmp_path / "op", **kw))
     assert not (tmp_path / "op").exists()
+
+
+def test_a_port_in_use_is_refused_before_the_url_is_printed(tmp_path, capsys):
+    """uvicorn found a taken port only after the URL (the other server's) had been printed."""
+    import socket
+
+    from eval.operate.server import OperateArgs, main
+
+    built = []
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        port = other.getsockname()[1]
+        with pytest.raises(OSError, match=f"expected a free port, got {port} in use"):
+            main(OperateArgs(out=tmp_path / "op", port=port),
+                 session_factory=lambda *a, **k: built.append(1) or FakeSession())
+    assert not built and "open http" not in capsys.readouterr().out
