@@ -353,7 +353,8 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
             # the two leaves the previous, consistent pair (SB3's save is not atomic).
             zip_name = f"ppo-{updates_done:04d}.zip"
             ppo.save(str(run / zip_name))
-            n_logged = sum(1 for _ in open(ep_path, encoding="utf-8"))
+            with open(ep_path, encoding="utf-8") as f:
+                n_logged = sum(1 for _ in f)
             _write_json(ckpt, {"settings": settings, "updates": updates_done, "zip": zip_name,
                                "num_timesteps": int(ppo.num_timesteps),
                                "envs": venv.env_method("state"), "rng": _rng_state(),
@@ -376,7 +377,6 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
     mean = lambda rows, k: float(np.mean([r[k] for r in rows])) if rows else None  # noqa: E731
     training = {"mode": "sim", **settings, "updates": updates_done, "finished": finished,
                 "num_timesteps": int(ppo.num_timesteps), "episodes": len(episodes),
-                "train_wall_s_this_call": wall,
                 "return_first_half": mean(first, "return"), "return_second_half": mean(last, "return"),
                 "in_bin_first_half": mean(first, "objects_in_bin"),
                 "in_bin_second_half": mean(last, "objects_in_bin"),
@@ -392,7 +392,8 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
              f"{training['return_second_half']:.2f} (second half), objects in the bin "
              f"{training['in_bin_first_half']:.2f} -> {training['in_bin_second_half']:.2f}"
              if episodes else "") + f"; curve: {fig}")
-    return {**training, "out": str(args.out), "run_dir": str(run), "markdown": md}
+    # the wall time is returned, not written into the policy: the same training gives the same file
+    return {**training, "train_wall_s_this_call": wall, "out": str(args.out), "run_dir": str(run), "markdown": md}
 
 
 def train_offline(args: TrainRLArgs) -> dict:
@@ -433,14 +434,14 @@ def train_offline(args: TrainRLArgs) -> dict:
              "policy_first_choice_grasp_success": hits_g / n,
              "proposal_first_choice_grasp_success": first_g / n, "scenes": n}
     training = {"mode": "offline", "timesteps": args.timesteps, "seed": args.seed,
-                "move_reward": args.move_reward, "train_wall_s": wall, **stats,
+                "move_reward": args.move_reward, **stats,
                 "data": str(args.data)}
     export_policy(ppo, Path(args.out), args.k, model_path, training=training)
     md = (f"MaskablePPO (offline, {args.timesteps} steps, {wall:.0f} s) -> {args.out}; first-choice "
           f"success on the labelled scenes (in-sample): policy "
           f"{100 * stats['policy_first_choice_success']:.0f} % vs ranker "
           f"{100 * stats['proposal_first_choice_success']:.0f} % ({n} scenes)")
-    return {**training, "out": str(args.out), "markdown": md}
+    return {**training, "train_wall_s": wall, "out": str(args.out), "markdown": md}
 
 
 def main(args: TrainRLArgs) -> dict:

@@ -382,7 +382,6 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
     wall = time.perf_counter() - t0
     fig = plot_dagger(history, run / "learning_curve.png")
     training = {"mode": "dagger", **settings, "iterations": history, "cross_validated": cv,
-                "train_wall_s_this_call": wall,
                 "train_seeds": [int(args.train_seed), int(args.train_seed) + len(history) * n_ep - 1]}
     write_policy(block_layers(student, k), Path(args.out), k,
                  None if args.model is None else str(args.model), training=training)
@@ -399,4 +398,5 @@ def train_dagger(args, run_units=None, unit=None) -> dict:
              f"; on held-out training piles ({cv['folds']}-fold) the student picks the expert's row on "
              f"{100 * cv['student']:.0f} % of the tables, the ranker's first row is it on "
              f"{100 * cv['ranker_first_row']:.0f} %") + f"; curve: {fig}")
-    return {**training, "out": str(args.out), "run_dir": str(run), "markdown": md}
+    # the wall time is returned, not written into the policy: the same training gives the same file
+    return {**training, "train_wall_s_this_call": wall, "out": str(args.out), "run_dir": str(run), "markdown": md}

@@ -226,7 +226,7 @@ def execute(env, facet: Facet, action: str, frame: Frame, ctx: ExecutionContext 
     if not isinstance(frame, Frame):
         raise ValueError(f"expected a Frame, got {type(frame).__name__}")
     if facet.frame_id != frame.frame_id:
-        raise ValueError(f"facet is from frame {facet.frame_id}, not from the given frame {frame.frame_id}")
+        raise ValueError(f"expected a facet of frame {frame.frame_id} (the given frame), got one of frame {facet.frame_id}")
     u = env.unwrapped
     ctx = ctx or make_context(env)
     cfg = ctx.primitive_config

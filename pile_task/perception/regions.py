@@ -45,9 +45,10 @@ def colour_regions(
     return labels
 
 
-def residual_regions(labels: np.ndarray, free: np.ndarray, min_pixels: int, max_contact: float) -> np.ndarray:
+def residual_regions(labels: np.ndarray, free: np.ndarray, min_pixels: int,
+                     max_contact_fraction: float) -> np.ndarray:
     """Add the 8-connected unlabelled ``free`` regions of at least ``min_pixels`` whose
-    one-pixel ring touches existing labels on at most ``max_contact`` of its length (a
+    one-pixel ring touches existing labels on at most ``max_contact_fraction`` of its length (a
     crease between two facets touches them all along: not a new facet)."""
     rest = (labels == 0) & free
     n, comp, stats, _ = cv2.connectedComponentsWithStats(rest.astype(np.uint8), connectivity=8,
@@ -63,7 +64,7 @@ def residual_regions(labels: np.ndarray, free: np.ndarray, min_pixels: int, max_
         y0, y1, x0, x1 = max(0, y - 1), min(H, y + h + 1), max(0, x - 1), min(W, x + w + 1)
         mine = comp[y0:y1, x0:x1] == k
         ring = (cv2.dilate(mine.astype(np.uint8), kernel) > 0) & ~mine
-        if not ring.any() or float(np.mean(labels[y0:y1, x0:x1][ring] > 0)) > max_contact:
+        if not ring.any() or float(np.mean(labels[y0:y1, x0:x1][ring] > 0)) > max_contact_fraction:
             continue
         out[y0:y1, x0:x1][mine] = nxt
         nxt += 1

@@ -269,6 +269,8 @@ def test_an_open_mesh_and_a_good_one_load(tmp_path, kind):
 
 
 def test_zz_report_the_cases_run(report):
+    """The counts of the cases above (run last in this module); alone it has none to report."""
     total = sum(OUTCOMES.values())
+    if total == 0:
+        pytest.skip("no fuzz case ran before this report (run the module, not this test alone)")
     report(f"{total} fuzz cases: " + ", ".join(f"{k} {v}" for k, v in sorted(OUTCOMES.items())))
-    assert total > 0

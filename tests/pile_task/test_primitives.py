@@ -427,3 +427,15 @@ def test_a_neighbour_that_stops_the_approach_sends_the_tips_to_the_floor():
 def test_bad_primitive_settings_are_refused(kw, match) -> None:
     with pytest.raises(ValueError, match=match):
         PrimitiveConfig(**kw)
+
+
+def test_execute_refuses_a_facet_of_another_frame_before_touching_the_env():
+    from pile_task.interaction.execution import execute
+    from pile_task.types import Frame
+
+    frame = Frame(rgb=np.zeros((4, 4, 3), np.uint8), depth_m=np.ones((4, 4), np.float32), K=np.eye(3),
+                  cam2world=np.eye(4), frame_id=3)
+    with pytest.raises(ValueError, match="expected a facet of frame 3 .* got one of frame 0"):
+        execute(None, make_facet(), "push", frame)  # no env: the check comes first
+    with pytest.raises(ValueError, match="expected a Frame, got dict"):
+        execute(None, make_facet(), "push", {})

@@ -121,6 +121,9 @@ def test_sim_training_resumed_equals_uninterrupted(tmp_path, monkeypatch):
     a = json.loads((tmp_path / "full.json").read_text())
     b = json.loads((tmp_path / "cut.json").read_text())
     assert a["layers"] == b["layers"]
+    # no wall time in the file: the resumed run writes the uninterrupted one's policy byte for byte
+    assert (tmp_path / "full.json").read_bytes() == (tmp_path / "cut.json").read_bytes()
+    assert full["train_wall_s_this_call"] > 0
     assert ((tmp_path / "full" / "episodes.jsonl").read_text()
             == (tmp_path / "cut" / "episodes.jsonl").read_text())
     assert (tmp_path / "full" / "learning_curve.png").stat().st_size > 5_000
