@@ -38,19 +38,19 @@ of the last update, ``ppo-NNNN.zip`` (for resuming only; never loaded by the age
 from __future__ import annotations
 
 import json
-import random
 import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from pile_task.files import write_atomic
-from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
+from pile_task.registration import RIM_HEIGHT_M
 from pile_task.types import ACTIONS, GRASPS
 from train.rl_envs import LabelledSceneEnv, SeedSchedule, _make_sim_env, _vec_env
+from train.rl_plots import plot_training
+from train.rl_run import (read_checkpoint, rng_state, run_settings, same_settings, set_rng_state,
+                          write_json)
 
 __all__ = ["TrainRLArgs", "main", "LabelledSceneEnv", "SeedSchedule", "warm_start"]
 
@@ -153,131 +153,6 @@ def warm_start(ppo, warm_logit: float) -> None:
         ppo.policy.action_net.bias[0] = float(warm_logit)
 
 
-def _rng_state() -> dict:
-    import torch
-
-    st = np.random.get_state()
-    return {"torch": torch.get_rng_state().tolist(),
-            "numpy": [st[0], st[1].tolist(), int(st[2]), int(st[3]), float(st[4])],
-            "python": [random.getstate()[0], list(random.getstate()[1]), random.getstate()[2]]}
-
-
-def _set_rng_state(doc: dict) -> None:
-    import torch
-
-    torch.set_rng_state(torch.tensor(doc["torch"], dtype=torch.uint8))
-    n = doc["numpy"]
-    np.random.set_state((n[0], np.asarray(n[1], dtype=np.uint32), n[2], n[3], n[4]))
-    p = doc["python"]
-    random.setstate((p[0], tuple(p[1]), p[2]))
-
-
-def _write_json(path: Path, doc: Any) -> None:
-    write_atomic(path, json.dumps(doc))
-
-
-#: Settings a resumed run must share (the budget, ``timesteps``, may grow or shrink: a run
-#: already past it exports its policy at once).
-_RESULT_FIELDS = ("model", "mode", "k", "seed", "workers", "n_steps", "batch_size",
-                  "n_epochs", "learning_rate", "gamma", "warm_logit", "train_seed", "objects",
-                  "num_objects", "layout", "rim_height_m", "action_cap", "action_cost")
-
-
-def _settings(args: TrainRLArgs, fields: tuple[str, ...] = _RESULT_FIELDS) -> dict:
-    """The ``fields`` of ``args`` (paths as text) and the SHA-256 of its model file."""
-    out = {k: (str(getattr(args, k)) if isinstance(getattr(args, k), Path) else getattr(args, k))
-           for k in fields}
-    # the model's content, not only its path: another model under the same name would leave
-    # a policy half trained on each ranker
-    from pile_task.files import file_sha256
-
-    sha = file_sha256(args.model)
-    if sha is not None:
-        out["model_sha256"] = sha
-    return out
-
-
-def _read_checkpoint(path: Path) -> dict:
-    from eval.logs import read_json_object
-
-    hint = "choose another --run-dir or drop --resume"
-    state = read_json_object(path, "checkpoint", hint)
-    missing = [k for k in ("settings", "num_timesteps", "updates", "envs", "rng", "episodes_logged")
-               if k not in state]
-    if missing:
-        raise ValueError(f"{path}: expected a training checkpoint, got one without {missing}; {hint}")
-    return state
-
-
-def _same_settings(saved: dict, now: dict) -> bool:
-    # a checkpoint written before the model's hash was kept is compared without it; one
-    # written before the rim height was a setting ran with 4 cm rims
-    if "model_sha256" not in saved:
-        now = {k: v for k, v in now.items() if k != "model_sha256"}
-    return {**LEGACY_SETTINGS, **saved} == now
-
-
-#: Settings a checkpoint from before they existed was trained with.
-LEGACY_SETTINGS = {"rim_height_m": LEGACY_RIM_HEIGHT_M}
-
-
-def plot_training(episodes: list[dict], path: Path, window: int = 20) -> Path:
-    """Return and objects in the bin per training episode (dots) with a running mean."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from eval.learn import running_band
-
-    fig = Figure(figsize=(10, 4), dpi=110)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 2)
-    for ax, key, label in zip(axes, ("return", "objects_in_bin"),
-                              ("episode return", "objects in the bin")):
-        y = np.array([e[key] for e in episodes], float)
-        x = np.arange(len(y))
-        m, lo, hi = running_band(y, window) if len(y) else (y, y, y)
-        ax.plot(x, y, ".", alpha=0.4)
-        ax.plot(x, m, label=f"running mean ({window} episodes)")
-        ax.fill_between(x, lo, hi, alpha=0.2)
-        ax.set_xlabel("training episode (finish order)")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
-
-
-def plot_dagger(history: list[dict], path: Path) -> Path:
-    """Per DAgger iteration: actions and objects in the bin of its training piles, and how
-    often the student (fitted so far) chose the expert's row."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(11, 3.6), dpi=110)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 3)
-    it = [h["iteration"] for h in history]
-    for ax, key, label in zip(axes, ("actions", "objects_in_bin", "student_agreement_on_play"),
-                              ("actions per training pile", "objects in the bin",
-                               "student's row = expert's row")):
-        y = [np.nan if h[key] is None else h[key] for h in history]
-        ax.plot(it, y, "o-", label="student (fitted so far)" if key.startswith("student") else None)
-        if key.startswith("student"):  # what the ranker's own first row would score
-            ax.plot(it, [np.nan if h["expert_row0_share"] is None else h["expert_row0_share"]
-                         for h in history], "s--", label="ranker's first row")
-            ax.legend(fontsize=8)
-        ax.set_xlabel("DAgger iteration (beta = 0.5^i)" if key == "actions" else "DAgger iteration")
-        ax.set_ylabel(label)
-        ax.set_xticks(it)
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
-
-
 def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
     """MaskablePPO on whole episodes (module docstring); resumable. ``build(args_dict,
     index, stride)`` makes one wrapped env (default: the simulator)."""
@@ -290,15 +165,15 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
         Path(args.out).stem + "_run")
     run.mkdir(parents=True, exist_ok=True)
     ckpt, ep_path = run / "checkpoint.json", run / "episodes.jsonl"
-    settings = _settings(args)
+    settings = run_settings(args)
     per_update = int(args.n_steps) * int(args.workers)
     venv = _vec_env(args, build)
     try:
         if args.resume and not ckpt.exists():
             warnings.warn(f"--resume: no checkpoint in {run}; starting a new run there", stacklevel=2)
         if args.resume and ckpt.exists():
-            state = _read_checkpoint(ckpt)
-            if not _same_settings(state["settings"], settings):
+            state = read_checkpoint(ckpt)
+            if not same_settings(state["settings"], settings):
                 raise ValueError(f"{run} holds a training run with other settings "
                                  f"{state['settings']} (requested {settings}); choose another "
                                  "--run-dir or drop --resume")
@@ -309,7 +184,7 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
             ppo._last_obs = obs
             ppo._last_episode_starts = np.array([len(e["actions"]) == 0 for e in state["envs"]])
             ppo.num_timesteps = int(state["num_timesteps"])
-            _set_rng_state(state["rng"])
+            set_rng_state(state["rng"])
             # the episode log as it was at the checkpoint: later lines are run again
             lines = ep_path.read_text(encoding="utf-8").splitlines() if ep_path.exists() else []
             lines = lines[: int(state["episodes_logged"])]
@@ -355,9 +230,9 @@ def train_sim(args: TrainRLArgs, build=_make_sim_env) -> dict:
             ppo.save(str(run / zip_name))
             with open(ep_path, encoding="utf-8") as f:
                 n_logged = sum(1 for _ in f)
-            _write_json(ckpt, {"settings": settings, "updates": updates_done, "zip": zip_name,
+            write_json(ckpt, {"settings": settings, "updates": updates_done, "zip": zip_name,
                                "num_timesteps": int(ppo.num_timesteps),
-                               "envs": venv.env_method("state"), "rng": _rng_state(),
+                               "envs": venv.env_method("state"), "rng": rng_state(),
                                "episodes_logged": n_logged})
             for old_zip in run.glob("ppo-*.zip"):
                 if old_zip.name != zip_name:

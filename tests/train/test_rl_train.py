@@ -180,7 +180,7 @@ def test_warm_start_makes_the_greedy_policy_the_rankers_choice(tmp_path):
 
 def test_a_checkpoint_from_before_the_rim_height_counts_as_4_cm_rims():
     from pile_task.registration import LEGACY_RIM_HEIGHT_M
-    from train.rl import _same_settings
+    from train.rl_run import same_settings as _same_settings
 
     now = {"seed": 0, "rim_height_m": LEGACY_RIM_HEIGHT_M, "model_sha256": "ab"}
     assert _same_settings({"seed": 0, "model_sha256": "ab"}, now)

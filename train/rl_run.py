@@ -1,0 +1,88 @@
+"""The run folder of a training run (``pile train-rl``): its settings, checkpoints and the
+random states a resumed run restores, so that it ends where an uninterrupted one would."""
+
+from __future__ import annotations
+
+import json
+import random
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from pile_task.files import write_atomic
+from pile_task.registration import LEGACY_RIM_HEIGHT_M
+
+if TYPE_CHECKING:
+    from train.rl import TrainRLArgs
+
+__all__ = ["RESULT_FIELDS", "LEGACY_SETTINGS", "rng_state", "set_rng_state", "write_json", "run_settings",
+           "read_checkpoint", "same_settings"]
+
+
+def rng_state() -> dict:
+    import torch
+
+    st = np.random.get_state()
+    return {"torch": torch.get_rng_state().tolist(),
+            "numpy": [st[0], st[1].tolist(), int(st[2]), int(st[3]), float(st[4])],
+            "python": [random.getstate()[0], list(random.getstate()[1]), random.getstate()[2]]}
+
+
+def set_rng_state(doc: dict) -> None:
+    import torch
+
+    torch.set_rng_state(torch.tensor(doc["torch"], dtype=torch.uint8))
+    n = doc["numpy"]
+    np.random.set_state((n[0], np.asarray(n[1], dtype=np.uint32), n[2], n[3], n[4]))
+    p = doc["python"]
+    random.setstate((p[0], tuple(p[1]), p[2]))
+
+
+def write_json(path: Path, doc: Any) -> None:
+    write_atomic(path, json.dumps(doc))
+
+
+#: Settings a resumed run must share (the budget, ``timesteps``, may grow or shrink: a run
+#: already past it exports its policy at once).
+RESULT_FIELDS = ("model", "mode", "k", "seed", "workers", "n_steps", "batch_size",
+                  "n_epochs", "learning_rate", "gamma", "warm_logit", "train_seed", "objects",
+                  "num_objects", "layout", "rim_height_m", "action_cap", "action_cost")
+
+
+def run_settings(args: "TrainRLArgs", fields: tuple[str, ...] = RESULT_FIELDS) -> dict:
+    """The ``fields`` of ``args`` (paths as text) and the SHA-256 of its model file."""
+    out = {k: (str(getattr(args, k)) if isinstance(getattr(args, k), Path) else getattr(args, k))
+           for k in fields}
+    # the model's content, not only its path: another model under the same name would leave
+    # a policy half trained on each ranker
+    from pile_task.files import file_sha256
+
+    sha = file_sha256(args.model)
+    if sha is not None:
+        out["model_sha256"] = sha
+    return out
+
+
+def read_checkpoint(path: Path) -> dict:
+    from eval.logs import read_json_object
+
+    hint = "choose another --run-dir or drop --resume"
+    state = read_json_object(path, "checkpoint", hint)
+    missing = [k for k in ("settings", "num_timesteps", "updates", "envs", "rng", "episodes_logged")
+               if k not in state]
+    if missing:
+        raise ValueError(f"{path}: expected a training checkpoint, got one without {missing}; {hint}")
+    return state
+
+
+def same_settings(saved: dict, now: dict) -> bool:
+    # a checkpoint written before the model's hash was kept is compared without it; one
+    # written before the rim height was a setting ran with 4 cm rims
+    if "model_sha256" not in saved:
+        now = {k: v for k, v in now.items() if k != "model_sha256"}
+    return {**LEGACY_SETTINGS, **saved} == now
+
+
+#: Settings a checkpoint from before they existed was trained with.
+LEGACY_SETTINGS = {"rim_height_m": LEGACY_RIM_HEIGHT_M}
