@@ -14,7 +14,7 @@ def plot_training(episodes: list[dict], path: Path, window: int = 20) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from eval.learn import running_band
+    from eval.curves import running_band
 
     fig = Figure(figsize=(10, 4), dpi=110)
     FigureCanvasAgg(fig)

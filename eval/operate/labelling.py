@@ -26,7 +26,8 @@ import numpy as np
 
 from pile_task.types import AFFORDANCES, CandidateSet
 
-from .core import OperateError, StaleFrame, frame_png, label_position
+from .core import OperateError, StaleFrame
+from .images import frame_png, label_position
 
 __all__ = ["LabelSession", "parse_frames", "real_candidates", "REAL_SEED0"]
 
@@ -165,7 +166,7 @@ class LabelSession:
 
     def pick(self, frame_id: int, x: int, y: int) -> int:
         """The facet under pixel (x, y) of the current frame."""
-        from .core import facet_at
+        from .images import facet_at
 
         cur = self.current()
         if cur is None or int(frame_id) != int(cur[1].frame_id):
