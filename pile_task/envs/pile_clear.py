@@ -327,6 +327,21 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
             objects_on_floor=torch.tensor([c["on_floor"]]),
         )
 
+    def _step_action(self, action):
+        # gymnasium users pass lists and tuples; ManiSkill took only arrays, tensors and
+        # dicts and raised a bare TypeError(<class 'list'>) for anything else
+        if isinstance(action, (list, tuple)):
+            try:
+                action = np.asarray(action, dtype=np.float32)
+            except (TypeError, ValueError):
+                raise ValueError(f"expected an action as a numeric array of shape "
+                                 f"{self.single_action_space.shape}, got a {type(action).__name__} "
+                                 "that is not one") from None
+        elif action is not None and not isinstance(action, (np.ndarray, torch.Tensor, dict)):
+            raise ValueError(f"expected an action as a numeric array of shape {self.single_action_space.shape}, "
+                             f"got {type(action).__name__}")
+        return super()._step_action(action)
+
     def _get_obs_extra(self, info: dict):
         obs = dict(tcp_pose=self.agent.tcp.pose.raw_pose)
         if self.obs_mode_struct.use_state:

@@ -381,7 +381,14 @@ def load_folder(folder: Path | str, cache_dir: Path | str | None = None,
         raise FileNotFoundError(f"object folder {folder} does not exist")
     if not folder.is_dir():
         raise ValueError(f"{folder}: expected a folder of mesh files, got a file")
-    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES)
+    named = sorted(p for p in folder.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
+    # a broken link or a folder named like a mesh was skipped, and the error then said "no
+    # mesh files" (or the set silently lost an object) without naming it
+    odd = [p for p in named if not p.is_file()]
+    if odd:
+        what = "a broken link" if odd[0].is_symlink() and not odd[0].exists() else "a folder or another non-file"
+        raise ValueError(f"{odd[0]}: expected a mesh file, got {what}")
+    files = named
     if not files:
         raise ValueError(f"{folder}: no mesh files (expected {', '.join(MESH_SUFFIXES)})")
     options = read_options(folder, [p.name for p in files])

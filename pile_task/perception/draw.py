@@ -17,6 +17,7 @@ from pile_task.perception.facets import (
     estimate_normals,
     normals_to_image,
 )
+from pile_task.types import Facet
 
 #: Figure 4 colours (RGB): COG pink, principal axis red, secondary axis green.
 PINK = (255, 105, 180)
@@ -54,6 +55,20 @@ def _depth_to_rgb(depth: np.ndarray) -> np.ndarray:
     return out
 
 
+def _check_figure_args(facets, path) -> Path:
+    # a path without an image suffix raised inside OpenCV's imwrite; a list of anything but
+    # facets an AttributeError deep in the drawing
+    path = Path(path)
+    if path.suffix.lower() not in (".png", ".jpg", ".jpeg", ".bmp"):
+        raise ValueError(f"expected an image path ending in .png (or .jpg, .bmp), got {str(path)!r}")
+    if not isinstance(facets, (list, tuple)):
+        raise ValueError(f"expected facets as a list of Facet, got {type(facets).__name__}")
+    bad = next((f for f in facets if not isinstance(f, Facet)), None)
+    if bad is not None:
+        raise ValueError(f"expected facets as a list of Facet, got one holding a {type(bad).__name__}")
+    return path
+
+
 def _write_rgb(path, rgb: np.ndarray) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -82,6 +97,7 @@ def draw_figure3(rgb, depth_m, K, cam2world, facets, path, config: FacetConfig =
     depth = check_depth(depth_m)
     check_K(K)
     check_cam2world(cam2world)
+    _check_figure_args(facets, path)
     H, W = depth.shape
     top_left = rgb if rgb is not None else _depth_to_rgb(depth)
     if top_left.shape != (H, W, 3):
@@ -139,6 +155,7 @@ def draw_figure4(rgb, facets, K, cam2world, path):
         raise ValueError(f"expected rgb as (H, W, 3) uint8, got {got}")
     K = check_K(K)
     T = check_cam2world(cam2world)
+    _check_figure_args(facets, path)
     img = np.ascontiguousarray(rgb.astype(np.uint8))
     for f in facets:
         ends = []

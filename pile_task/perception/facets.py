@@ -135,6 +135,8 @@ def segment_scene(
         raise ValueError(f"expected rgb as ({depth.shape[0]}, {depth.shape[1]}, 3) uint8, got {got}")
     if not isinstance(config, FacetConfig):  # a FacetConfig checks its fields when made
         raise ValueError(f"expected config a FacetConfig, got {type(config).__name__}")
+    if isinstance(frame_id, bool) or not isinstance(frame_id, (int, np.integer)):
+        raise ValueError(f"expected frame_id an integer, got {frame_id!r:.40}")  # failed in int() at the first facet
     H, W = depth.shape
     s = config.scale
     if min(H, W) < 3 * s:

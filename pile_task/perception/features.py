@@ -143,6 +143,12 @@ def _check_facets(facets) -> list:
                 what = ("non-finite values" if a.shape == shape and np.issubdtype(a.dtype, np.number)
                         else f"shape {a.shape} dtype {a.dtype}")
                 raise ValueError(f"expected facet {i} with a finite {name} of shape {shape}, got {what}")
+        # a zero normal gave a surface angle of 90 degrees, negative lengths negative areas
+        n_norm = float(np.linalg.norm(np.asarray(f.normal, float)))
+        if abs(n_norm - 1.0) > 1e-3:
+            raise ValueError(f"expected facet {i} with a unit normal, got one of length {n_norm:.4g}")
+        if (np.asarray(f.lengths, float) < 0).any():
+            raise ValueError(f"expected facet {i} with lengths >= 0, got {np.asarray(f.lengths).tolist()}")
         # the area and the extent come from these points: all NaN crashed inside OpenCV, and
         # one NaN row silently changed the area
         p = np.asarray(f.points_world)
@@ -355,6 +361,8 @@ def facet_features(
     (N, 41) float64 in :data:`FEATURE_NAMES` order.
     """
     facets = _check_facets(facets)
+    if not isinstance(config, FeatureConfig):
+        raise ValueError(f"expected config a FeatureConfig, got {type(config).__name__}")
     # non-finite rows need no copy without them: freeSpace's pass never counts them
     pts = check_points(scene_points_world, "scene_points_world", drop_nonfinite=False)
     try:

@@ -303,6 +303,17 @@ def test_empty_folder_and_file_instead_of_folder(tmp_path: Path, cache: Path) ->
         load_folder(tmp_path / "a.obj", cache)
 
 
+def test_a_broken_link_or_a_folder_named_like_a_mesh_is_named(tmp_path: Path, cache: Path) -> None:
+    folder = _folder_with(tmp_path, "box.obj", trimesh.creation.box([0.05, 0.04, 0.03]))
+    (folder / "gone.stl").symlink_to(tmp_path / "nowhere.stl")
+    with pytest.raises(ValueError, match="gone.stl: expected a mesh file, got a broken link"):
+        load_folder(folder, cache)
+    (folder / "gone.stl").unlink()
+    (folder / "parts.obj").mkdir()
+    with pytest.raises(ValueError, match="parts.obj: expected a mesh file, got a folder or another non-file"):
+        load_folder(folder, cache)
+
+
 @pytest.mark.parametrize(
     "name, content, message",
     [

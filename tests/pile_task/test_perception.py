@@ -225,6 +225,8 @@ def test_segmentation_intermediates_and_support_plane():
         (dict(rgb=np.zeros((10, 10, 3), np.uint8)), "rgb"),
         (dict(support_plane=np.array([0.0, 0, 0, 0])), "non-zero normal"),
         (dict(support_plane=np.array([0.0, 0, 1])), r"\(4,\)"),
+        (dict(frame_id="x"), "frame_id an integer"),
+        (dict(frame_id=None), "frame_id an integer"),
     ],
 )
 def test_bad_inputs_raise(args, match):
@@ -385,6 +387,15 @@ def test_features_refuse_facets_with_bad_geometry():
                 replace(f, lengths=np.zeros(3))):
         with pytest.raises(ValueError, match="expected facet 0 with a finite"):
             facet_features([bad], np.zeros((0, 3)), BASE, TABLE)
+    # a zero normal gave a surface angle of 90 degrees, negative lengths negative areas
+    for bad, match in ((replace(f, normal=np.zeros(3)), "unit normal, got one of length 0"),
+                       (replace(f, normal=2 * f.normal), "unit normal"),
+                       (replace(f, lengths=-f.lengths), "lengths >= 0")):
+        with pytest.raises(ValueError, match=f"expected facet 0 with a {match}" if "unit" in match
+                           else f"expected facet 0 with {match}"):
+            facet_features([bad], np.zeros((0, 3)), BASE, TABLE)
+    with pytest.raises(ValueError, match="expected config a FeatureConfig, got NoneType"):
+        facet_features([f], np.zeros((0, 3)), BASE, TABLE, config=None)
     # all-NaN points crashed inside OpenCV; one NaN row or (M, 2) points passed silently
     nan_row = f.points_world.copy()
     nan_row[0] = np.nan
@@ -418,3 +429,17 @@ def test_surface_functions_refuse_raw_depth():
         compute_discontinuities(np.ones(10, np.float32))
     with pytest.raises(ValueError, match=r"expected K as a \(3, 3\)"):
         estimate_normals(np.ones((30, 30), np.float32), np.eye(2))
+
+
+def test_figures_refuse_paths_without_an_image_suffix_and_lists_of_other_things(tmp_path):
+
+    depth, _, T = render([Plane(), Box((0.0, 0.0, 0.04), (0.1, 0.06, 0.08))])
+    facets = detect_facets(depth, K, T)
+    rgb = np.full(depth.shape + (3,), 90, np.uint8)
+    with pytest.raises(ValueError, match="expected an image path ending in .png"):
+        draw_figure3(rgb, depth, K, T, facets, tmp_path / "fig3")  # raised inside OpenCV
+    with pytest.raises(ValueError, match="got one holding a int"):
+        draw_figure4(rgb, [1], K, T, tmp_path / "fig4.png")  # an AttributeError
+    with pytest.raises(ValueError, match="got dict"):
+        draw_figure4(rgb, {}, K, T, tmp_path / "fig4.png")
+    assert not list(tmp_path.iterdir())

@@ -455,3 +455,10 @@ def test_actions_of_another_shape_or_type_are_refused_by_name(pile_env) -> None:
     whole = np.concatenate([np.round(q[:7]), np.zeros(4)]).astype(np.int64)
     pile_env.step(whole)  # integer joint targets are numbers: taken as float32
     pile_env.step(a[None])  # a batch of one, as ManiSkill gives them
+    # a list or tuple, as gymnasium users write them: ManiSkill raised TypeError(<class 'list'>)
+    pile_env.step(a.tolist())
+    pile_env.step(tuple(a.tolist()))
+    for bad, match in ((["x"] * 11, "got a list that is not one"), ("go", "got str"), (3.0, "got float"),
+                       (a.tolist()[:10], r"got \(10,\)")):
+        with pytest.raises(ValueError, match=match):
+            pile_env.step(bad)
