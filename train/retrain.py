@@ -118,7 +118,9 @@ def read_attempts(paths, allow_empty: bool = False) -> tuple[np.ndarray, np.ndar
             o = Outcome(status=out["status"], action=action)
             Y.append(labels_from_outcome(action, o))
             X.append(feats)
-            meta.append({"file": str(f), "seed": rec.get("seed"), "agent": rec.get("agent")})
+            zone = rec.get("in_graspable_zone")
+            meta.append({"file": str(f), "seed": rec.get("seed"), "agent": rec.get("agent"), "action": action,
+                         "in_graspable_zone": zone if isinstance(zone, bool) else None})
     if not X:
         if allow_empty:
             return np.zeros((0, len(FEATURE_NAMES))), np.zeros((0, len(AFFORDANCES))), []

@@ -71,8 +71,9 @@ class TrainRLArgs:
     """SVM model of the ranker (None: the heuristic ranks)"""
     mode: str = "sim"
     """sim (MaskablePPO on whole episodes in the simulator), dagger (imitation of the
-    simulator's lookahead on training piles, train/rl_imitation.py) or offline (dataset
-    scenes)"""
+    simulator's lookahead on training piles, train/rl_imitation.py), outcomes (the expected
+    reward of a row fitted on the attempts earlier runs logged, train/rl_outcomes.py) or
+    offline (dataset scenes)"""
     timesteps: int = 1536
     """environment steps (attempts) in all"""
     k: int = 8
@@ -131,6 +132,16 @@ class TrainRLArgs:
     """dagger mode: Adam learning rate of the student fit"""
     dagger_weight_decay: float = 1e-4
     """dagger mode: weight decay of the student fit"""
+    logs: tuple[Path, ...] = ()
+    """outcomes mode: pile eval / pile learn run folders whose logged attempts are the data"""
+    outcome_hidden: int = 8
+    """outcomes mode: hidden units of the row scorer (two tanh layers)"""
+    outcome_epochs: int = 1500
+    """outcomes mode: full-batch epochs of the fit"""
+    outcome_lr: float = 1e-2
+    """outcomes mode: Adam learning rate"""
+    outcome_weight_decay: float = 1e-4
+    """outcomes mode: weight decay"""
     lookahead_budget: int = 8
     """dagger mode: rows the expert looks ahead on per table, in the ranker's order"""
 
@@ -340,6 +351,10 @@ def main(args: TrainRLArgs) -> dict:
         raise FileNotFoundError(f"no SVM model at {args.model} (train one with `pile train-svm`)")
     if args.mode == "offline":
         return train_offline(args)
+    if args.mode == "outcomes":
+        from train.rl_outcomes import train_outcomes
+
+        return train_outcomes(args)
     if args.mode in ("sim", "dagger"):
         if int(args.train_seed) < TRAIN_SEED:
             import logging
@@ -352,7 +367,7 @@ def main(args: TrainRLArgs) -> dict:
 
             return train_dagger(args)
         return train_sim(args)
-    raise ValueError(f"expected mode 'sim', 'dagger' or 'offline', got {args.mode!r}")
+    raise ValueError(f"expected mode 'sim', 'dagger', 'outcomes' or 'offline', got {args.mode!r}")
 
 
 if __name__ == "__main__":
