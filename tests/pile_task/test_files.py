@@ -37,3 +37,19 @@ def test_atomic_write_failure_leaves_the_old_file_and_no_temporary(tmp_path, mon
     assert p.read_text() == "old\n"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["trials.jsonl"]
     assert not list(tmp_path.glob("*.jsonl"))[1:]  # a run's pattern sees the one file
+
+
+def test_atomic_write_keeps_the_umask_mode_or_the_old_files(tmp_path):
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        p = tmp_path / "config.json"
+        write_atomic(p, "{}")
+        assert stat.S_IMODE(p.stat().st_mode) == 0o644  # mkstemp alone gave 0600
+        os.chmod(p, 0o640)
+        write_atomic(p, "{ }")
+        assert stat.S_IMODE(p.stat().st_mode) == 0o640
+    finally:
+        os.umask(old)
