@@ -108,8 +108,8 @@ def reward_targets(success: np.ndarray, actions: np.ndarray, move_reward: float)
     return np.asarray(success, float) * value
 
 
-def fit_outcome_scorer(rows: np.ndarray, targets: np.ndarray, hidden: int = 32, epochs: int = 3000,
-                       lr: float = 3e-3, weight_decay: float = 0.0, seed: int = 0) -> dict:
+def fit_outcome_scorer(rows: np.ndarray, targets: np.ndarray, hidden: int = 8, epochs: int = 1500,
+                       lr: float = 1e-2, weight_decay: float = 1e-4, seed: int = 0) -> dict:
     """Fit the row scorer (``ROW_DIM -> hidden -> hidden -> 1``, tanh) by sigmoid
     cross-entropy to ``targets`` in [0, 1]; full-batch Adam from a seeded start, the rank
     column held at zero weight. Returns numpy parameters in :func:`train.row_scorer.row_logits`'
