@@ -109,7 +109,7 @@ class TrainRLArgs:
     action_cost: float = 0.05
     """reward subtracted for every action (every object newly in the bin earns 1)"""
     move_reward: float = 0.2
-    """offline reward of a successful push or pull (a grasp into the bin earns 1)"""
+    """reward of a successful push or pull in offline and outcomes modes (a grasp into the bin earns 1)"""
     run_dir: Path | None = None
     """checkpoints, episode log, learning curve (default: OUT without suffix + '_run' in sim mode, + '_dagger_run' in dagger mode; offline mode keeps none)"""
     resume: bool = False
