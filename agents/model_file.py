@@ -14,7 +14,7 @@ from pile_task.files import package_version, write_atomic
 from pile_task.types import AFFORDANCES, FEATURE_NAMES
 
 from .affordance_svm import AffordanceSVM
-from .scaler import PaperScaler
+from .scaler import MIN_STD, PaperScaler
 
 __all__ = ["MODEL_FORMAT", "MODEL_VERSION", "save_model", "load_model", "package_version"]
 
@@ -27,13 +27,16 @@ MODEL_VERSION = 1
 #: thousand (the shipped model's: 1.5, 1.1, 954, 0.005-1301), and a file with weights of
 #: 1e308 or a deviation of 1e-300 passed as finite, then scored candidates +-inf.
 MAX_ABS_PARAM = 1e9
-MIN_SCALER_STD = 1e-9
+MIN_SCALER_STD = MIN_STD
 
 
 def _finite_list(a) -> list[float]:
     a = np.asarray(a, dtype=np.float64)
     if not np.isfinite(a).all():
         raise ValueError("expected finite model numbers, got NaN or infinity")
+    # what load_model refuses is refused here, where the model is made, not at a resume
+    if a.size and float(np.abs(a).max()) > MAX_ABS_PARAM:
+        raise ValueError(f"expected model numbers within +-{MAX_ABS_PARAM:g}, got {float(np.abs(a).max()):g}")
     return [float(v) for v in a.reshape(-1)]
 
 
@@ -63,7 +66,7 @@ def save_model(model: AffordanceSVM, path: str | os.PathLike, training: dict | N
         "feature_names": [str(n) for n in model.feature_names_in_],
         "affordances": list(AFFORDANCES),
         "params": params,
-        "scaler": {"mean": _finite_list(model.scaler_.mean_), "std": _finite_list(model.scaler_.std_)},
+        "scaler": {"mean": _finite_list(model.scaler_.mean_), "std": _scaler_std(model.scaler_.std_)},
         "classifiers": {
             name: {
                 "coef": _finite_list(model.coef_[c]),
@@ -91,6 +94,13 @@ class _NonFinite(Exception):
 
 def _reject_constant(token: str):
     raise _NonFinite(token)
+
+
+def _scaler_std(std) -> list[float]:
+    values = _finite_list(std)
+    if min(values, default=1.0) < MIN_SCALER_STD:
+        raise ValueError(f"expected scaler std of at least {MIN_SCALER_STD:g}, got {min(values)}")
+    return values
 
 
 def _plain(o):

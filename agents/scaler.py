@@ -6,6 +6,10 @@ import numpy as np
 from sklearn.base import BaseEstimator, OneToOneFeatureMixin, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+#: The smallest deviation a column is divided by: a smaller one (a constant column, up to
+#: rounding) divides by 1, and a model file with one is refused (its scores overflow).
+MIN_STD = 1e-12
+
 __all__ = ["PaperScaler"]
 
 
@@ -40,8 +44,9 @@ class PaperScaler(OneToOneFeatureMixin, TransformerMixin, BaseEstimator):
         X = validate_data(self, X, dtype=np.float64, reset=True)
         self.mean_ = X.mean(axis=0)
         std = X.std(axis=0)
-        # A constant column can come out as ~1e-17 from rounding rather than exactly 0.
-        tiny = 10 * np.finfo(np.float64).eps * np.maximum(np.abs(self.mean_), 1.0)
+        # A constant column can come out as ~1e-17 from rounding rather than exactly 0; below
+        # MIN_STD a model file would be refused (its scores overflow)
+        tiny = np.maximum(10 * np.finfo(np.float64).eps * np.maximum(np.abs(self.mean_), 1.0), MIN_STD)
         std[std <= tiny] = 1.0
         self.std_ = std
         return self

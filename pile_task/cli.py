@@ -103,10 +103,15 @@ def machine_facts() -> dict[str, str]:
 
         # numpy's own, the one its matrix products run on: scipy and OpenCV bundle OpenBLAS
         # builds of their own, listed or not by what the process had imported so far
+        import numpy
+
+        blas = [d for d in threadpool_info() if d.get("user_api") == "blas"]
+        here = Path(numpy.__file__).resolve().parent
+        own = [d for d in blas if "numpy" in Path(str(d.get("filepath", ""))).parent.name  # numpy.libs (wheels)
+               or here in Path(str(d.get("filepath", ""))).resolve().parents]  # numpy/.dylibs (macOS)
         facts["BLAS"] = ", ".join(f"{d.get('internal_api')} {d.get('version') or '?'} "
                                   f"({d.get('num_threads')} thread(s), {d.get('architecture')})"
-                                  for d in threadpool_info() if d.get("user_api") == "blas"
-                                  and "numpy" in Path(str(d.get("filepath", ""))).parent.name) or "-"
+                                  for d in (own or blas)) or "-"  # a system BLAS (conda, distro): all
     except ImportError:
         facts["BLAS"] = "unknown (threadpoolctl missing)"
     try:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
+import secrets
 from pathlib import Path
 
 __all__ = ["write_atomic", "sha256_hex", "file_sha256", "package_version"]
@@ -29,34 +29,59 @@ def write_atomic(path: str | os.PathLike, data: bytes | str, skip_unchanged: boo
     if skip_unchanged and path.is_file() and path.read_bytes() == raw:
         return
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = _open_temporary(path)
     try:
-        # mkstemp makes the file private (0600); a run's files are as readable as any other
-        # the process writes: the old file's mode, or the umask's
-        os.chmod(tmp, path.stat().st_mode & 0o7777 if path.exists() else 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as f:
+            fd = -1  # closed with f from here
             f.write(raw)
             if fsync:
                 f.flush()
                 os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
+        if fd >= 0:
+            os.close(fd)
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    if fsync:  # the rename itself, so that a checkpoint's order of renames survives a crash
+        _fsync_folder(path.parent)
 
 
-def _umask() -> int:
-    """The process's umask, read without setting it (os.umask would change it for every
-    thread for a moment)."""
+def _open_temporary(path: Path) -> tuple[int, str]:
+    """A new temporary file beside ``path``, ``.NAME.XXXXXXXX.tmp``, created with mode 0666 so
+    that the kernel applies the process's umask (mkstemp's 0600 made a run's files private),
+    or with the mode of the file it replaces."""
     try:
-        with open("/proc/self/status", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
+        mode = path.stat().st_mode & 0o777
+    except OSError:  # no old file (or it vanished since)
+        mode = 0o666
+    for _ in range(100):
+        tmp = str(path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp")
+        try:
+            fd = os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY | getattr(os, "O_BINARY", 0), mode)
+        except FileExistsError:
+            continue
+        if mode != 0o666:
+            try:  # the old file's mode exactly, where the filesystem keeps modes at all
+                os.fchmod(fd, mode)
+            except (OSError, AttributeError):
+                pass
+        return fd, tmp
+    raise FileExistsError(f"could not create a temporary file beside {path}")
+
+
+def _fsync_folder(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # not every platform opens folders
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
         pass
-    return 0o022
+    finally:
+        os.close(fd)
 
 
 def sha256_hex(data: bytes) -> str:

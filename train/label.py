@@ -219,7 +219,17 @@ def main(args: LabelArgs) -> dict:
     n_tries = n_facets = 0
     with DatasetWriter(out, versions=versions) as writer:
         _check_settings(out, {k: getattr(args, k) for k in _SETTINGS}, bool(writer.done_seeds()))
-        todo = [args.seed + k for k in range(args.scenes) if args.seed + k not in writer.done_seeds()]
+        done = writer.done_seeds()
+        wanted = range(args.seed, args.seed + args.scenes)
+        adjacent = bool(done) and (args.seed == max(done) + 1 or args.seed + args.scenes == min(done))
+        if done and not adjacent and not any(s in done for s in wanted):
+            # the default first seed was 0 before it became 1000: the same command on a file
+            # begun then appended scenes 1000+ to scenes 0..N instead of resuming it (a range
+            # next to the file's extends it)
+            raise ValueError(f"{out} holds scenes of seeds {min(done)}-{max(done)}, none of them among the "
+                             f"requested {args.seed}-{args.seed + args.scenes - 1}: pass --seed {min(done)} to "
+                             "resume that file, or choose another --out")
+        todo = [s for s in wanted if s not in done]
         bar = tqdm(total=len(todo), desc="label scenes", disable=not args.progress)
 
         def write(res):

@@ -51,7 +51,8 @@ def _run_folders(paths) -> list[Path]:
     for p in paths:
         p = Path(p)
         if not (p / "config.json").is_file() or not (p / "attempts").is_dir():
-            raise FileNotFoundError(f"expected a pile eval or pile learn run folder (config.json, attempts/), got {p}")
+            raise FileNotFoundError(f"expected a pile eval or pile learn run folder (config.json, trials.jsonl, "
+                                f"attempts/), got {p}")
         runs.append(p)
     if not runs:
         raise ValueError("expected at least one run folder of logged attempts (--logs), got none")
@@ -65,7 +66,7 @@ def outcome_rows(runs, model_path, cell: dict) -> tuple[np.ndarray, np.ndarray, 
     attempt logged in the run folders ``runs``; a run of another cell than ``cell`` (keys of
     :data:`_CELL`) is refused by name."""
     from agents.model_file import load_model
-    from eval.logs import read_json_object
+    from eval.logs import read_json_object, read_jsonl
     from train.retrain import read_attempts
 
     model = load_model(model_path)
@@ -77,10 +78,20 @@ def outcome_rows(runs, model_path, cell: dict) -> tuple[np.ndarray, np.ndarray, 
         if diff:
             raise ValueError(f"{run}: expected a run of the cell trained for, got other settings {diff} "
                              "(the run's, the training's)")
-        X, Y, m = read_attempts([run / "attempts"], allow_empty=True)
+        # the logs of the run's finished units (trials.jsonl), not whatever else lies in attempts/
+        trials = list(read_jsonl(run / "trials.jsonl")) if (run / "trials.jsonl").is_file() else []
+        logs = sorted({run / "attempts" / f"{t['agent']}-{int(t['trial']):03d}.jsonl" for t in trials})  # file order
+        missing = [str(p) for p in logs if not p.is_file()]
+        if missing:
+            raise FileNotFoundError(f"{run}: expected the attempt log of every finished trial, got none at {missing[:3]}")
+        if not logs:
+            continue
+        X, Y, m = read_attempts(logs, allow_empty=True)
         feats.append(X)
         labels.append(Y)
         meta.extend(m)
+    if not feats or sum(len(x) for x in feats) == 0:
+        raise ValueError(f"the run folders {[str(r) for r in runs]} hold no attempts")
     X, Y = np.concatenate(feats), np.concatenate(labels)
     if len(X) == 0:
         raise ValueError(f"the run folders {[str(r) for r in runs]} hold no attempts")
@@ -211,8 +222,11 @@ def train_outcomes(args) -> dict:
     if not 0.0 <= finite_number("move_reward", args.move_reward) <= 1.0:
         raise ValueError(f"expected move_reward in [0, 1], got {args.move_reward!r}")
     k = integer_at_least("k", args.k, 1)
-    fit_kw = dict(hidden=int(args.outcome_hidden), epochs=int(args.outcome_epochs), lr=float(args.outcome_lr),
-                  weight_decay=float(args.outcome_weight_decay), seed=int(args.seed))
+    integer_at_least("outcome_hidden", args.outcome_hidden, 1)  # before any conversion: 2.7 is refused, not cut
+    integer_at_least("outcome_epochs", args.outcome_epochs, 1)
+    integer_at_least("seed", args.seed, 0)
+    fit_kw = dict(hidden=args.outcome_hidden, epochs=args.outcome_epochs, lr=float(args.outcome_lr),
+                  weight_decay=float(args.outcome_weight_decay), seed=args.seed)
     t0 = time.perf_counter()
     cell = {"objects": args.objects, "layout": args.layout, "rim_height_m": float(args.rim_height_m),
             "num_objects": args.num_objects, "contact_offset_m": CONTACT_OFFSET_M}

@@ -512,8 +512,8 @@ def test_model_file_refusals(fitted, tmp_path):
         (lambda d: d["feature_names"].pop(), "expected 41 feature names, got 40"),
         (lambda d: d["classifiers"]["push"]["coef"].pop(), "push coef of shape"),
         (lambda d: d["scaler"].__setitem__("mean", d["scaler"]["mean"][:5]), "scaler mean of shape"),
-        (lambda d: d["scaler"]["std"].__setitem__(0, 0.0), "scaler std of at least 1e-09"),
-        (lambda d: d["scaler"]["std"].__setitem__(0, 1e-300), "scaler std of at least 1e-09"),
+        (lambda d: d["scaler"]["std"].__setitem__(0, 0.0), "scaler std of at least 1e-12"),
+        (lambda d: d["scaler"]["std"].__setitem__(0, 1e-300), "scaler std of at least 1e-12"),
         # finite, but scored every candidate +-inf
         (lambda d: d["classifiers"]["push"].__setitem__("coef", [1e308] * 41), "push coef within"),
         (lambda d: d["classifiers"]["push"].__setitem__("intercept", -1e200), "push intercept within"),
@@ -706,3 +706,19 @@ def test_model_file_numpy_summary_folders_and_deep_json(fitted, tmp_path):
     deep = _write(tmp_path / "deep.json", "[" * 100000 + "]" * 100000)
     with pytest.raises(ValueError, match="nested too deep"):
         load_model(deep)
+
+
+def test_a_model_that_would_not_load_is_refused_when_saved(fitted, tmp_path):
+    import copy
+
+    model, _, _ = fitted
+    for attr, idx, value, match in (("coef_", (0, 0), 1e12, "within"), ("std", 0, 1e-13, "std of at least")):
+        bad = copy.deepcopy(model)
+        if attr == "std":
+            bad.scaler_.std_ = bad.scaler_.std_.copy()
+            bad.scaler_.std_[idx] = value
+        else:
+            getattr(bad, attr)[idx] = value
+        with pytest.raises(ValueError, match=match):
+            save_model(bad, tmp_path / "bad.json")
+        assert not (tmp_path / "bad.json").exists()

@@ -51,5 +51,8 @@ def test_atomic_write_keeps_the_umask_mode_or_the_old_files(tmp_path):
         os.chmod(p, 0o640)
         write_atomic(p, "{ }")
         assert stat.S_IMODE(p.stat().st_mode) == 0o640
+        os.umask(0o077)  # the kernel applies the umask: nothing more readable than it allows
+        write_atomic(tmp_path / "private.json", "{}")
+        assert stat.S_IMODE((tmp_path / "private.json").stat().st_mode) == 0o600
     finally:
         os.umask(old)

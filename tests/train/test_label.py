@@ -53,3 +53,15 @@ def test_a_resumed_file_keeps_its_settings(tmp_path):
     settings_path(out).write_text(json.dumps(stored))
     done = main(LabelArgs(out=out, scenes=1, seed=0, progress=False))
     assert done["scenes_labelled"] == 0 and "nothing to label" in done["markdown"]  # was "labelled 0 scenes"
+
+
+def test_a_file_of_other_seeds_is_not_extended_by_a_range_far_from_them(tmp_path):
+    """The default first seed was 0 before it became 1000: the same command on a file begun
+    then appended scenes 1000+ to it instead of resuming."""
+    out = tmp_path / "d.jsonl"
+    _one_scene(out, seed=0)
+    with pytest.warns(UserWarning, match="no settings file"):  # writes the settings file, resumes nothing
+        main(LabelArgs(out=out, scenes=1, seed=0, progress=False))
+    with pytest.raises(ValueError, match=r"holds scenes of seeds 0-0, none of them among the requested 1000-1001"):
+        main(LabelArgs(out=out, scenes=2, progress=False))
+    assert main(LabelArgs(out=out, scenes=1, seed=0, progress=False))["scenes_labelled"] == 0  # resumes

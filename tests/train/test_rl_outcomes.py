@@ -36,6 +36,8 @@ def _run(folder: Path, n: int = 40, seed0: int = 0, config: dict | None = None, 
             rec["in_graspable_zone"] = bool(zone) if not callable(zone) else bool(zone(j))
         with open(folder / "attempts" / f"svm-{j // 4:03d}.jsonl", "a") as f:
             f.write(json.dumps(rec) + "\n")
+    (folder / "trials.jsonl").write_text("".join(json.dumps({"agent": "svm", "trial": t, "seed": seed0 + t}) + "\n"
+                                                 for t in range((n + 3) // 4)))
     return folder
 
 
@@ -72,6 +74,18 @@ def test_runs_of_another_cell_and_attempts_without_the_zone_are_refused(tmp_path
         outcome_rows([good, tmp_path / "good"], MODEL, CELL)
     with pytest.raises(FileNotFoundError, match="run folder"):
         outcome_rows([good / "attempts"], MODEL, CELL)
+    # only the run's finished units: a log another run left in attempts/ is not read, a
+    # finished unit without its log is refused, and a run that finished none adds nothing
+    (good / "attempts" / "svm-099.jsonl").write_text((good / "attempts" / "svm-000.jsonl").read_text())
+    assert len(outcome_rows([good], MODEL, CELL)[0]) == 40
+    empty = _run(tmp_path / "empty", n=4)
+    (empty / "trials.jsonl").write_text("")
+    assert len(outcome_rows([good, empty], MODEL, CELL)[0]) == 40
+    with pytest.raises(ValueError, match="hold no attempts"):
+        outcome_rows([empty], MODEL, CELL)
+    (good / "attempts" / "svm-000.jsonl").unlink()
+    with pytest.raises(FileNotFoundError, match="attempt log of every finished trial"):
+        outcome_rows([good], MODEL, CELL)
 
 
 def test_the_fit_learns_which_rows_succeed_and_ignores_the_rank(tmp_path):
@@ -114,3 +128,5 @@ def test_train_outcomes_exports_a_policy_that_takes_the_best_row(tmp_path):
     assert np.allclose(policy_logits(doc, obs), outcome_logits(params, rows[:4]), atol=1e-5)
     with pytest.raises(ValueError, match="--model"):
         main(TrainRLArgs(mode="outcomes", logs=tuple(runs), model=None, out=tmp_path / "q.json"))
+    with pytest.raises(ValueError, match="outcome_hidden an integer >= 1, got 2.7"):
+        main(TrainRLArgs(mode="outcomes", logs=tuple(runs), model=MODEL, out=tmp_path / "q.json", outcome_hidden=2.7))
