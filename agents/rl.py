@@ -56,7 +56,7 @@ def export_policy(sb3_model, path, k: int, proposer_model: str | None, training:
 
 
 def write_policy(layers: list[dict], path, k: int, proposer_model: str | None,
-                 training: dict | None = None) -> Path:
+                 training: dict | None = None, avoid_remembered_failures: bool = False) -> Path:
     """Write a policy of plain layers (``{"W", "b", "act"}``, flat observation in, K logits
     out) as JSON, atomically; :func:`load_policy` reads it back."""
     # the ranker's model by content too: one retrained into the same path feeds the policy
@@ -66,6 +66,8 @@ def write_policy(layers: list[dict], path, k: int, proposer_model: str | None,
            "proposer_model": proposer_model,
            "proposer_model_sha256": None if own is None or not own.is_file() else file_sha256(own),
            "layers": layers, "training": training or {}}
+    if avoid_remembered_failures:  # written only when set: older files read as False
+        doc["avoid_remembered_failures"] = True
     path = Path(path)
     write_atomic(path, json.dumps(doc))
     return path
@@ -119,6 +121,9 @@ def load_policy(path) -> dict:
         n_in = W.shape[0]
     if not layers or n_in != k:
         raise ValueError(f"{path}: expected layers ending in {k} logits, got {n_in}")
+    if not isinstance(doc.get("avoid_remembered_failures", False), bool):
+        raise ValueError(f"{path}: expected avoid_remembered_failures true or false, got "
+                         f"{doc.get('avoid_remembered_failures')!r}")
     proposer = doc.get("proposer_model")
     if proposer is not None and not isinstance(proposer, str):
         raise ValueError(f"{path}: expected proposer_model a model path or null, got {proposer!r}")
@@ -145,7 +150,9 @@ class RLAgent(Agent):
     training (:class:`~pile_task.decision_env.PileDecisionEnv`), including its memory of
     failed pairs, which :meth:`observe` and :meth:`reset` keep up to date. Ranking: the
     valid rows by decreasing logit (the policy never picks an empty row), then the rest of
-    the ranker's list.
+    the ranker's list. A policy file with ``"avoid_remembered_failures": true`` puts the rows
+    whose pair the ranker's memory holds as failed on an unmoved facet after the others
+    (the ranker demotes them, but a policy that does not read the rank column chose them again).
     """
 
     name = "rl"
@@ -174,6 +181,7 @@ class RLAgent(Agent):
         else:
             self.ranker = default_ranker(proposer_model)
         self.k = int(self.policy["k"])
+        self.avoid_remembered_failures = bool(self.policy.get("avoid_remembered_failures", False))
 
     def rank(self, candidates: CandidateSet) -> list[Pair]:
         from pile_task.decision_env import (candidate_table, flat_observation, ranked_rows,
@@ -187,6 +195,12 @@ class RLAgent(Agent):
         logits = policy_logits(self.policy, flat_observation(table, mask))
         logits = np.where(mask > 0, logits, -math.inf)
         rows = [int(r) for r in np.argsort(-logits, kind="stable") if mask[r] > 0]
+        memory = getattr(self.ranker, "memory", None)
+        if self.avoid_remembered_failures and memory is not None and len(memory):
+            # the ranker's memory demotes a pair that failed on an unmoved facet, but a policy
+            # blind to the rank column took it again: such rows go last, in the policy's order
+            failed = {r for r in rows if memory.matches(candidates.facets[pairs[r][0]], pairs[r][1])}
+            rows = [r for r in rows if r not in failed] + [r for r in rows if r in failed]
         head = [pairs[r] for r in rows]
         seen = set(head)
         return head + [(i, a) for i, a, _ in ranked if (i, a) not in seen]

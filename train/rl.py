@@ -142,6 +142,8 @@ class TrainRLArgs:
     """outcomes mode: Adam learning rate"""
     outcome_weight_decay: float = 1e-4
     """outcomes mode: weight decay"""
+    avoid_remembered_failures: bool = False
+    """outcomes mode: the exported policy takes a pair the ranker's memory holds as failed on an unmoved facet only when no other row is left"""
     lookahead_budget: int = 8
     """dagger mode: rows the expert looks ahead on per table, in the ranker's order"""
 

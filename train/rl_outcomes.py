@@ -239,7 +239,8 @@ def train_outcomes(args) -> dict:
                 "successes": int(success.sum()), "train_seed_ranges": _seed_ranges(seeds),
                 "move_reward": float(args.move_reward), **{f"outcome_{k_}": v for k_, v in fit_kw.items()},
                 "train_loss": params["train_loss"], "cross_validated": cv}
-    write_policy(block_layers(params, k), Path(args.out), k, str(args.model), training=training)
+    write_policy(block_layers(params, k), Path(args.out), k, str(args.model), training=training,
+                 avoid_remembered_failures=bool(args.avoid_remembered_failures))
     per = cv["per_action"]
     md = (f"Outcome scorer (offline, {len(rows)} logged attempts of {len(_seed_ranges(seeds))} seed range(s), "
           f"{wall:.0f} s) -> {args.out}; on piles held out by {cv['folds']}-fold CV, ROC AUC scorer / ranker: "

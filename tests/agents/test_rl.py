@@ -28,7 +28,7 @@ def _cands(n=3):
                     axes=np.eye(3)[:2], lengths=np.array([0.1, 0.05]), normal=np.array([0, 0, 1.0]),
                     index=i) for i in range(n)]
     feats = np.zeros((n, 41))
-    feats[:, 3] = [0.05, 0.10, 0.02]  # height: the heuristic proposer grasps the highest first
+    feats[:, 3] = [0.05, 0.10, 0.02][:n]  # height: the heuristic proposer grasps the highest first
     return CandidateSet(facets=facets, features=feats, in_graspable_zone=np.ones(n, bool))
 
 
@@ -134,3 +134,30 @@ def test_a_ranking_model_replaced_since_training_is_refused(tmp_path):
     del bad["proposer_model_sha256"]
     p.write_text(json.dumps(bad))
     assert RLAgent(policy_path=p).proposer_model_path == model
+
+
+def test_a_policy_can_put_remembered_failures_last(tmp_path):
+    """A policy blind to the rank column took a demoted pair (failed on an unmoved facet) again."""
+    from pile_task.types import ACTIONS, N_FEATURES, Outcome
+
+    k = 4
+    W = np.zeros((k, k * ROW_DIM + k))
+    for r in range(k):  # a row's logit: 3 for a grasp_s, wherever the ranker put it
+        W[r, r * ROW_DIM + N_FEATURES + ACTIONS.index("grasp_s")] = 3.0
+    doc = {"format": POLICY_FORMAT, "version": 1, "k": k, "proposer_model": None,
+           "layers": [{"W": W.tolist(), "b": [0.0] * k, "act": "identity"}]}
+    p, q = tmp_path / "p.json", tmp_path / "q.json"
+    p.write_text(json.dumps(doc))
+    q.write_text(json.dumps({**doc, "avoid_remembered_failures": True}))
+    plain, avoiding = RLAgent(policy_path=p), RLAgent(policy_path=q)
+    assert not plain.avoid_remembered_failures and avoiding.avoid_remembered_failures
+    c = _cands(1)  # one facet: its four pairs are the whole table, demoted or not
+    assert plain.rank(c)[0] == avoiding.rank(c)[0] == (0, "grasp_s")
+    for agent in (plain, avoiding):
+        agent.observe(c, 0, "grasp_s", Outcome(status="execution_failure", action="grasp_s"))
+    assert plain.rank(c)[0] == (0, "grasp_s")  # the ranker demoted it; the policy took it again
+    order = avoiding.rank(c)
+    assert order[0] != (0, "grasp_s") and order[-1] == (0, "grasp_s") and sorted(order) == sorted(plain.rank(c))
+    q.write_text(json.dumps({**doc, "avoid_remembered_failures": "yes"}))
+    with pytest.raises(ValueError, match="avoid_remembered_failures true or false"):
+        load_policy(q)
