@@ -1,6 +1,6 @@
 """Train the RL ordering agent (``pile train-rl``): sb3-contrib MaskablePPO, or DAgger.
 
-Three modes (:mod:`train.rl_envs`), same observation and action (:mod:`pile_task.decision_env`):
+Four modes (:mod:`train.rl_envs`), same observation and action (:mod:`pile_task.decision_env`):
 
 - ``sim`` (default): ``PileDecisionEnv`` on the simulator itself, whole pile-clearing
   episodes on *training* pile seeds (``train_seed``, ``train_seed + 1``, ...: episode ``j``
@@ -9,6 +9,8 @@ Three modes (:mod:`train.rl_envs`), same observation and action (:mod:`pile_task
 - ``dagger``: the same simulator env, trained by imitation of the simulator's privileged
   lookahead (DAgger, :mod:`train.rl_imitation`): no PPO, a row scorer fitted to the first row
   that the lookahead finds to succeed, on the tables the policy itself meets.
+- ``outcomes``: the attempts earlier runs logged, each a chosen row and its immediate reward
+  (:mod:`train.rl_outcomes`): the row scorer fitted to the expected reward, offline.
 - ``offline``: scenes of the self-labelled dataset, where the outcome of every (facet,
   action) from the same simulator state is known; one decision per episode (a contextual
   bandit over simulator outcomes: fast, for tests and quick experiments).
