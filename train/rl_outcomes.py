@@ -32,7 +32,7 @@ from pile_task.config_checks import finite_number, integer_at_least
 from pile_task.decision_env import OBS_BOUND, ROW_DIM
 from pile_task.registration import CONTACT_OFFSET_M
 from pile_task.types import ACTIONS, AFFORDANCES, GRASPS, N_FEATURES
-from train.row_scorer import check_fit_rates
+from train.row_scorer import check_fit_rates, fit_scorer
 
 __all__ = ["outcome_rows", "fit_outcome_scorer", "outcome_logits", "grouped_outcome_auc", "train_outcomes",
            "RANK_COLUMN"]
@@ -137,36 +137,12 @@ def fit_outcome_scorer(rows: np.ndarray, targets: np.ndarray, hidden: int = 8, e
         raise ValueError(f"expected targets in [0, 1], got values in [{t.min()}, {t.max()}]")
     hidden, epochs = integer_at_least("hidden", hidden, 1), integer_at_least("epochs", epochs, 1)
     check_fit_rates(lr, weight_decay)
-    gen = torch.Generator().manual_seed(int(seed))
     x = torch.as_tensor(rows)
     y = torch.as_tensor(t, dtype=torch.float32)
     keep = torch.ones(ROW_DIM)
     keep[RANK_COLUMN] = 0.0
-
-    def init(*shape):  # uniform in +-1/sqrt(fan_in), as torch.nn.Linear
-        bound = 1.0 / np.sqrt(shape[-1])
-        return ((torch.rand(*shape, generator=gen) * 2 - 1) * bound).requires_grad_()
-
-    W1, b1 = init(hidden, ROW_DIM), torch.zeros(hidden, requires_grad=True)
-    W2, b2 = init(hidden, hidden), torch.zeros(hidden, requires_grad=True)
-    w3, b3 = init(hidden), torch.zeros((), requires_grad=True)
-    params = [W1, b1, W2, b2, w3, b3]
-    opt = torch.optim.Adam(params, lr=float(lr), weight_decay=float(weight_decay))
-    for _ in range(int(epochs)):
-        opt.zero_grad()
-        z = torch.tanh(torch.tanh(x @ (W1 * keep).T + b1) @ W2.T + b2) @ w3 + b3
-        loss = torch.nn.functional.binary_cross_entropy_with_logits(z, y)
-        loss.backward()
-        opt.step()
-    if not all(bool(torch.isfinite(p).all()) for p in params) or not bool(torch.isfinite(loss)):
-        raise ValueError(f"the outcome scorer's fit diverged (loss {float(loss.detach())}, lr {lr}): lower the "
-                         "learning rate")
-    out = {"W1": (W1 * keep).detach().numpy().astype(float).tolist()}
-    out.update({name: p.detach().numpy().astype(float).tolist()
-                for name, p in zip(("b1", "W2", "b2", "w3"), params[1:5])})
-    out["b3"] = float(b3.detach())
-    out["train_loss"] = float(loss.detach())
-    return out
+    return fit_scorer(lambda z: torch.nn.functional.binary_cross_entropy_with_logits(z, y), x, hidden, epochs,
+                      lr, weight_decay, seed, "outcome scorer", keep=keep)
 
 
 def outcome_logits(params: dict, rows: np.ndarray) -> np.ndarray:

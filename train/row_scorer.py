@@ -53,12 +53,24 @@ def fit_row_scorer(obs: np.ndarray, labels: np.ndarray, k: int, hidden: int = 8,
                          f"for table {i} (valid rows {np.flatnonzero(mask[i]).tolist()})")
     hidden, epochs = integer_at_least("hidden", hidden, 1), integer_at_least("epochs", epochs, 1)
     check_fit_rates(lr, weight_decay)
-    gen = torch.Generator().manual_seed(int(seed))
     x = torch.as_tensor(rows, dtype=torch.float32)
     m = torch.as_tensor(mask)
     t = torch.as_tensor(y, dtype=torch.long)
+    return fit_scorer(lambda z: torch.nn.functional.cross_entropy(z.masked_fill(~m, -1e9), t), x, hidden,
+                      epochs, lr, weight_decay, seed, "row scorer")
 
-    def init(*shape):  # uniform in +-1/sqrt(fan_in), as torch.nn.Linear
+
+def fit_scorer(loss_of, x, hidden: int, epochs: int, lr: float, weight_decay: float, seed: int, what: str,
+               keep=None) -> dict:
+    """Full-batch Adam on the row scorer's parameters from a seeded start (uniform in
+    +-1/sqrt(fan_in), as torch.nn.Linear): ``loss_of(logits)`` of the rows ``x`` (torch,
+    ``(..., ROW_DIM)``); ``keep``: a (ROW_DIM,) 0/1 mask of the input columns the scorer may
+    read. Returns numpy parameters in :func:`row_logits`' format and ``train_loss``."""
+    import torch
+
+    gen = torch.Generator().manual_seed(int(seed))
+
+    def init(*shape):
         bound = 1.0 / np.sqrt(shape[-1])
         return ((torch.rand(*shape, generator=gen) * 2 - 1) * bound).requires_grad_()
 
@@ -69,16 +81,16 @@ def fit_row_scorer(obs: np.ndarray, labels: np.ndarray, k: int, hidden: int = 8,
     opt = torch.optim.Adam(params, lr=float(lr), weight_decay=float(weight_decay))
     for _ in range(int(epochs)):
         opt.zero_grad()
-        h = torch.tanh(torch.tanh(x @ W1.T + b1) @ W2.T + b2)
-        z = (h @ w3 + b3).masked_fill(~m, -1e9)
-        loss = torch.nn.functional.cross_entropy(z, t)
+        w_in = W1 if keep is None else W1 * keep
+        loss = loss_of(torch.tanh(torch.tanh(x @ w_in.T + b1) @ W2.T + b2) @ w3 + b3)
         loss.backward()
         opt.step()
     if not all(bool(torch.isfinite(p).all()) for p in params) or not bool(torch.isfinite(loss)):
-        raise ValueError(f"the row scorer's fit diverged (loss {float(loss.detach())}, lr {lr}): lower the "
+        raise ValueError(f"the {what}'s fit diverged (loss {float(loss.detach())}, lr {lr}): lower the "
                          "learning rate")
-    out = {name: p.detach().numpy().astype(float).tolist()
-           for name, p in zip(("W1", "b1", "W2", "b2", "w3"), params[:5])}
+    out = {"W1": (W1 if keep is None else W1 * keep).detach().numpy().astype(float).tolist()}
+    out.update({name: p.detach().numpy().astype(float).tolist()
+                for name, p in zip(("b1", "W2", "b2", "w3"), params[1:5])})
     out["b3"] = float(b3.detach())
     out["train_loss"] = float(loss.detach())
     return out
