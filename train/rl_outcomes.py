@@ -22,7 +22,6 @@ the policy's training summary: evaluate on other seeds.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -222,5 +221,4 @@ def train_outcomes(args) -> dict:
           f"{wall:.0f} s) -> {args.out}; on piles held out by {cv['folds']}-fold CV, ROC AUC scorer / ranker: "
           + ", ".join(f"{a} {per[a]['scorer_auc']:.3f} / {per[a]['ranker_auc']:.3f}" for a in ACTIONS
                       if per[a]["scorer_auc"] is not None and per[a]["ranker_auc"] is not None))
-    return {**training, "train_wall_s": wall, "out": str(args.out), "markdown": md,
-            "cross_validated_json": json.loads(json.dumps(cv))}
+    return {**training, "train_wall_s": wall, "out": str(args.out), "markdown": md}
