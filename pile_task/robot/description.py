@@ -7,10 +7,11 @@ Frames
 ``wam_base`` is the pedestal mount; ``wam_link0`` (the shoulder, DH frame 0) sits 0.346 m
 above it, z up. For each joint i the standard-DH transform is
 ``T_i = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``. URDF rotates a child *after* the joint
-origin, so joint i connects ``wam_link{i-1}`` to a moving body ``wam_j{i}`` (frame
-``wam_link{i-1} * Rz(q_i)``) and a fixed joint places ``wam_link{i}`` at
-``Tz(d_i) Tx(a_i) Rx(alpha_i)`` on it: ``wam_link{i}`` then coincides with DH frame i
-exactly. Geometry and mass live on ``wam_j{i}``; ``wam_link{i}`` are light frame links.
+origin, so joint i turns a moving body ``wam_j{i}`` (frame DH(i-1) * Rz(q_i)) and DH frame i
+sits at ``Tz(d_i) Tx(a_i) Rx(alpha_i)`` on it, where joint i+1 starts (its origin). Geometry
+and mass live on ``wam_j{i}``. ``build_urdf(dh_frame_links=True)`` gives DH frame i a light
+link of its own, ``wam_link{i}``, on a fixed joint (the model before 2026-12-21); by default
+those frames are folded into the bodies they are fixed to.
 
 The hand: ``wam_link7`` (tool plate) -> ``bh_ft`` (the 12 mm F/T disc; its frame is the
 sensor frame, z along the arm) -> ``bh_palm`` (hand base, z = palm normal) -> ``bh_tcp`` at
@@ -167,11 +168,14 @@ class _Shape:
 
 
 def _link(name: str, mass: float, inertia, com=(0, 0, 0), shapes=(), color="0.6 0.6 0.65 1") -> str:
+    """A URDF link; ``inertia`` about the centre of mass: (ixx, iyy, izz) or a (3, 3) tensor."""
+    I = np.asarray(inertia, dtype=float)
+    I = np.diag(I) if I.shape == (3,) else np.where(np.abs(I) < 1e-15 * np.abs(I).max(), 0.0, I)
     out = [f'  <link name="{name}">']
     out.append(
         f'    <inertial><origin xyz="{_v(com)}" rpy="0 0 0"/><mass value="{_f(mass)}"/>'
-        f'<inertia ixx="{_f(inertia[0])}" iyy="{_f(inertia[1])}" izz="{_f(inertia[2])}" '
-        f'ixy="0" ixz="0" iyz="0"/></inertial>'
+        f'<inertia ixx="{_f(I[0, 0])}" iyy="{_f(I[1, 1])}" izz="{_f(I[2, 2])}" '
+        f'ixy="{_f(I[0, 1])}" ixz="{_f(I[0, 2])}" iyz="{_f(I[1, 2])}"/></inertial>'
     )
     for s in shapes:
         origin = f'<origin xyz="{_v(s.xyz)}" rpy="{_v(s.rpy)}"/>'
@@ -199,7 +203,38 @@ def _joint(name, jtype, parent, child, xyz=(0, 0, 0), rpy=(0, 0, 0), axis=(0, 0,
     return "\n".join(s)
 
 
-_LIGHT = (0.01, (1e-6, 1e-6, 1e-6))  # mass, inertia of frame-only links
+_LIGHT = (0.01, (1e-6, 1e-6, 1e-6))  # mass, inertia of the DH frames' light links
+
+
+def _rpy_matrix(rpy) -> np.ndarray:
+    """URDF's fixed-axis roll-pitch-yaw: ``Rz(yaw) Ry(pitch) Rx(roll)``."""
+    (cr, cp, cy), (sr, sp, sy) = np.cos(rpy), np.sin(rpy)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def fold_inertial(mass_kg: float, com, inertia, child_mass_kg: float, child_com, child_inertia,
+                  xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)):
+    """Mass, centre of mass and (3, 3) inertia tensor (about that centre, in the parent's
+    frame) of a body and a child rigidly attached at ``(xyz, rpy)`` in the parent's frame:
+    what a fixed joint between them holds together. Each inertia is given about its own
+    centre of mass, in its own link frame, as (ixx, iyy, izz) or a (3, 3) tensor."""
+    def tensor(x):
+        x = np.asarray(x, dtype=float)
+        return np.diag(x) if x.shape == (3,) else x
+
+    R = _rpy_matrix(np.asarray(rpy, dtype=float))
+    c1 = np.asarray(com, dtype=float)
+    c2 = np.asarray(xyz, dtype=float) + R @ np.asarray(child_com, dtype=float)
+    m = mass_kg + child_mass_kg
+    c = (mass_kg * c1 + child_mass_kg * c2) / m
+    parts = ((mass_kg, c1, tensor(inertia)), (child_mass_kg, c2, R @ tensor(child_inertia) @ R.T))
+    I = np.zeros((3, 3))
+    for mi, ci, Ii in parts:  # parallel axes to the common centre
+        r = ci - c
+        I += Ii + mi * (float(r @ r) * np.eye(3) - np.outer(r, r))
+    return m, c, (I + I.T) / 2
 
 
 def _arm_body_shapes(i: int) -> tuple[list[_Shape], tuple[float, float, float]]:
@@ -264,29 +299,49 @@ def _finger_chain(k: int) -> list[str]:
     return parts
 
 
-def build_urdf() -> str:
-    """The robot description as URDF text."""
+def build_urdf(dh_frame_links: bool = False) -> str:
+    """The robot description as URDF text.
+
+    ``dh_frame_links``: give every DH frame of the arm a light link of its own on a fixed
+    joint (``wam_link0`` .. ``wam_link7``, the model before 2026-12-21). By default they are
+    folded into the moving bodies they are fixed to, mass and inertia included: the same rigid
+    bodies, but PhysX steps an articulation of 20 links instead of 28, and its reduced-coordinate
+    articulation pays for every link, fixed or not (a free-moving arm costs a third as much a
+    substep).
+    """
     parts = ['<?xml version="1.0"?>', '<robot name="wam_bhand">']
-    parts.append(_link("wam_base", 5.0, _box_inertia(5.0, 0.2, 0.2, 0.2), com=(0, 0, 0.1),
-                       shapes=[_Shape("box", (0.22, 0.22, 0.17), (0, 0, 0.085))]))
-    parts.append(_joint("wam_base_to_link0", "fixed", "wam_base", "wam_link0",
-                        xyz=(0, 0, SHOULDER_HEIGHT_M)))
-    parts.append(_link("wam_link0", *_LIGHT))
+    # DH frame i is a fixed offset on the moving body wam_j{i}. With dh_frame_links it is a
+    # light link of its own (wam_link{i}) on a fixed joint; without, it is folded into
+    # wam_j{i} (its mass too, so the rigid bodies are the same) and joint i+1 starts at it.
+    base = (5.0, (0.0, 0.0, 0.1), _box_inertia(5.0, 0.2, 0.2, 0.2))
+    bodies = [("wam_base", base, [_Shape("box", (0.22, 0.22, 0.17), (0, 0, 0.085))],
+               "0.6 0.6 0.65 1", ((0.0, 0.0, SHOULDER_HEIGHT_M), (0.0, 0.0, 0.0)))]
     for i in range(1, 8):
         a, alpha, d = WAM_DH[i - 1]
         shapes, com = _arm_body_shapes(i)
         m = WAM_MASS_KG[i - 1]
-        parts.append(_joint(f"wam_joint{i}", "revolute", f"wam_link{i - 1}", f"wam_j{i}",
-                            limit=WAM_LIMITS[i - 1], effort=WAM_EFFORT_NM[i - 1],
-                            velocity=WAM_VELOCITY_RAD_S[i - 1]))
-        parts.append(_link(f"wam_j{i}", m, _cyl_inertia(m, 0.05, 0.2), com=com, shapes=shapes,
-                           color="0.85 0.85 0.88 1"))
-        parts.append(_joint(f"wam_j{i}_to_link{i}", "fixed", f"wam_j{i}", f"wam_link{i}",
-                            xyz=(a, 0, d), rpy=(alpha, 0, 0)))
-        parts.append(_link(f"wam_link{i}", *_LIGHT))
-    # F/T sensor disc between tool plate and hand; the sensor frame is at its centre.
-    parts.append(_joint("wam_link7_to_bh_ft", "fixed", "wam_link7", "bh_ft",
-                        xyz=(0, 0, FT_DISC_THICK_M / 2)))
+        bodies.append((f"wam_j{i}", (m, com, _cyl_inertia(m, 0.05, 0.2)), shapes, "0.85 0.85 0.88 1",
+                       ((a, 0.0, d), (alpha, 0.0, 0.0))))
+    parent = origin = None  # the body before, and where the next joint starts on it
+    for i, (name, (m, com, inertia), shapes, color, (xyz, rpy)) in enumerate(bodies):
+        if i:
+            parts.append(_joint(f"wam_joint{i}", "revolute", parent, name, xyz=origin[0], rpy=origin[1],
+                                limit=WAM_LIMITS[i - 1], effort=WAM_EFFORT_NM[i - 1],
+                                velocity=WAM_VELOCITY_RAD_S[i - 1]))
+        frame = f"wam_link{i}"
+        if dh_frame_links:
+            parts.append(_link(name, m, inertia, com=com, shapes=shapes, color=color))
+            parts.append(_joint(f"{name}_to_link{i}", "fixed", name, frame, xyz=xyz, rpy=rpy))
+            parts.append(_link(frame, *_LIGHT))
+            parent, origin = frame, ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        else:
+            m, com, inertia = fold_inertial(m, com, inertia, _LIGHT[0], (0.0, 0.0, 0.0), _LIGHT[1], xyz, rpy)
+            parts.append(_link(name, m, inertia, com=com, shapes=shapes, color=color))
+            parent, origin = name, (xyz, rpy)
+    # F/T sensor disc between tool plate and hand; the sensor frame is at its centre
+    # (DH frame 7 has no rotation on wam_j7, so the disc sits straight on it).
+    parts.append(_joint("wam_link7_to_bh_ft", "fixed", parent, "bh_ft",
+                        xyz=np.add(origin[0], (0, 0, FT_DISC_THICK_M / 2)), rpy=origin[1]))
     parts.append(_link("bh_ft", FT_MASS_KG, _cyl_inertia(FT_MASS_KG, FT_DISC_RADIUS_M, FT_DISC_THICK_M),
                        shapes=[_Shape("cylinder", (FT_DISC_RADIUS_M, FT_DISC_THICK_M))],
                        color="0.7 0.5 0.2 1"))

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -54,29 +56,102 @@ def _spec(env, stem: str):
 
 
 # ---- forward kinematics ---------------------------------------------------------------------
+def _rz(theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+def _dh_frames(links, q) -> list[np.ndarray]:
+    """World poses of DH frames 0..7: joint i+1 starts at frame i, so frame i is body
+    wam_j{i+1} turned back by q_{i+1}; frame 7 is the F/T disc's, half the disc below it."""
+    frames = [_pose(links[f"wam_j{i + 1}"]) @ _rz(-float(q[i])) for i in range(7)]
+    lift = np.eye(4)
+    lift[2, 3] = -desc.FT_DISC_THICK_M / 2
+    return frames + [_pose(links["bh_ft"]) @ lift]
+
+
 def test_shoulder_is_0346_above_base(pile_env) -> None:
     links = pile_env.unwrapped.agent.robot.links_map
-    rel = np.linalg.inv(_pose(links["wam_base"])) @ _pose(links["wam_link0"])
+    q = pile_env.unwrapped.agent.robot.get_qpos()[0, :7].numpy()
+    rel = np.linalg.inv(_pose(links["wam_base"])) @ _dh_frames(links, q)[0]
     np.testing.assert_allclose(rel[:3, 3], [0.0, 0.0, desc.SHOULDER_HEIGHT_M], atol=1e-6)
     np.testing.assert_allclose(rel[:3, :3], np.eye(3), atol=1e-6)
 
 
 def test_link_frames_match_dh_product(pile_env) -> None:
-    """For 20 random joint configurations, every wam_linkN relative to wam_link0 equals the
-    standard-DH product within 1e-5 (m, and rotation-matrix entries)."""
+    """For 20 random joint configurations, every DH frame N of the simulated arm relative to
+    frame 0 equals the standard-DH product within 1e-5 (m, and rotation-matrix entries)."""
     links = pile_env.unwrapped.agent.robot.links_map
     rng = np.random.default_rng(20)
     worst_p = worst_r = 0.0
     for _ in range(20):
         q = rng.uniform(LO, HI)
         _set_qpos(pile_env, q)
-        T0 = _pose(links["wam_link0"])
-        for i, F in enumerate(desc.wam_forward_kinematics(q), start=1):
-            rel = np.linalg.inv(T0) @ _pose(links[f"wam_link{i}"])
+        T0, *frames = _dh_frames(links, q)
+        for F, frame in zip(desc.wam_forward_kinematics(q), frames):
+            rel = np.linalg.inv(T0) @ frame
             worst_p = max(worst_p, float(np.abs(rel[:3, 3] - F[:3, 3]).max()))
             worst_r = max(worst_r, float(np.abs(rel[:3, :3] - F[:3, :3]).max()))
     assert worst_p < 1e-5, f"worst link position error {worst_p:.2e} m"
     assert worst_r < 1e-5, f"worst link rotation error {worst_r:.2e}"
+
+
+def _load_both_models():
+    import sapien
+
+    from pile_task.files import write_atomic
+
+    scene = sapien.Scene()
+    robots = []
+    for frames in (True, False):
+        path = Path(tempfile.mkdtemp()) / "wam_bhand.urdf"
+        write_atomic(path, desc.build_urdf(dh_frame_links=frames))
+        loader = scene.create_urdf_loader()
+        loader.fix_root_link = True
+        robots.append(loader.load(str(path)))
+    return scene, robots  # the scene owns them
+
+
+def test_folded_dh_frames_leave_the_same_rigid_bodies() -> None:
+    """The arm with its DH frames folded into the moving bodies (20 links) and with a light
+    link per frame (28): the same active joints, the same link poses, the same joint-space
+    mass matrix and gravity torques (float32 precision), and the same total mass."""
+    _scene, (framed, folded) = _load_both_models()
+    assert len(framed.get_links()) == 28 and len(folded.get_links()) == 20
+    assert [j.name for j in framed.get_active_joints()] == [j.name for j in folded.get_active_joints()]
+    assert not any(link.name.startswith("wam_link") for link in folded.get_links())
+    mass = [sum(link.mass for link in r.get_links()) for r in (framed, folded)]
+    assert mass[0] == pytest.approx(mass[1], rel=1e-6)
+    pin = [r.create_pinocchio_model() for r in (framed, folded)]
+    rng = np.random.default_rng(21)
+    for _ in range(5):
+        q = np.concatenate([rng.uniform(LO, HI), rng.uniform(0.0, 1.0, 8)])
+        M = [m.compute_generalized_mass_matrix(q) for m in pin]
+        np.testing.assert_allclose(M[1], M[0], atol=1e-6 * np.abs(M[0]).max())
+        g = []
+        for r in (framed, folded):
+            r.set_qpos(q.astype(np.float32))
+            g.append(r.compute_passive_force(gravity=True, coriolis_and_centrifugal=False))
+        np.testing.assert_allclose(g[1], g[0], atol=1e-6 * np.abs(g[0]).max())
+        poses = [{link.name: link.entity_pose for link in r.get_links()} for r in (framed, folded)]
+        for name, pose in poses[1].items():
+            np.testing.assert_allclose(pose.p, poses[0][name].p, atol=1e-6)
+            np.testing.assert_allclose(pose.to_transformation_matrix(), poses[0][name].to_transformation_matrix(), atol=1e-6)
+
+
+def test_fold_inertial_is_the_parallel_axis_sum() -> None:
+    """Two point-like masses on a rotated fixed joint: the common centre and the tensor of
+    two points, and the child's own tensor rotated into the parent's frame."""
+    m, c, I = desc.fold_inertial(1.0, (0, 0, 0), (0, 0, 0), 3.0, (0.0, 0.0, 0.0), (0, 0, 0), xyz=(0.4, 0, 0))
+    assert m == 4.0
+    np.testing.assert_allclose(c, [0.3, 0, 0])
+    np.testing.assert_allclose(I, np.diag([0.0, 0.12, 0.12]), atol=1e-15)  # 1 * 0.3^2 + 3 * 0.1^2
+    # a child with (1, 2, 3) about its axes, turned 90 deg about z: its x and y swap
+    _, c, I = desc.fold_inertial(0.0, (0, 0, 0), (0, 0, 0), 1.0, (0, 0, 0), (1.0, 2.0, 3.0), rpy=(0, 0, math.pi / 2))
+    np.testing.assert_allclose(I, np.diag([2.0, 1.0, 3.0]), atol=1e-12)
+    # the child's centre of mass moves with the joint's rotation
+    _, c, _ = desc.fold_inertial(1.0, (0, 0, 0), (0, 0, 0), 1.0, (0.2, 0, 0), (0, 0, 0), xyz=(0, 0, 0.1), rpy=(0, 0, math.pi / 2))
+    np.testing.assert_allclose(c, [0.0, 0.1, 0.05], atol=1e-12)
 
 
 def test_forward_kinematics_is_the_dh_product_bit_for_bit() -> None:
@@ -104,7 +179,7 @@ def test_tcp_matches_analytic_kinematics(pile_env) -> None:
     for _ in range(5):
         q = rng.uniform(LO, HI)
         _set_qpos(pile_env, q)
-        rel = np.linalg.inv(_pose(agent.robot.links_map["wam_link0"])) @ agent.tcp_pose_matrix()
+        rel = np.linalg.inv(_dh_frames(agent.robot.links_map, q)[0]) @ agent.tcp_pose_matrix()
         np.testing.assert_allclose(rel, tcp_pose_in_shoulder(q), atol=1e-5)
 
 
