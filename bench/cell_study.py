@@ -1,5 +1,5 @@
 """Two `pile eval` runs that differ only in one setting of the cell (the PhysX contact offset,
-or the reach rims' height), side by side.
+the reach rims' height, or the robot model), side by side.
 
     pile eval --agents heuristic,svm --trials 20 --seed 6000 --stall-limit None \\
         --contact-offset-m 0.02 --workers 2 --out /tmp/co_0.02
@@ -7,6 +7,8 @@ or the reach rims' height), side by side.
     .venv/bin/python bench/cell_study.py --runs /tmp/co_0.02 /tmp/co_0.01
     .venv/bin/python bench/cell_study.py --setting rim_height_m --runs results/rim_height/eval_4cm \\
         results/rim_height/eval_2cm
+    .venv/bin/python bench/cell_study.py --setting robot_model --runs results/robot_model/eval_28links \
+        results/robot_model/eval_20links
 
 ``pile compare`` refuses to pair runs made in other cells (the same seed can settle into
 another pile under another contact offset or beside other rims). This study pairs them by
@@ -21,8 +23,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-#: The settings this study compares: (label unit, scale to it).
-SETTINGS = {"contact_offset_m": ("mm", 1e3), "rim_height_m": ("cm", 1e2)}
+#: The settings this study compares: (label unit, scale to it); None: a name, labelled by its
+#: link count.
+SETTINGS = {"contact_offset_m": ("mm", 1e3), "rim_height_m": ("cm", 1e2), "robot_model": None}
+
+
+def _tag(key: str, value) -> str:
+    if SETTINGS[key] is None:  # "wam_bhand, DH frames folded (20 links)" -> "20links"
+        return str(value).rsplit("(", 1)[-1].rstrip(")").replace(" ", "")
+    unit, scale = SETTINGS[key]
+    return f"{scale * float(value):g}{unit}"
 
 
 @dataclass
@@ -31,7 +41,7 @@ class StudyArgs:
 
     #: two finished `pile eval` folders (same agents, seeds and settings but ``setting``)
     runs: tuple[str, str] = ("/tmp/co_0.02", "/tmp/co_0.01")
-    #: the setting they differ in: contact_offset_m or rim_height_m
+    #: the setting they differ in: contact_offset_m, rim_height_m or robot_model
     setting: str = "contact_offset_m"
 
 
@@ -46,14 +56,14 @@ def main(args: StudyArgs) -> dict:
         cfg = read_json_object(Path(run) / "config.json", "run config", "pass a finished pile eval folder")
         configs.append(cfg)
         trials.append(list(read_jsonl(Path(run) / "trials.jsonl")))
-    from pile_task.registration import LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M
+    from pile_task.registration import LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M, LEGACY_ROBOT_MODEL
 
     if args.setting not in SETTINGS:
         raise ValueError(f"expected setting in {sorted(SETTINGS)}, got {args.setting!r}")
     key = args.setting
-    unit, scale = SETTINGS[key]
     # (a config from before a setting existed ran at the value of that time)
-    legacy = {"contact_offset_m": LEGACY_CONTACT_OFFSET_M, "rim_height_m": LEGACY_RIM_HEIGHT_M}
+    legacy = {"contact_offset_m": LEGACY_CONTACT_OFFSET_M, "rim_height_m": LEGACY_RIM_HEIGHT_M,
+              "robot_model": LEGACY_ROBOT_MODEL}
     configs = [{**legacy, **c} for c in configs]
     differ = {k for k in set(configs[0]) | set(configs[1])
               if configs[0].get(k) != configs[1].get(k)} - {key}
@@ -61,8 +71,10 @@ def main(args: StudyArgs) -> dict:
         raise ValueError(f"expected runs that differ only in {key}, they also differ in {sorted(differ)}")
     caps = {int(c.get("action_cap", 50)) for c in configs}
     cap = caps.pop()
-    values = [float(c[key]) for c in configs]
-    tag = [f"{scale * v:g}{unit}" for v in values]
+    values = [c[key] for c in configs]
+    tag = [_tag(key, v) for v in values]
+    if tag[0] == tag[1]:
+        raise ValueError(f"expected runs that differ in {key}, both have {values[0]!r}")
     tagged = [{**t, "agent": f"{t['agent']}@{tg}"} for tg, ts in zip(tag, trials) for t in ts]
     agents = sorted({t["agent"] for ts in trials for t in ts})
     pairs = [(f"{a}@{tag[0]}", f"{a}@{tag[1]}") for a in agents]
@@ -79,7 +91,6 @@ if __name__ == "__main__":
 
     res = main(tyro.cli(StudyArgs))
     print(res["markdown"])
-    unit, scale = SETTINGS[res["setting"]]
     for v, w, n, lost in zip(res["values"], res["unit_wall_s"], res["uncleared"], res["objects_lost"]):
-        print(f"{res['setting']} {scale * v:g} {unit}: {w:.0f} s summed over the units, {n} uncleared pile(s), "
+        print(f"{res['setting']} {_tag(res['setting'], v)}: {w:.0f} s summed over the units, {n} uncleared pile(s), "
               f"{lost} object(s) dropped off the table")

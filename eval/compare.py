@@ -213,9 +213,10 @@ def main(args: CompareArgs) -> dict:
     cap = caps.pop()
     # The same seed is the same pile only for the same objects and layout, and the same
     # protocol only for the same stall rule. A key an older config lacks takes the value runs
-    # made before it existed had (the "far" layout, ManiSkill's 0.02 m contact offset, 4 cm rims); other
-    # missing keys are not compared.
-    for key in ("objects", "num_objects", "layout", "stall_limit", "contact_offset_m", "rim_height_m"):
+    # made before it existed had (the "far" layout, ManiSkill's 0.02 m contact offset, 4 cm rims,
+    # the 28-link robot); other missing keys are not compared.
+    for key in ("objects", "num_objects", "layout", "stall_limit", "contact_offset_m", "rim_height_m",
+                "robot_model"):
         values = {str(r): c.get(key, _LEGACY_RESULT_VALUES.get(key))
                   for r, c, _ in loaded if key in c or key in _LEGACY_RESULT_VALUES}
         if len({json.dumps(v) for v in values.values()}) > 1:

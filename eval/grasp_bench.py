@@ -35,7 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
+from pile_task.registration import (CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M,
+                                     LEGACY_ROBOT_MODEL, RIM_HEIGHT_M, ROBOT_MODEL)
 from pile_task.types import FAILURE_KINDS, GRASPS
 
 from .grasp_bench_summary import bench_markdown, summarize_bench  # noqa: F401  (re-exported)
@@ -283,7 +284,7 @@ def _close_runner() -> None:
 
 #: Settings added after the first bench runs, with the value those runs had.
 _LEGACY_DEFAULTS = {"set": [], "solver_iterations": 20, "contact_offset_m": LEGACY_CONTACT_OFFSET_M,
-                    "rim_height_m": LEGACY_RIM_HEIGHT_M}
+                    "rim_height_m": LEGACY_RIM_HEIGHT_M, "robot_model": LEGACY_ROBOT_MODEL}
 
 
 def _read_done(path: Path) -> list[dict]:
@@ -314,6 +315,7 @@ def main(args: GraspBenchArgs) -> dict:
     cfg = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(args).items()
            if k not in ("workers", "out", "video", "only")}
     cfg["set"] = sorted(cfg["set"])
+    cfg["robot_model"] = ROBOT_MODEL
     cfg_path = out / "config.json"
     if cfg_path.exists():
         from eval.logs import read_json_object

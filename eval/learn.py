@@ -47,7 +47,7 @@ import numpy as np
 
 from pile_task.config_checks import integer_at_least
 from pile_task.files import write_atomic
-from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
+from pile_task.registration import LEGACY_RIM_HEIGHT_M, LEGACY_ROBOT_MODEL, RIM_HEIGHT_M, ROBOT_MODEL
 
 from .curves import plot_learning_curve, running_band
 from .logs import AttemptLog, dumps_record
@@ -106,7 +106,8 @@ def _chain_config(args: LearnArgs) -> dict:
     return {"learner": args.agent, "start_model": str(args.start_model), "seed": int(args.seed),
             "objects": args.objects, "num_objects": args.num_objects, "layout": args.layout,
             "rim_height_m": float(args.rim_height_m), "action_cap": int(args.action_cap),
-            "stall_limit": args.stall_limit, "start_model_sha256": file_sha256(args.start_model)}
+            "stall_limit": args.stall_limit, "start_model_sha256": file_sha256(args.start_model),
+            "robot_model": ROBOT_MODEL}
 
 
 def _write_json_atomic(path: Path, doc: Any) -> None:
@@ -156,6 +157,7 @@ def _load_state(online: Path, config: dict) -> dict:
     if "start_model_sha256" not in stored:  # a checkpoint from before the hash: by path alone
         stored["start_model_sha256"] = config["start_model_sha256"]
     stored.setdefault("rim_height_m", LEGACY_RIM_HEIGHT_M)  # from before the setting: 4 cm rims
+    stored.setdefault("robot_model", LEGACY_ROBOT_MODEL)  # and the 28-link robot
     if stored != config:
         raise ValueError(f"{online} holds a learning run with other settings "
                          f"{state.get('config')} (requested {config}); choose another --out")
@@ -201,7 +203,7 @@ def run_chain(args: LearnArgs, session_factory: Callable[[Any], Any] | None = No
     eval_cfg = {"seed": int(args.seed), "objects": args.objects, "num_objects": args.num_objects,
                 "layout": args.layout, "rim_height_m": float(args.rim_height_m),
                 "action_cap": int(args.action_cap), "stall_limit": args.stall_limit,
-                "model": str(args.start_model), "learner": args.agent}
+                "model": str(args.start_model), "learner": args.agent, "robot_model": ROBOT_MODEL}
     _write_json_atomic(online / "config.json", eval_cfg)
     # trials.jsonl is derived from the checkpoint: rewritten from it, a crash between the
     # two writes of the last pile leaves no pile out of it

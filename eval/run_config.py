@@ -10,7 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from pile_task.files import file_sha256
-from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
+from pile_task.registration import (CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M,
+                                     LEGACY_ROBOT_MODEL, RIM_HEIGHT_M, ROBOT_MODEL)
 
 from .backends import check_backend
 from .episode import EpisodeConfig
@@ -27,9 +28,10 @@ _RESULT_FIELDS: tuple[str, ...] = ("seed", "objects", "num_objects", "layout", "
 #: runs made before pile layouts placed their piles as the "far" layout does now, and runs
 #: made before ``policy`` existed used the shipped RL policy, and runs made before
 #: ``contact_offset_m`` existed ManiSkill's 0.02 m, and runs made before ``rim_height_m``
-#: existed rims 4 cm high.
+#: existed rims 4 cm high, and runs made before ``robot_model`` existed the robot with a light
+#: link per DH frame.
 _LEGACY_RESULT_VALUES: dict[str, Any] = {"layout": "far", "policy": None, "contact_offset_m": LEGACY_CONTACT_OFFSET_M,
-                                         "rim_height_m": LEGACY_RIM_HEIGHT_M}
+                                         "rim_height_m": LEGACY_RIM_HEIGHT_M, "robot_model": LEGACY_ROBOT_MODEL}
 
 
 @dataclass
@@ -123,6 +125,7 @@ class EvalArgs:
         # shipped files, which a retraining can overwrite just as well: their content counts.
         d["model_sha256"] = file_sha256(self.model if self.model is not None else _default_file("model"))
         d["policy_sha256"] = file_sha256(self.policy if self.policy is not None else _default_file("policy"))
+        d["robot_model"] = ROBOT_MODEL  # the simulator's, not a setting: recorded so runs never mix
         return d
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 __all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "CONTACT_OFFSET_M", "LEGACY_CONTACT_OFFSET_M", "RIM_HEIGHT_M",
-           "LEGACY_RIM_HEIGHT_M", "register_lazily", "make_pile_clear",
+           "LEGACY_RIM_HEIGHT_M", "ROBOT_MODEL", "LEGACY_ROBOT_MODEL", "register_lazily", "make_pile_clear",
            "drop_lazy_spec"]
 
 ENV_ID = "PileClear-v1"
@@ -40,6 +40,16 @@ RIM_HEIGHT_M = 0.02
 #: The rim height of runs recorded before it was a setting, fixed apart from
 #: :data:`RIM_HEIGHT_M` so that a new default never relabels old runs.
 LEGACY_RIM_HEIGHT_M = 0.04
+
+#: The robot model the simulator steps (``robot_model`` in run records): since 2026-12-21 the
+#: arm's DH frames are folded into the moving bodies they are fixed to (20 articulation
+#: links; ``pile_task.robot.description.build_urdf``). The same rigid bodies as before, but
+#: the same seed no longer gives the same trajectory bit for bit, so runs of two models are
+#: neither resumed into one another nor paired.
+ROBOT_MODEL = "wam_bhand, DH frames folded (20 links)"
+
+#: The model of runs recorded before it was a setting: a light link per DH frame (28 links).
+LEGACY_ROBOT_MODEL = "wam_bhand, DH frame links (28 links)"
 
 
 def make_pile_clear(**kwargs: Any):

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from pile_task.files import write_atomic
-from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
+from pile_task.registration import LEGACY_RIM_HEIGHT_M, LEGACY_ROBOT_MODEL, RIM_HEIGHT_M, ROBOT_MODEL
 from pile_task.types import ACTIONS, AFFORDANCES
 
 
@@ -71,8 +71,8 @@ class LabelArgs:
 #: What a scene's labels depend on, beside its seed: a resumed file must keep them.
 _SETTINGS = ("objects", "num_objects", "layout", "rim_height_m", "max_facets", "disturb_share", "purity_min",
              "depth_noise")
-#: Settings a settings file from before they existed was labelled with (4 cm rims).
-_LEGACY_SETTINGS = {"rim_height_m": LEGACY_RIM_HEIGHT_M}
+#: Settings a settings file from before they existed was labelled with (4 cm rims, the 28-link robot).
+_LEGACY_SETTINGS = {"rim_height_m": LEGACY_RIM_HEIGHT_M, "robot_model": LEGACY_ROBOT_MODEL}
 
 
 def settings_path(out: Path) -> Path:
@@ -218,7 +218,8 @@ def main(args: LabelArgs) -> dict:
     t0 = time.perf_counter()
     n_tries = n_facets = 0
     with DatasetWriter(out, versions=versions) as writer:
-        _check_settings(out, {k: getattr(args, k) for k in _SETTINGS}, bool(writer.done_seeds()))
+        _check_settings(out, {**{k: getattr(args, k) for k in _SETTINGS}, "robot_model": ROBOT_MODEL},
+                        bool(writer.done_seeds()))
         done = writer.done_seeds()
         wanted = range(args.seed, args.seed + args.scenes)
         adjacent = bool(done) and (args.seed == max(done) + 1 or args.seed + args.scenes == min(done))

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pile_task.files import write_atomic
-from pile_task.registration import LEGACY_RIM_HEIGHT_M
+from pile_task.registration import LEGACY_RIM_HEIGHT_M, LEGACY_ROBOT_MODEL, ROBOT_MODEL
 
 if TYPE_CHECKING:
     from train.rl import TrainRLArgs
@@ -61,6 +61,7 @@ def run_settings(args: "TrainRLArgs", fields: tuple[str, ...] = RESULT_FIELDS) -
     sha = file_sha256(args.model)
     if sha is not None:
         out["model_sha256"] = sha
+    out["robot_model"] = ROBOT_MODEL
     return out
 
 
@@ -85,4 +86,4 @@ def same_settings(saved: dict, now: dict) -> bool:
 
 
 #: Settings a checkpoint from before they existed was trained with.
-LEGACY_SETTINGS = {"rim_height_m": LEGACY_RIM_HEIGHT_M}
+LEGACY_SETTINGS = {"rim_height_m": LEGACY_RIM_HEIGHT_M, "robot_model": LEGACY_ROBOT_MODEL}

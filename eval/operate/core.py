@@ -27,7 +27,8 @@ from typing import Any, Callable
 import numpy as np
 
 from agents.base import Agent, Pair
-from pile_task.registration import CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
+from pile_task.registration import (CONTACT_OFFSET_M, LEGACY_CONTACT_OFFSET_M, LEGACY_RIM_HEIGHT_M,
+                                     LEGACY_ROBOT_MODEL, RIM_HEIGHT_M)
 from pile_task.types import ACTIONS, CandidateSet, Outcome
 
 from ..episode import EpisodeConfig, run_episode
@@ -172,7 +173,7 @@ class OperatorSession:
             # a folder from before the contact offset and the rim height were settings ran at
             # the values of that time
             have = {"contact_offset_m": LEGACY_CONTACT_OFFSET_M, "rim_height_m": LEGACY_RIM_HEIGHT_M,
-                    **json.loads(path.read_text(encoding="utf-8"))}
+                    "robot_model": LEGACY_ROBOT_MODEL, **json.loads(path.read_text(encoding="utf-8"))}
             diff = {k: (have.get(k), v) for k, v in want.items() if have.get(k) != v}
             if diff:
                 raise ValueError(f"{self.out} holds an operated run with other settings {diff} "

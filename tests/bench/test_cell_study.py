@@ -55,3 +55,16 @@ def test_pairs_the_rim_heights_by_seed(tmp_path):
                                                   contact_offset_m=0.01)), setting="rim_height_m"))
     with pytest.raises(ValueError, match="expected setting in"):
         study.main(study.StudyArgs(runs=(a, b), setting="layout"))
+
+
+def test_pairs_the_robot_models_by_seed(tmp_path):
+    from pile_task.registration import ROBOT_MODEL
+
+    a = _run(tmp_path / "a", [20, 22, 24, 26])  # an older config: the 28-link robot
+    b = _run(tmp_path / "b", [19, 22, 25, 26], robot_model=ROBOT_MODEL)
+    res = study.main(study.StudyArgs(runs=(a, b), setting="robot_model"))
+    row = next(r for r in res["paired"] if r["metric"] == "actions_to_clear")
+    assert (row["a"], row["b"]) == ("svm@28links", "svm@20links") and row["diff_mean"] == 0.0
+    with pytest.raises(ValueError, match="expected runs that differ in robot_model"):
+        study.main(study.StudyArgs(runs=(b, _run(tmp_path / "c", [9, 9], robot_model=ROBOT_MODEL)),
+                                   setting="robot_model"))

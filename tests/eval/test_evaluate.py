@@ -278,6 +278,22 @@ def make_session_ignoring_rims(args: EvalArgs):
     return sess
 
 
+def test_the_robot_model_is_recorded_and_a_folder_of_the_old_one_is_not_resumed(reference, tmp_path: Path) -> None:
+    """config.json records the simulator's robot model; a folder from before the record ran
+    the 28-link robot, whose trajectories today's does not repeat: resuming it is refused."""
+    from pile_task.registration import ROBOT_MODEL
+
+    ref, _ = reference
+    assert json.loads((ref / "config.json").read_text())["robot_model"] == ROBOT_MODEL
+    out = tmp_path / "old_robot"
+    shutil.copytree(ref, out)
+    cfg = json.loads((out / "config.json").read_text())
+    del cfg["robot_model"]
+    (out / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match="other settings.*robot_model.*28 links"):
+        _run(out)
+
+
 def test_rim_height_is_a_result_setting(reference, tmp_path: Path) -> None:
     """The rims' height changes the cell: config.json records it, resuming with another is
     refused, a folder from before the setting resumes only as 4 cm rims, and a session

@@ -231,6 +231,14 @@ def test_compare_refuses_other_piles_protocols_and_uneven_agents(tmp_path):
         compare(CompareArgs(runs=[a, low]))
     four = _run(tmp_path / "four", "rl", [0, 1], [9, 9], rim_height_m=0.04)
     assert compare(CompareArgs(runs=[a, four]))["seeds"] == [0, 1]
+    # another robot model is another trajectory; a config without one ran the 28-link robot
+    from pile_task.registration import LEGACY_ROBOT_MODEL, ROBOT_MODEL
+
+    today = _run(tmp_path / "today", "rl", [0, 1], [9, 9], robot_model=ROBOT_MODEL)
+    with pytest.raises(ValueError, match="one robot_model"):
+        compare(CompareArgs(runs=[a, today]))
+    framed = _run(tmp_path / "framed", "rl", [0, 1], [9, 9], robot_model=LEGACY_ROBOT_MODEL)
+    assert compare(CompareArgs(runs=[a, framed]))["seeds"] == [0, 1]
     # a config without a layout placed its piles as "far" does: not the "paper" piles
     paper = _run(tmp_path / "paper", "rl", [0, 1], [9, 9], layout="paper")
     with pytest.raises(ValueError, match="one layout"):

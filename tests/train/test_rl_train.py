@@ -179,10 +179,23 @@ def test_warm_start_makes_the_greedy_policy_the_rankers_choice(tmp_path):
 
 
 def test_a_checkpoint_from_before_the_rim_height_counts_as_4_cm_rims():
-    from pile_task.registration import LEGACY_RIM_HEIGHT_M
+    from pile_task.registration import LEGACY_RIM_HEIGHT_M, LEGACY_ROBOT_MODEL
     from train.rl_run import same_settings as _same_settings
 
-    now = {"seed": 0, "rim_height_m": LEGACY_RIM_HEIGHT_M, "model_sha256": "ab"}
+    now = {"seed": 0, "rim_height_m": LEGACY_RIM_HEIGHT_M, "model_sha256": "ab", "robot_model": LEGACY_ROBOT_MODEL}
     assert _same_settings({"seed": 0, "model_sha256": "ab"}, now)
     assert not _same_settings({"seed": 0, "model_sha256": "ab"}, {**now, "rim_height_m": 0.031})
     assert not _same_settings({"seed": 0, "rim_height_m": 0.031, "model_sha256": "ab"}, now)
+
+
+def test_a_checkpoint_of_the_28_link_robot_is_not_resumed_by_todays():
+    """Runs record the robot model; a checkpoint from before it was recorded ran the 28-link
+    robot, whose trajectories today's 20-link one does not repeat bit for bit."""
+    from pile_task.registration import LEGACY_ROBOT_MODEL, ROBOT_MODEL
+    from train.rl_run import run_settings, same_settings
+
+    assert ROBOT_MODEL != LEGACY_ROBOT_MODEL
+    now = run_settings(TrainRLArgs())
+    assert now["robot_model"] == ROBOT_MODEL
+    assert same_settings(dict(now), now)
+    assert not same_settings({k: v for k, v in now.items() if k != "robot_model"}, now)
