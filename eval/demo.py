@@ -96,14 +96,18 @@ def beside_readme(args: DemoArgs, rec: dict, expected_path: Path = EXPECTED) -> 
         exp = json.loads(Path(expected_path).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return "README numbers: not found"
-    from pile_task.registration import LEGACY_RIM_HEIGHT_M, RIM_HEIGHT_M
+    from pile_task.registration import LEGACY_RIM_HEIGHT_M, LEGACY_ROBOT_MODEL, RIM_HEIGHT_M, ROBOT_MODEL
 
-    # (the demo runs the default cell; numbers from before the rim height was recorded had 4 cm rims)
+    # (the demo runs the default cell; numbers from before the rim height and the robot model
+    # were recorded had 4 cm rims and the 28-link robot)
     mine = {"agent": args.agent, "seed": int(args.seed), "objects": args.objects,
             "num_objects": args.num_objects, "layout": args.layout,
             "action_cap": int(args.action_cap), "model": None if args.model is None else str(args.model),
-            "rim_height_m": RIM_HEIGHT_M}
-    exp["args"] = {"rim_height_m": LEGACY_RIM_HEIGHT_M, **exp.get("args", {})}
+            "rim_height_m": RIM_HEIGHT_M, "robot_model": ROBOT_MODEL}
+    exp["args"] = {"rim_height_m": LEGACY_RIM_HEIGHT_M, "robot_model": LEGACY_ROBOT_MODEL, **exp.get("args", {})}
+    if mine["robot_model"] != exp["args"]["robot_model"]:
+        return (f"README numbers: of another robot model ({exp['args']['robot_model']}; this run: "
+                f"{mine['robot_model']}), so not compared")
     if mine != exp.get("args"):
         return "README numbers: for the default arguments only"
     line = (f"README (on {exp['machine']}): {exp['objects_in_bin']}/{exp['objects_total']} "

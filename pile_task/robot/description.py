@@ -4,7 +4,7 @@ Everything comes from ``reference/robot-and-sensor-facts.md``; no third-party mo
 
 Frames
 ------
-``wam_base`` is the pedestal mount; ``wam_link0`` (the shoulder, DH frame 0) sits 0.346 m
+``wam_base`` is the pedestal mount; the shoulder (DH frame 0, where joint 1 starts) sits 0.346 m
 above it, z up. For each joint i the standard-DH transform is
 ``T_i = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``. URDF rotates a child *after* the joint
 origin, so joint i turns a moving body ``wam_j{i}`` (frame DH(i-1) * Rz(q_i)) and DH frame i
@@ -13,7 +13,7 @@ and mass live on ``wam_j{i}``. ``build_urdf(dh_frame_links=True)`` gives DH fram
 link of its own, ``wam_link{i}``, on a fixed joint (the model before 2026-12-21); by default
 those frames are folded into the bodies they are fixed to.
 
-The hand: ``wam_link7`` (tool plate) -> ``bh_ft`` (the 12 mm F/T disc; its frame is the
+The hand: DH frame 7 on ``wam_j7`` (the tool plate) -> ``bh_ft`` (the 12 mm F/T disc; its frame is the
 sensor frame, z along the arm) -> ``bh_palm`` (hand base, z = palm normal) -> ``bh_tcp`` at
 the centre of the palm surface, 0.08 m above the hand base. In the palm frame x points from
 the F1/F2 side toward F3. F1 and F2 spread about z axes 0.025 m either side of the centre

@@ -73,6 +73,19 @@ def test_demo_prints_its_numbers_beside_the_readmes():
     assert "default arguments only" in beside_readme(DemoArgs(seed=4), rec)
 
 
+def test_demo_numbers_of_another_robot_model_are_not_compared(tmp_path):
+    import json as _json
+
+    from eval.demo import EXPECTED, DemoArgs, beside_readme
+
+    exp = _json.loads(EXPECTED.read_text())
+    rec = {k: exp[k] for k in ("objects_in_bin", "objects_total", "actions", "stop_reason",
+                               "pile_fingerprint", "frame_fingerprint")}
+    old = dict(exp, args={k: v for k, v in exp["args"].items() if k != "robot_model"})
+    (tmp_path / "old.json").write_text(_json.dumps(old))
+    assert "of another robot model (wam_bhand, DH frame links (28 links)" in beside_readme(DemoArgs(), rec, tmp_path / "old.json")
+
+
 def test_demo_refuses_a_bad_seed_before_touching_the_last_demo(tmp_path):
     """--seed -5 failed only once the simulator was built, after the last demo's attempt log
     had been replaced by an empty one."""
