@@ -118,6 +118,12 @@ def test_a_stick_and_a_plate_are_grasped_in_two_of_three_seeded_poses(tmp_path):
     # other settings in the same folder are refused
     with pytest.raises(ValueError, match="other settings"):
         main(GraspBenchArgs(trials=3, seed=8, only=("stick", "plate"), out=str(out)))
+    # and so is a folder from before the robot model was recorded (the 28-link robot)
+    cfg = json.loads((out / "config.json").read_text())
+    del cfg["robot_model"]
+    (out / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match="other settings.*robot_model"):
+        main(args)
 
 
 def test_a_failed_unit_keeps_the_others_and_is_named(tmp_path, monkeypatch):

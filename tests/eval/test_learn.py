@@ -151,6 +151,12 @@ def test_the_rim_height_is_a_setting_of_the_chain(tmp_path):
     state["config"].pop("rim_height_m")
     (tmp_path / "online/state.json").write_text(json.dumps(state))
     assert len(run_chain(_args(tmp_path, rim_height_m=LEGACY_RIM_HEIGHT_M), make_fake_session, stop_after=2)) == 2
+    # a checkpoint from before the robot model was recorded ran the 28-link robot
+    state = json.loads((tmp_path / "online/state.json").read_text())
+    state["config"].pop("robot_model")
+    (tmp_path / "online/state.json").write_text(json.dumps(state))
+    with pytest.raises(ValueError, match="other settings"):
+        run_chain(_args(tmp_path, rim_height_m=LEGACY_RIM_HEIGHT_M), make_fake_session, stop_after=3)
     with pytest.raises(ValueError, match="rim-height-m"):
         main(_args(tmp_path / "bad", rim_height_m=0.0), session_factory=make_fake_session)
     assert not (tmp_path / "bad").exists()

@@ -50,6 +50,13 @@ def test_a_resumed_file_keeps_its_settings(tmp_path):
     settings_path(out).write_text(json.dumps({k: v for k, v in stored.items() if k != "rim_height_m"}))
     assert main(LabelArgs(out=out, scenes=1, seed=0, progress=False,
                           rim_height_m=LEGACY_RIM_HEIGHT_M))["scenes_labelled"] == 0
+    # a settings file from before the robot model was recorded: labelled by the 28-link robot
+    from pile_task.registration import ROBOT_MODEL
+
+    assert stored["robot_model"] == ROBOT_MODEL
+    settings_path(out).write_text(json.dumps({k: v for k, v in stored.items() if k != "robot_model"}))
+    with pytest.raises(ValueError, match="other settings.*robot_model"):
+        main(LabelArgs(out=out, scenes=1, seed=0, progress=False))
     settings_path(out).write_text(json.dumps(stored))
     done = main(LabelArgs(out=out, scenes=1, seed=0, progress=False))
     assert done["scenes_labelled"] == 0 and "nothing to label" in done["markdown"]  # was "labelled 0 scenes"
