@@ -537,3 +537,12 @@ def test_actions_of_another_shape_or_type_are_refused_by_name(pile_env) -> None:
                        (a.tolist()[:10], r"got \(10,\)")):
         with pytest.raises(ValueError, match=match):
             pile_env.step(bad)
+
+
+def test_the_old_model_is_written_byte_for_byte() -> None:
+    """build_urdf(dh_frame_links=True) is the URDF of the code before the fold (bc29a7d's
+    build_urdf(), by its SHA-256), so runs of the 28-link robot can be made again."""
+    import hashlib
+
+    assert hashlib.sha256(desc.build_urdf(dh_frame_links=True).encode()).hexdigest() == (
+        "7d635c5d3deb42ca1873c0f9a50912ca86e0cc342bb56495a5766f8cc47679a6")
