@@ -40,7 +40,9 @@ __all__ = ["outcome_rows", "fit_outcome_scorer", "outcome_logits", "grouped_outc
 RANK_COLUMN = N_FEATURES + 5
 
 #: Settings of a run folder that make its outcomes those of another cell, and their value in
-#: a config.json written before the setting existed.
+#: a config.json written before the setting existed. (The robot model is not among them: the
+#: 28-link and 20-link robots are the same rigid bodies, so their outcomes are pooled as
+#: those of other piles are; only resumes and paired comparisons keep them apart.)
 _CELL = {"objects": None, "layout": "far", "rim_height_m": 0.04, "contact_offset_m": 0.02,
          "num_objects": None}
 

@@ -546,3 +546,12 @@ def test_the_old_model_is_written_byte_for_byte() -> None:
 
     assert hashlib.sha256(desc.build_urdf(dh_frame_links=True).encode()).hexdigest() == (
         "7d635c5d3deb42ca1873c0f9a50912ca86e0cc342bb56495a5766f8cc47679a6")
+
+
+def test_the_recorded_robot_model_names_the_model_built() -> None:
+    """Runs record ROBOT_MODEL; its link count must be the default URDF's (and the legacy
+    name the old model's), so a later change of the model cannot keep the old record."""
+    from pile_task.registration import LEGACY_ROBOT_MODEL, ROBOT_MODEL
+
+    assert ROBOT_MODEL.endswith(f"({desc.build_urdf().count('<link ')} links)")
+    assert LEGACY_ROBOT_MODEL.endswith(f"({desc.build_urdf(dh_frame_links=True).count('<link ')} links)")
