@@ -54,6 +54,10 @@ class GraspBenchArgs:
 
     #: object set ("paper10", "all", "manmade", "natural") or a folder of meshes
     objects: str = "paper10"
+    #: objects of the set (as ``PileClear-v1``'s ``num_objects``): more than the set holds
+    #: cycles through its kinds with fresh dimensions, and a group's trials take its objects
+    #: in turn (the unseen-kinds tier's: ``--objects unseen --num-objects 10``); default the set
+    num_objects: int | None = None
     #: seed of the object set's dimensions and materials
     object_seed: int = 0
     #: trials per object group (kind of a named set, mesh of a folder)
@@ -145,6 +149,9 @@ def _check_args(args: GraspBenchArgs) -> None:
     lo, hi = args.r_range_m
     if not 0.0 < lo <= hi:
         raise ValueError(f"expected 0 < r_range_m[0] <= r_range_m[1], got {args.r_range_m}")
+    if args.num_objects is not None and (isinstance(args.num_objects, bool) or not isinstance(args.num_objects, int)
+                                         or args.num_objects < 1):
+        raise ValueError(f"expected num_objects a positive integer or None, got {args.num_objects!r}")
     for what, v in (("seed", args.seed), ("object_seed", args.object_seed)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 0:  # numpy's seeding refuses them late
             raise ValueError(f"expected {what} a non-negative integer, got {v!r}")
@@ -170,7 +177,8 @@ class BenchRunner:
 
         self.args = args
         self.env = gym.make("PileClear-v1", obs_mode="none", objects=args.objects,
-                            object_seed=args.object_seed, depth_noise=args.depth_noise,
+                            object_seed=args.object_seed, num_objects=args.num_objects,
+                            depth_noise=args.depth_noise,
                             control_mode="pd_joint_pos",
                             solver_position_iterations=args.solver_iterations,
                             contact_offset_m=float(args.contact_offset_m), rim_height_m=float(args.rim_height_m),
@@ -375,7 +383,8 @@ def _run_todo(args: GraspBenchArgs, units: list, todo: list, done: dict, trials_
 
 def _header(args: GraspBenchArgs) -> str:
     """The report's first line: the bench's settings, and the solver settings off their defaults."""
-    header = (f"Grasp bench: objects {args.objects} (object seed {args.object_seed}), {args.trials} "
+    n = "" if args.num_objects is None else f", {args.num_objects} objects"
+    header = (f"Grasp bench: objects {args.objects} (object seed {args.object_seed}{n}), {args.trials} "
               f"trial{'s' if args.trials != 1 else ''} per "
               f"object, seed {args.seed}, depth noise {'on' if args.depth_noise else 'off'}, drop distance "
               f"{args.r_range_m[0]:.2f}-{args.r_range_m[1]:.2f} m")
@@ -415,7 +424,8 @@ def main(args: GraspBenchArgs) -> dict:
 
     _check_args(args)
     t0 = time.perf_counter()
-    specs = load_object_set(str(args.objects), seed=args.object_seed)  # errors early on bad input
+    specs = load_object_set(str(args.objects), seed=args.object_seed,  # errors early on bad input
+                            num_objects=args.num_objects)
     groups = _selected_groups(args, specs)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

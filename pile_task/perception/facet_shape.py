@@ -8,7 +8,7 @@ import numpy as np
 from pile_task.perception.kernels import row_mean
 from pile_task.types import Facet
 
-__all__ = ["axis_lengths", "make_facet"]
+__all__ = ["axis_chords", "axis_lengths", "make_facet"]
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -59,18 +59,39 @@ def axis_lengths(points: np.ndarray, cog: np.ndarray, axes: np.ndarray, toleranc
     -------
     lengths : (2,) float64, metres
     """
+    return axis_chords(points, cog, axes, tolerance_m, q)[0]
+
+
+def axis_chords(points: np.ndarray, cog: np.ndarray, axes: np.ndarray, tolerance_m: float,
+                q: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The chords of :func:`axis_lengths`: per axis, the span of the points on it and where
+    the span's middle lies along the axis from the COG.
+
+    On a convex facet the middle is within a few millimetres of the COG. On a ring, an arc
+    or a C the COG lies over the hole and the points on an axis may all lie to one side of
+    it: the middle then says where the material along that axis is.
+
+    Returns
+    -------
+    lengths : (2,) float64, metres
+    middles : (2,) float64, metres along ``axes[k]`` from ``cog``
+    """
     if q is None:
         q = points - cog
     proj = q @ axes.T  # (N, 2)
-    lengths = np.zeros(2)
+    lengths, middles = np.zeros(2), np.zeros(2)
+    if len(proj) < 2:
+        return lengths, middles
     for k in range(2):
         off = np.abs(proj[:, 1 - k])
         near = off < tolerance_m
         if near.sum() < 2:
             near = off < off.min() + tolerance_m
         t = proj[near, k]
-        lengths[k] = float(t.max() - t.min()) if len(t) > 1 else 0.0
-    return lengths
+        if len(t) > 1:
+            lengths[k] = float(t.max() - t.min())
+            middles[k] = 0.5 * float(t.max() + t.min())
+    return lengths, middles
 
 
 def make_facet(points_world, normals_world, mask, config, frame_id, index, cam_center):

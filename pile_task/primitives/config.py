@@ -83,6 +83,9 @@ class PrimitiveConfig:
     neighbour_wait_s: float = 1.0
     lift_height_m: float = 0.22
     lift_speed_m_s: float = 0.15
+    #: grasp: the band about the closing axis whose facet points make its chord, m (as the
+    #: perception's ``axis_tolerance_m``; see ``launch.grasp_centre``)
+    grasp_chord_tolerance_m: float = 0.005
     #: extra half-aperture beyond the facet's half length, m
     aperture_margin_m: float = 0.035
     #: pre-shape flexion limits for grasps, rad
@@ -148,6 +151,7 @@ _POSITIVE = (
     "pull_distance_m", "pull_force_limit_n", "pull_speed_m_s", "comply_gain_m_s_per_n",
     "comply_speed_limit_m_s", "close_time_s", "tip_hold_speed_m_s", "grasp_tip_hold_max_force_n",
     "lift_height_m", "lift_speed_m_s", "release_time_s", "rest_speed_m_s", "blowup_speed_m_s",
+    "grasp_chord_tolerance_m",
 )
 _FLAGS = ("tip_hold", "park_over_bin")
 #: Angles between directions (a tilt from the vertical, a descent below the horizontal, a cone).

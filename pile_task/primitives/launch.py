@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pile_task.perception.facet_shape import axis_chords
 from pile_task.types import Facet, check_action
 
 from .config import DEFAULT_PRIMITIVE_CONFIG, PrimitiveConfig
@@ -167,6 +168,21 @@ def _palm_normal(n: np.ndarray, cog: np.ndarray, action: str, robot_base_world: 
     return _unit(z0 * math.cos(tilt_rad) - d * math.sin(tilt_rad)), d
 
 
+def grasp_centre(facet: Facet, k: int, config: PrimitiveConfig = DEFAULT_PRIMITIVE_CONFIG) -> np.ndarray:
+    """Where a grasp closing along ``facet.axes[k]`` is centred: the COG, or, when the COG
+    lies off the facet's chord along that axis (the points within
+    ``grasp_chord_tolerance_m`` of the axis line all lie to one side of it, as on a ring or
+    an arc), the chord's middle. Centred over a ring's hole, the fingers sized for the rim's
+    width closed on nothing."""
+    cog = np.asarray(facet.cog, float)
+    axes = np.asarray(facet.axes, float)
+    points = np.asarray(facet.points_world, float).reshape(-1, 3)
+    lengths, middles = axis_chords(points, cog, axes, config.grasp_chord_tolerance_m)
+    if len(points) < 2 or abs(middles[k]) <= 0.5 * lengths[k]:
+        return cog
+    return cog + middles[k] * axes[k]
+
+
 def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
                 config: PrimitiveConfig = DEFAULT_PRIMITIVE_CONFIG, tilt_rad: float = 0.0,
                 flip: bool = False, lean_rad: float = 0.0) -> LaunchPose:
@@ -185,7 +201,9 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
     contact lands on the far half (``pull_contact_far_frac``); a grasp keeps the palm level
     on facets facing up within ``grasp_level_max_rad`` and on the steep side of a low object,
     where it straddles the object from above (:func:`grasp_palm_normal`,
-    :func:`is_wall_grasp`). ``lean_rad`` turns the palm normal toward straight down (the
+    :func:`is_wall_grasp`); a grasp whose COG lies off the facet along the closing axis (a
+    ring's or an arc's COG lies over the hole) is centred on the facet's chord along that
+    axis instead (:func:`grasp_centre`). ``lean_rad`` turns the palm normal toward straight down (the
     grasp cone of :func:`launch_pose_candidates`).
     """
     check_action(action)
@@ -225,6 +243,8 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
         flex = config.fist_flex_rad
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2] = x, y, z
+    if grasp and not wall:
+        cog = grasp_centre(facet, k, config)
     T[:3, 3] = cog
     plane_p, plane_n = cog, n
     if wall:

@@ -30,6 +30,14 @@ def test_groups_merge_objects_of_one_kind():
     assert object_groups(specs) == {"block": [0], "rock": [1, 2], "my_mug": [3]}
 
 
+def test_a_tier_sized_set_groups_each_kind_s_objects():
+    from pile_task.objects import load_object_set
+
+    # the unseen-kinds tier's 10 objects: two rings, books, wedges and cones, one dumbbell, one tube
+    groups = object_groups(load_object_set("unseen", seed=0, num_objects=10))
+    assert groups["ring"] == [0, 6] and groups["cone"] == [3, 9] and groups["tube"] == [5]
+
+
 def _facet(mask, normal):
     n = np.asarray(normal, float) / np.linalg.norm(normal)
     return Facet(mask=mask, points_world=np.zeros((0, 3)), cog=np.zeros(3),
@@ -94,6 +102,9 @@ def test_bad_arguments_fail_before_any_work(tmp_path):
             main(GraspBenchArgs(contact_offset_m=co, out=str(tmp_path)))
     with pytest.raises(ValueError, match="seed a non-negative integer"):
         main(GraspBenchArgs(seed=-1, out=str(tmp_path)))
+    for n in (0, 2.5, True):
+        with pytest.raises(ValueError, match="num_objects a positive integer"):
+            main(GraspBenchArgs(num_objects=n, out=str(tmp_path)))
     (tmp_path / "config.json").write_text("{not json")
     with pytest.raises(ValueError, match="corrupt bench config"):
         main(GraspBenchArgs(trials=1, out=str(tmp_path)))

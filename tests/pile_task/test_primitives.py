@@ -439,3 +439,46 @@ def test_execute_refuses_a_facet_of_another_frame_before_touching_the_env():
         execute(None, make_facet(), "push", frame)  # no env: the check comes first
     with pytest.raises(ValueError, match="expected a Frame, got dict"):
         execute(None, make_facet(), "push", {})
+
+
+def _ring_facet(gap_rad: float = 0.0, cog=(0.6, 0.0, 0.02)) -> Facet:
+    """A flat annulus (radii 4.2-6 cm) of points facing up, without the sector of ``gap_rad``
+    about +x (a C), its COG and axes as the perception computes them."""
+    from pile_task.perception.facet_shape import axis_lengths
+
+    rng = np.random.default_rng(0)
+    r = rng.uniform(0.042, 0.060, 4000)
+    a = rng.uniform(gap_rad / 2, 2 * math.pi - gap_rad / 2, 4000)
+    pts = np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(r)], axis=1)
+    c = pts.mean(axis=0)
+    # the axes of the C: principal along y (its long way), secondary along x (through the gap)
+    axes = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    pts = pts - c + np.asarray(cog)
+    lengths = axis_lengths(pts, np.asarray(cog), axes, 0.005)
+    return Facet(mask=np.zeros((4, 4), bool), points_world=pts, cog=np.asarray(cog, float), axes=axes,
+                 lengths=lengths, normal=np.array([0.0, 0.0, 1.0]), frame_id=0)
+
+
+def test_a_grasp_across_a_c_is_centred_on_its_rim_not_over_the_hole():
+    from pile_task.primitives.launch import grasp_centre
+
+    f = _ring_facet(gap_rad=math.radians(90))
+    # across the gap the chord is one rim's width, on the far side from the gap
+    assert f.lengths[1] < 0.025
+    centre = grasp_centre(f, 1)
+    assert abs(centre[1] - f.cog[1]) < 1e-9
+    rim = f.points_world[np.abs(f.points_world[:, 1] - f.cog[1]) < 0.005]
+    assert rim[:, 0].min() - 1e-9 <= centre[0] <= rim[:, 0].max() + 1e-9
+    lp = launch_pose(f, "grasp_s", BASE)
+    assert np.linalg.norm(lp.tcp_world[:2, 3] - centre[:2]) < 0.02
+    # along the C's long way the chord spans the COG: the grasp stays over it
+    assert np.allclose(grasp_centre(f, 0), f.cog)
+
+
+def test_a_grasp_of_a_convex_or_pointless_facet_stays_over_its_cog():
+    from pile_task.primitives.launch import grasp_centre
+
+    full = _ring_facet(gap_rad=0.0)  # a closed ring: the chords through its centre span it
+    assert np.allclose(grasp_centre(full, 0), full.cog) and np.allclose(grasp_centre(full, 1), full.cog)
+    f = make_facet()
+    assert np.allclose(grasp_centre(f, 1), f.cog)
