@@ -6,10 +6,13 @@
 Reads the attempt logs (``attempts/*.jsonl``) of finished ``pile eval`` / ``pile learn`` run
 folders. Each executed attempt falls in a band by its facet's ``distance`` feature (the
 horizontal distance of the facet's COG from the robot base, m): ``outer`` within 4.5 cm of
-the outer rim's inner face (0.875 m and more), ``inner`` within 6.5 cm of the inner rim's
-outer face (less than 0.325 m), ``mid`` between. Prints, per action and band, the attempts and
+the outer rim's inner face (0.875 m and more), ``beyond`` past the outer rim's outer face
+(0.94 m and more: an object knocked over the rim, where the rim stops a pull from bringing it
+back), ``inner`` within 6.5 cm of the inner rim's outer face (less than 0.325 m), ``mid``
+between. Prints, per action and band, the attempts and
 the share that succeeded; and for every uncleared pile the band of its last five attempts
-(``outer``, ``inner``, ``both`` rims in turn, or ``other``).
+(``beyond`` when they were all at or beyond the outer rim and some beyond it, ``outer``,
+``inner``, ``both`` rims in turn, or ``other``).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from pathlib import Path
 
 #: band edges, m from the base (facet COG)
 OUTER_FROM_M = 0.875
+BEYOND_FROM_M = 0.94
 INNER_BELOW_M = 0.325
 #: the ``distance`` feature's column (pile_task.types.FEATURE_NAMES)
 DISTANCE = 2
@@ -34,8 +38,19 @@ class RimAttemptsArgs:
 
 
 def band(distance_m: float) -> str:
-    """``outer``, ``inner`` or ``mid`` for a facet this far from the base."""
+    """``beyond``, ``outer``, ``inner`` or ``mid`` for a facet this far from the base."""
+    if distance_m >= BEYOND_FROM_M:
+        return "beyond"
     return "outer" if distance_m >= OUTER_FROM_M else "inner" if distance_m < INNER_BELOW_M else "mid"
+
+
+def ending(bands: set[str]) -> str:
+    """Where a pile whose last five attempts were in ``bands`` ended."""
+    if "beyond" in bands and bands <= {"outer", "beyond"}:
+        return "beyond"
+    if bands >= {"outer", "inner"}:
+        return "both"
+    return next(iter(bands)) if len(bands) == 1 and bands != {"mid"} else "other"
 
 
 def main(args: RimAttemptsArgs) -> dict:
@@ -59,15 +74,14 @@ def main(args: RimAttemptsArgs) -> dict:
                 c[0] += 1
                 c[1] += a["outcome"]["status"] == "success"
             if attempts and (attempts[0]["agent"], int(attempts[0]["trial"])) in uncleared:
-                last = {band(float(a["features"][DISTANCE])) for a in attempts[-5:]}
-                endings[("both" if last >= {"outer", "inner"} else last.pop() if len(last) == 1 and
-                         last != {"mid"} else "other")] += 1
+                endings[ending({band(float(a["features"][DISTANCE])) for a in attempts[-5:]})] += 1
     actions = sorted({k[0] for k in counts})
-    lines = ["| action | " + " | ".join(f"{b}: attempts, succeeded" for b in ("outer", "mid", "inner")) + " |",
-             "|---|---:|---:|---:|"]
+    bands = ("beyond", "outer", "mid", "inner")
+    lines = ["| action | " + " | ".join(f"{b}: attempts, succeeded" for b in bands) + " |",
+             "|---|---:|---:|---:|---:|"]
     for act in actions:
         cells = []
-        for b in ("outer", "mid", "inner"):
+        for b in bands:
             n, s = counts.get((act, b), [0, 0])
             cells.append(f"{n}, {100 * s / n:.0f} %" if n else "0")
         lines.append(f"| {act} | " + " | ".join(cells) + " |")

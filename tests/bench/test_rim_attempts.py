@@ -33,18 +33,20 @@ def _run(folder: Path, piles):
 
 
 def test_bands_and_endings(tmp_path):
-    assert [study.band(d) for d in (0.90, 0.875, 0.6, 0.30)] == ["outer", "outer", "mid", "inner"]
+    assert [study.band(d) for d in (1.02, 0.94, 0.90, 0.875, 0.6, 0.30)] == [
+        "beyond", "beyond", "outer", "outer", "mid", "inner"]
     run = _run(tmp_path / "r", [
         (True, [("grasp_s", 0.6, "success"), ("grasp_s", 0.9, "execution_failure")]),
         (False, [("pull", 0.9, "execution_failure")] * 5),                       # stalled at the outer rim
         (False, [("grasp_p", 0.3, "execution_failure"), ("pull", 0.91, "execution_failure")]),  # both rims
         (False, [("grasp_p", 0.6, "execution_failure"), ("push", 0.6, "planning_failure")]),    # elsewhere
+        (False, [("pull", 1.01, "execution_failure"), ("grasp_p", 0.9, "execution_failure")]),  # over the rim
     ])
     res = study.main(study.RimAttemptsArgs(runs=(run,)))
     assert res["counts"]["grasp_s/mid"] == [1, 1] and res["counts"]["grasp_s/outer"] == [1, 0]
     assert res["counts"]["pull/outer"] == [6, 0] and "push/mid" not in res["counts"]  # planning failures left out
-    assert res["endings"] == {"outer": 1, "both": 1, "other": 1}
-    assert "| pull | 6, 0 % | 0 | 0 |" in res["markdown"]
+    assert res["endings"] == {"outer": 1, "both": 1, "other": 1, "beyond": 1}
+    assert "| pull | 1, 0 % | 6, 0 % | 0 | 0 |" in res["markdown"]
 
 
 def test_bad_input_is_refused(tmp_path):
