@@ -226,7 +226,7 @@ def suite_main(args: SuiteArgs) -> dict:
         for split in ("test", "train"):
             path = shipped_bank_path(t.name, split)
             sha = file_sha256(path)
-            rows.append(f"| {t.name} | {t.n_objects} | {t.action_cap} | {split} | {t.first_seed[split]} | "
+            rows.append(f"| {t.name} | {t.objects_in_play()} | {t.action_cap} | {split} | {t.first_seed[split]} | "
                         f"{t.piles[split]} | {path.name + ' ' + sha[:16] if sha else 'not built'} | "
                         f"{t.doc if split == 'test' else ''} |")
     return {"tiers": sorted(TIERS), "markdown": "\n".join(rows) + "\n"}

@@ -35,7 +35,8 @@ class Tier:
         ``PileClear-v1`` keyword arguments: ``objects``, ``num_objects``, ``object_seed``,
         ``layout`` and, where the pile needs a larger bin, ``cell``.
     n_objects : int
-        Objects in each pile.
+        Objects in each pile; for a tier of arrangements, the count its action cap is
+        reckoned on (``hard``: 3, for piles of 1 or 2 objects: :meth:`objects_in_play`).
     first_seed : dict
         ``{split: first pile seed}``; a split's piles take consecutive seeds from there.
         The ranges of all tiers and splits are disjoint, and apart from every seed used in
@@ -65,6 +66,14 @@ class Tier:
             return {}
         k = (int(seed) - self.first_seed[check_split(split)]) % len(self.arrangements)
         return {"arrangement": arrangement(self.arrangements[k])}
+
+    def objects_in_play(self) -> str:
+        """The objects a pile holds: ``n_objects``, or for a tier of arrangements the range of
+        their in-play counts (``"1-2"``)."""
+        if not self.arrangements:
+            return str(self.n_objects)
+        sizes = sorted({len(arrangement(a)["in_play"]) for a in self.arrangements})
+        return str(sizes[0]) if len(sizes) == 1 else f"{sizes[0]}-{sizes[-1]}"
 
     @property
     def action_cap(self) -> int:

@@ -20,8 +20,9 @@ REPO = Path(__file__).resolve().parents[2]
 def test_suite_list_names_every_tier_and_split():
     md = suite_main(SuiteArgs())["markdown"]
     for name, t in TIERS.items():
-        assert f"| {name} | {t.n_objects} | {5 * t.n_objects} | test |" in md
-        assert f"| {name} | {t.n_objects} | {5 * t.n_objects} | train |" in md
+        shown = "1-2" if name == "hard" else str(t.n_objects)  # the hard piles hold 1 or 2 objects
+        assert f"| {name} | {shown} | {5 * t.n_objects} | test |" in md
+        assert f"| {name} | {shown} | {5 * t.n_objects} | train |" in md
 
 
 @pytest.mark.parametrize("args, match", [
