@@ -183,6 +183,22 @@ def grasp_centre(facet: Facet, k: int, config: PrimitiveConfig = DEFAULT_PRIMITI
     return cog + middles[k] * axes[k]
 
 
+def _closing_axis(axis: np.ndarray, length_m: float, n: np.ndarray, z: np.ndarray, wall: bool,
+                  config: PrimitiveConfig) -> tuple[np.ndarray, float]:
+    """The palm's x axis (unit, across the palm normal ``z``) for the facet ``axis`` of
+    ``length_m``, and the grasp's half aperture before the margin."""
+    x = axis - np.dot(axis, z) * z
+    half_aperture = 0.5 * length_m * float(np.linalg.norm(x))
+    if wall and np.linalg.norm(x) < 0.5:
+        # the facet's axis runs up the wall: close across the wall, along its normal (the
+        # object's thickness there is unseen: a nominal one)
+        x = n - np.dot(n, z) * z
+        half_aperture = config.grasp_wall_half_thickness_m
+    if np.linalg.norm(x) < 1e-6:
+        x = np.cross(z, [0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.cross(z, [1.0, 0.0, 0.0])
+    return _unit(x), half_aperture
+
+
 def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
                 config: PrimitiveConfig = DEFAULT_PRIMITIVE_CONFIG, tilt_rad: float = 0.0,
                 flip: bool = False, lean_rad: float = 0.0) -> LaunchPose:
@@ -223,16 +239,7 @@ def launch_pose(facet: Facet, action: str, robot_base_world: np.ndarray,
         raise ValueError(f"expected the palm within {math.degrees(MAX_PALM_TO_FACET_RAD):.0f} deg of facing "
                          f"the facet, got {math.degrees(math.acos(float(np.clip(np.dot(z, -n), -1, 1)))):.0f} deg")
     k = 1 if action == "grasp_s" else 0
-    x = axes[k] - np.dot(axes[k], z) * z
-    half_aperture = 0.5 * float(lengths[k]) * float(np.linalg.norm(x))
-    if wall and np.linalg.norm(x) < 0.5:
-        # the facet's axis runs up the wall: close across the wall, along its normal (the
-        # object's thickness there is unseen: a nominal one)
-        x = n - np.dot(n, z) * z
-        half_aperture = config.grasp_wall_half_thickness_m
-    if np.linalg.norm(x) < 1e-6:
-        x = np.cross(z, [0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.cross(z, [1.0, 0.0, 0.0])
-    x = _unit(x)
+    x, half_aperture = _closing_axis(axes[k], float(lengths[k]), n, z, wall, config)
     # Of the two hand orientations, prefer F3 on the far side (keeps the wrist's turn small).
     if (np.dot(x, to_base) > 0) != flip:
         x = -x
