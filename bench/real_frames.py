@@ -13,6 +13,10 @@ and the colour cue (the largest RANSAC plane, depth only), to compare.
 Per frame: the facets, the share of the near pixels taken as support, the support plane's
 distance from the camera, the facets holding more than one colour (a large spread of hue
 inside one facet: touching objects of different colours merged), and the time.
+
+``--room`` adds the rendered frames of a table in a room (``table_in_room``: seen obliquely
+over a carpet with a pile, Kinect noise), whose answer is known: which surface was taken for
+the support, and the facets on the carpet, the table and its legs (there should be none).
 """
 
 from __future__ import annotations
@@ -26,6 +30,16 @@ import numpy as np
 
 from eval.rgbd import load_frames
 from pile_task.perception.facets import FacetConfig, segment_scene
+from pile_task.perception.synthetic import (
+    KINECT_K,
+    ROOM_FLOOR,
+    ROOM_LEGS,
+    ROOM_OBJECTS,
+    ROOM_TABLE,
+    ROOM_VIEWS,
+    table_in_room,
+)
+from pile_task.sensor import apply_kinect_noise
 
 #: the pipeline before the support-plane choice and the colour cue
 BEFORE = dict(support_candidates=1, use_colour_edges=False)
@@ -40,6 +54,8 @@ class RealFramesArgs:
     out: Path | None = None
     #: run the pipeline as before the support-plane choice and the colour cue
     before: bool = False
+    #: also the rendered frames of a table in a room (one per view in ``ROOM_VIEWS``)
+    room: bool = False
 
 
 def _mixed_colour(rgb: np.ndarray, mask: np.ndarray) -> bool:
@@ -77,6 +93,42 @@ def overlay(rgb: np.ndarray, seg) -> np.ndarray:
     return img
 
 
+def room_rows(cfg: FacetConfig, out: Path | None, tag: str) -> list[dict]:
+    """The pipeline on each rendered table-in-a-room view (seed = view index, no pose given):
+    the surface taken for support and the facets that lie on support surfaces."""
+    rows = []
+    for view, (eye, target) in enumerate(ROOM_VIEWS):
+        rng = np.random.default_rng(view)
+        depth, ids, rgb, T, normals = table_in_room(rng, eye, target)
+        depth = apply_kinect_noise(depth, KINECT_K, rng, normals_cam=normals @ T[:3, :3])
+        t0 = time.perf_counter()
+        seg = segment_scene(depth, KINECT_K, np.eye(4), rgb=rgb, config=cfg)
+        dt = time.perf_counter() - t0
+        plane = np.linalg.inv(T).T @ seg.support_plane
+        plane /= np.linalg.norm(plane[:3])
+        upright = plane[2] > 0.99
+        support = ("table" if upright and abs(plane[3]) < 0.01 else
+                   "floor" if upright and abs(plane[3] - 0.75) < 0.01 else "other")
+        owners = [int(np.bincount(ids[f.mask] + 1, minlength=10)[1:].argmax()) for f in seg.facets]
+        rows.append(dict(view=view, facets=len(seg.facets), support=support,
+                         carpet=owners.count(ROOM_FLOOR), table=owners.count(ROOM_TABLE),
+                         legs=sum(o in ROOM_LEGS for o in owners),
+                         objects_found=len(set(owners) & set(ROOM_OBJECTS)), ms=1000 * dt))
+        if out:
+            cv2.imwrite(str(out / f"room{view}-{tag}.png"), cv2.cvtColor(overlay(rgb, seg), cv2.COLOR_RGB2BGR))
+    return rows
+
+
+def _room_markdown(rows: list[dict]) -> list[str]:
+    lines = ["", "table in a room (rendered, Kinect noise, no pose given)", "",
+             "| view | facets | support | facets on the carpet | on the table | on the legs | "
+             f"boxes with a facet (of {len(ROOM_OBJECTS)}) | ms |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['view']} | {r['facets']} | {r['support']} | {r['carpet']} | {r['table']} | "
+                     f"{r['legs']} | {r['objects_found']} | {r['ms']:.0f} |")
+    return lines
+
+
 def main(args: RealFramesArgs) -> dict:
     """Run the facet pipeline on every frame of the folder; returns the rows and a Markdown table."""
     cfg = replace(FacetConfig(), **BEFORE) if args.before else FacetConfig()
@@ -107,7 +159,10 @@ def main(args: RealFramesArgs) -> dict:
     for r in rows:
         lines.append(f"| {r['frame']} | {r['facets']} | {r['support_share']:.2f} | "
                      f"{r['support_distance_m']:.2f} | {r['mixed_colour_facets']} | {r['ms']:.0f} |")
-    return {"rows": rows, "markdown": "\n".join(lines)}
+    room = room_rows(cfg, out, "before" if args.before else "after") if args.room else []
+    if room:
+        lines += _room_markdown(room)
+    return {"rows": rows, "room": room, "markdown": "\n".join(lines)}
 
 
 if __name__ == "__main__":

@@ -50,15 +50,20 @@ class FacetConfig:
     ransac_seed : int
         Seed of the RANSAC generator (the result is deterministic).
     support_candidates : int
-        Without a given support plane, up to this many large planes are fitted one after
-        another (RANSAC on what the earlier ones left), ...
+        Without a given support plane, when the largest RANSAC plane is not clearly the
+        support (see ``support_stand_height_m``), up to this many large planes are fitted one
+        after another (RANSAC on what the earlier ones left), ...
     support_min_share : float
-        ... each holding at least this share of the sampled points, and the support is the
-        one with the most points standing on it: between ``support_distance_m`` and
-        ``support_stand_height_m`` above it (a floor seen beside a table holds more points
-        than the table, but nothing stands on it within a table's height).
+        ... each holding at least this share of the sampled points; the support is the
+        highest of those parallel to the largest with objects standing on it (a floor seen
+        beside a table holds more points than the table; the objects stand on the table):
+        :func:`pile_task.perception.support.choose_support_plane`.
+    support_rise_m : float
+        A point stands on a candidate plane when between this and ``support_stand_height_m``
+        above it, over the plane's footprint (metres): above the depth noise of a far floor.
     support_stand_height_m : float
-        See ``support_min_share``.
+        Height above a plane within which points stand on it (metres); the largest plane is
+        kept at once when most points above it lie within this height.
     min_pixels : int
         Facets with fewer full-resolution pixels are dropped.
     sliver_pixels : int
@@ -113,8 +118,9 @@ class FacetConfig:
     ransac_max_range_m: float = 2.5
     ransac_stride_px: int = 4
     ransac_seed: int = 0
-    support_candidates: int = 3
+    support_candidates: int = 5
     support_min_share: float = 0.05
+    support_rise_m: float = 0.03
     support_stand_height_m: float = 0.3
     min_pixels: int = 80
     sliver_pixels: int = 8
@@ -134,7 +140,7 @@ class FacetConfig:
         # step cannot be zero", a NaN distance silently kept the table as a facet.
         check_positive(self, ("discontinuity_m", "normal_min_fraction", "meanshift_colour", "support_distance_m",
                               "ransac_threshold_m", "ransac_max_range_m", "support_min_share",
-                              "support_stand_height_m", "regrow_plane_m", "axis_tolerance_m",
+                              "support_rise_m", "support_stand_height_m", "regrow_plane_m", "axis_tolerance_m",
                               "colour_edge_delta_e"))
         check_non_negative(self, ("residual_max_contact", "planarity_ratio", "colour_edge_lightness_weight"))
         for name in ("normal_min_fraction", "support_min_share", "residual_max_contact", "planarity_ratio"):
@@ -151,6 +157,7 @@ class FacetConfig:
             raise ValueError(f"expected FacetConfig.normal_window_px odd, got {w}")
         check_bool(self, ("use_colour_edges",))
         check_order(self, "support_distance_m", "support_stand_height_m")
+        check_order(self, "support_rise_m", "support_stand_height_m")
 
 
 #: The default settings (one shared instance: a FacetConfig is frozen).

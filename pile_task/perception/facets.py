@@ -109,7 +109,7 @@ def _ransac_support(depth, K, use, T, config: FacetConfig) -> np.ndarray:
         max_planes=config.support_candidates, min_share=config.support_min_share,
         iterations=config.ransac_iterations, threshold_m=config.ransac_threshold_m,
         sample_points=config.ransac_sample_points, clearance_m=config.support_distance_m,
-        stand_height_m=config.support_stand_height_m)
+        rise_m=config.support_rise_m, stand_height_m=config.support_stand_height_m)
 
 
 def _checked_inputs(depth_m, K, cam2world, rgb, config, frame_id) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -3,12 +3,14 @@ and the choice among them when no plane is given."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from pile_task.config_checks import finite_number, integer_at_least
 from pile_task.perception.kernels import plane_inlier_counts, plane_inlier_scatter
 
-__all__ = ["fit_plane_ransac", "support_plane_candidates", "choose_support_plane", "find_support_plane"]
+__all__ = ["fit_plane_ransac", "support_plane_candidates", "footprint_points", "choose_support_plane",
+           "find_support_plane"]
 
 
 def fit_plane_ransac(
@@ -101,37 +103,74 @@ def support_plane_candidates(points: np.ndarray, rng: np.random.Generator, max_p
     return out
 
 
+def _plane_basis(normal: np.ndarray) -> np.ndarray:
+    """(2, 3) two unit vectors spanning the plane of unit ``normal``."""
+    seed = np.eye(3)[int(np.argmin(np.abs(normal)))]
+    u = np.cross(normal, seed)
+    u /= np.linalg.norm(u)
+    return np.stack([u, np.cross(normal, u)])
+
+
+def footprint_points(points: np.ndarray, plane: np.ndarray, threshold_m: float, rise_m: float,
+                     stand_height_m: float) -> int:
+    """How many points stand on ``plane`` (normal toward the camera): between ``rise_m`` and
+    ``stand_height_m`` above it and over its footprint, the convex hull of its own points
+    (within ``threshold_m``) grown by ``rise_m``. Points lower than ``rise_m`` are left out:
+    a far floor's depth noise reaches a centimetre or more off the plane, an object rises
+    above it. The footprint keeps out what is merely in front of a plane: the table before
+    a box side lies beside that side, the boxes on a table lie over the table."""
+    h = points @ plane[:3] + plane[3]
+    own = np.abs(h) < threshold_m
+    up = (h >= rise_m) & (h <= stand_height_m)
+    if own.sum() < 3 or not up.any():
+        return 0
+    basis = _plane_basis(plane[:3] / np.linalg.norm(plane[:3]))
+    hull = cv2.convexHull((points[own] @ basis.T).astype(np.float32)).reshape(-1, 2).astype(np.float64)
+    if len(hull) < 3:
+        return 0
+    edges = np.roll(hull, -1, axis=0) - hull
+    if np.sum(hull[:, 0] * np.roll(hull[:, 1], -1) - np.roll(hull[:, 0], -1) * hull[:, 1]) < 0:
+        hull, edges = hull[::-1], -edges[::-1]  # counter-clockwise: the inside on the left
+    uv = points[up] @ basis.T
+    cross = (edges[None, :, 0] * (uv[:, None, 1] - hull[None, :, 1])
+             - edges[None, :, 1] * (uv[:, None, 0] - hull[None, :, 0]))
+    inside = (cross / np.linalg.norm(edges, axis=1) >= -rise_m).all(axis=1)
+    return int(np.count_nonzero(inside))
+
+
 def choose_support_plane(points: np.ndarray, camera_world: np.ndarray,
-                         candidates: list[tuple[np.ndarray, float]], clearance_m: float,
-                         stand_height_m: float) -> np.ndarray:
-    """The candidate plane the objects stand on: the one with the most points just above it
-    (between ``clearance_m`` and ``stand_height_m`` on the camera's side, and on none of the
-    candidate planes), not merely the largest. Seen obliquely over a floor, the floor can
-    hold more points than the table, but nothing stands on it within a table's height; on
-    the table stand the objects. (Points on another candidate do not count: the table in
-    front of a big box side is not standing on that side.)
+                         candidates: list[tuple[np.ndarray, float]], threshold_m: float,
+                         rise_m: float, stand_height_m: float, parallel_deg: float = 10.0) -> np.ndarray:
+    """The candidate plane the objects stand on, not merely the largest.
+
+    The largest candidate gives the horizontal (a tabletop frame is mostly floor or table):
+    of the candidates parallel to it, the highest (nearest the camera) with objects standing
+    on it (:func:`footprint_points`, at least 0.5 % of the points) is the support. Seen
+    obliquely over a floor, the floor holds more points than the table, and the table its
+    legs, but the objects stand on the table; a box lid parallel to the table has nothing
+    on it. Only when none of that family has objects on it, the candidate with the most
+    points standing on it is taken (a largest plane that is a wall).
 
     Returns the chosen plane with its normal toward the camera.
     """
     if not candidates:
         raise ValueError("expected at least one support plane candidate, got none")
-    on_any = np.zeros(len(points), bool)
-    for plane, _ in candidates:
-        on_any |= np.abs(points @ plane[:3] + plane[3]) < clearance_m
-    best, best_score = None, -1
+    planes = []
     for plane, _share in candidates:
-        if plane[:3] @ camera_world + plane[3] < 0:  # normal toward the camera side
-            plane = -plane
-        h = points @ plane[:3] + plane[3]
-        standing = int(np.count_nonzero((h > clearance_m) & (h < stand_height_m) & ~on_any))
-        if standing > best_score:
-            best, best_score = plane, standing
-    return best
+        plane = plane / np.linalg.norm(plane[:3])
+        planes.append(-plane if plane[:3] @ camera_world + plane[3] < 0 else plane)
+    standing = [footprint_points(points, p, threshold_m, rise_m, stand_height_m) for p in planes]
+    enough = max(1, int(0.005 * len(points)))
+    cos_tol = np.cos(np.deg2rad(parallel_deg))
+    family = [i for i, p in enumerate(planes) if p[:3] @ planes[0][:3] >= cos_tol and standing[i] >= enough]
+    if family:  # the highest: the camera nearest above it
+        return planes[min(family, key=lambda i: planes[i][:3] @ camera_world + planes[i][3])]
+    return planes[int(np.argmax(standing))]
 
 
 def find_support_plane(points: np.ndarray, camera_world: np.ndarray, rng: np.random.Generator, *,
                        max_planes: int, min_share: float, iterations: int, threshold_m: float,
-                       sample_points: int, clearance_m: float, stand_height_m: float,
+                       sample_points: int, clearance_m: float, rise_m: float, stand_height_m: float,
                        settled_share: float = 0.8) -> np.ndarray:
     """The plane the objects stand on (normal toward the camera).
 
@@ -152,4 +191,4 @@ def find_support_plane(points: np.ndarray, camera_world: np.ndarray, rng: np.ran
                                     iterations, threshold_m, sample_points) if max_planes > 1 else []
     candidates = [(first, frac)] + [(p, share * len(rest) / len(points)) for p, share in more]
     candidates = [c for c in candidates if c[1] >= min_share] or [(first, frac)]
-    return choose_support_plane(points, camera_world, candidates, clearance_m, stand_height_m)
+    return choose_support_plane(points, camera_world, candidates, threshold_m, rise_m, stand_height_m)

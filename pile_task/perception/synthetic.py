@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 #: Kinect v1 default intrinsics at 640x480 (facts sheet): fx = fy = 525, c = (319.5, 239.5).
@@ -229,6 +230,55 @@ def cluttered_scene(rng: np.random.Generator, n_boxes: int = 12, n_cylinders: in
             Cylinder((x, y, r), r, float(rng.uniform(0.08, 0.2)), float(rng.uniform(0, np.pi)))
         )
     return shapes
+
+
+#: indices into :func:`table_in_room`'s shapes
+ROOM_FLOOR, ROOM_TABLE, ROOM_LEGS, ROOM_OBJECTS = 0, 1, (2, 3, 4, 5), (6, 7, 8)
+#: camera positions and targets (world, m) of :func:`table_in_room` from a standing height
+ROOM_VIEWS = (((0.0, -1.4, 0.55), (0.0, 0.4, -0.7)), ((0.5, -1.2, 0.7), (0.0, 0.3, -0.6)),
+              ((0.8, -0.8, 0.3), (-0.2, 0.4, -0.6)), ((-0.3, -1.0, 0.4), (0.0, 0.5, -0.5)),
+              ((0.0, -0.9, 0.9), (0.0, 0.2, -0.4)))
+
+
+def table_in_room(rng: np.random.Generator, eye_world, target_world, K: np.ndarray = KINECT_K,
+                  shape: tuple[int, int] = (480, 640), floor_z_m: float = -0.75,
+                  carpet_relief_m: float = 0.006):
+    """A table seen obliquely in a room: a 0.9 x 0.6 m top at z = 0 on four legs over a
+    carpeted floor at ``floor_z_m``, which fills most of a frame from a standing height; on
+    the table two storage boxes (26 and 30 cm tall) and a small box. The carpet has a
+    blotchy colour and a pile: a smooth random relief of ``carpet_relief_m`` standard
+    deviation along the rays (the depth of a real carpet is not flat). Add the sensor's
+    noise to the depth (:func:`pile_task.sensor.apply_kinect_noise`).
+
+    Returns
+    -------
+    depth_m : (H, W) float32, ideal but for the carpet's relief
+    ids : (H, W) int32, the shape seen (``ROOM_FLOOR``, ``ROOM_TABLE``, ``ROOM_LEGS``,
+        ``ROOM_OBJECTS``), -1 where none
+    rgb : (H, W, 3) uint8
+    cam2world : (4, 4)
+    normals_world : (H, W, 3)
+    """
+    shapes = [Plane((0.0, 0.0, 1.0), -float(floor_z_m)), Box((0.0, 0.0, -0.02), (0.9, 0.6, 0.04))]
+    leg_m = -float(floor_z_m) - 0.04
+    shapes += [Box((x, y, -0.04 - leg_m / 2), (0.04, 0.04, leg_m)) for x in (-0.4, 0.4) for y in (-0.25, 0.25)]
+    shapes += [Box((-0.2, 0.05, 0.13), (0.34, 0.26, 0.26)), Box((0.22, 0.0, 0.15), (0.3, 0.3, 0.3), 0.3),
+               Box((0.0, -0.2, 0.03), (0.1, 0.08, 0.06))]
+    T = look_at_cam2world(eye_world, target_world, up_world=(0.0, 0.0, 1.0))
+    depth, ids, normals = render_depth(shapes, K, T, shape)
+    floor = ids == ROOM_FLOOR
+    relief = _smooth_field(rng, depth.shape, 3.0)
+    depth = np.where(floor & (depth > 0), depth + carpet_relief_m * relief, depth).astype(np.float32)
+    carpet = np.clip(np.array([120.0, 100.0, 80.0]) + 40 * _smooth_field(rng, depth.shape, 2.0)[..., None], 0, 255)
+    rgb = rng.integers(40, 220, (len(shapes), 3)).astype(np.uint8)[np.maximum(ids, 0)]
+    rgb = np.where(floor[..., None], carpet.astype(np.uint8), rgb)
+    return depth, ids, rgb, T, normals
+
+
+def _smooth_field(rng: np.random.Generator, shape: tuple[int, int], sigma_px: float) -> np.ndarray:
+    """A Gaussian random field of unit standard deviation, correlated over ``sigma_px``."""
+    field = cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), sigma_px)
+    return field / field.std()
 
 
 def top_down_camera(height_m: float = 1.0, tilt_rad: float = 0.0) -> np.ndarray:

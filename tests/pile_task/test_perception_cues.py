@@ -9,15 +9,21 @@ import pytest
 
 from pile_task.perception.colour import colour_edges
 from pile_task.perception.facets import FacetConfig, segment_scene
-from pile_task.perception.support import choose_support_plane, support_plane_candidates
+from pile_task.perception.support import choose_support_plane, footprint_points, support_plane_candidates
 from pile_task.perception.synthetic import (
     KINECT_K,
+    ROOM_FLOOR,
+    ROOM_OBJECTS,
+    ROOM_TABLE,
+    ROOM_VIEWS,
     Box,
     Plane,
     look_at_cam2world,
     render_depth,
+    table_in_room,
     top_down_camera,
 )
+from pile_task.sensor import apply_kinect_noise
 
 FLOOR_Z = -0.75
 
@@ -66,8 +72,47 @@ def test_choose_support_plane_counts_only_points_standing_off_every_plane():
     pts = np.vstack([table, wall, objects])
     cands = support_plane_candidates(pts, rng, 3, 0.05, 200, 0.005, 3000)
     assert len(cands) >= 2
-    plane = choose_support_plane(pts, np.array([0.0, -1.0, 1.0]), cands, 0.006, 0.3)
+    plane = choose_support_plane(pts, np.array([0.0, -1.0, 1.0]), cands, 0.005, 0.03, 0.3)
     assert plane[2] > 0.99 and abs(plane[3]) < 0.005
+
+
+def test_choose_support_plane_takes_the_highest_parallel_plane_with_objects_on_it():
+    rng = np.random.default_rng(1)
+    floor = np.c_[rng.uniform(-2, 2, (6000, 2)), np.full(6000, -0.75)]
+    legs = np.c_[rng.choice([-0.4, 0.4], (400, 2)), rng.uniform(-0.75, 0.0, 400)]  # on the floor
+    table = np.c_[rng.uniform(-0.5, 0.5, (1500, 2)), np.zeros(1500)]
+    lid = np.c_[rng.uniform(-0.1, 0.1, (300, 2)) + [0.2, 0.2], np.full(300, 0.25)]  # a box top
+    boxes = np.c_[rng.uniform(-0.3, 0.3, (500, 2)), rng.uniform(0.0, 0.25, 500)]  # on the table
+    pts = np.vstack([floor, legs, table, lid, boxes])
+    planes = [np.array([0.0, 0.0, 1.0, 0.75]), np.array([0.0, 0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0, -0.25])]
+    cands = [(p, 0.1) for p in planes]  # the floor the largest, as RANSAC orders them
+    camera = np.array([0.0, -1.0, 0.6])
+    assert footprint_points(pts, planes[2], 0.005, 0.03, 0.3) == 0  # nothing stands on the lid
+    assert footprint_points(pts, planes[0], 0.005, 0.03, 0.3) > 0  # the legs stand on the floor
+    plane = choose_support_plane(pts, camera, cands, 0.005, 0.03, 0.3)
+    np.testing.assert_allclose(plane, planes[1])
+    # objects beside a plane's footprint do not stand on it
+    beside = np.vstack([table, boxes[boxes[:, 2] > 0.03] + [1.5, 0.0, 0.0]])
+    assert footprint_points(beside, planes[1], 0.005, 0.03, 0.3) == 0
+
+
+@pytest.mark.parametrize("view", [0, 1, 2])
+def test_support_is_the_table_in_a_room_not_the_carpet_below(view):
+    rng = np.random.default_rng(view)
+    depth, ids, rgb, T, normals = table_in_room(rng, *ROOM_VIEWS[view])
+    depth = apply_kinect_noise(depth, KINECT_K, rng, normals_cam=normals @ T[:3, :3])
+    assert (ids == ROOM_FLOOR).mean() > 0.5  # mostly carpet
+    seg = segment_scene(depth, KINECT_K, np.eye(4), rgb=rgb)  # no pose known, as in a real frame
+    plane = np.linalg.inv(T).T @ seg.support_plane  # into the world frame
+    plane /= np.linalg.norm(plane[:3])
+    assert plane[2] > 0.99 and abs(plane[3]) < 0.01  # z = 0: the table top
+    owners = [np.bincount(ids[f.mask] + 1, minlength=10)[1:].argmax() for f in seg.facets]
+    assert set(owners) <= set(ROOM_OBJECTS)  # no facet of carpet, table or legs: they are support
+    assert set(ROOM_OBJECTS) <= set(owners)  # each box has a facet
+    # the largest plane alone takes the carpet for the support: its relief becomes facets
+    seg = segment_scene(depth, KINECT_K, np.eye(4), rgb=rgb, config=FacetConfig(support_candidates=1))
+    owners = [np.bincount(ids[f.mask] + 1, minlength=10)[1:].argmax() for f in seg.facets]
+    assert owners.count(ROOM_TABLE) >= 1 and owners.count(ROOM_FLOOR) >= 3
 
 
 def _touching_boxes(textured: bool):
