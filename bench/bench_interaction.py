@@ -1,6 +1,7 @@
 """Wall time of one interaction (render + perceive + plan + execute) on one core, per action.
 
     .venv/bin/python bench/bench_interaction.py --seeds 4
+    .venv/bin/python bench/bench_interaction.py --seeds 4 --suite dense-30   # the tier's train piles
 
 For each seed a paper10 pile is built; for each action the pile is restored exactly, a frame is
 rendered and perceived (SimSession.observe), and candidate facets suited to the action are
@@ -33,6 +34,11 @@ class BenchArgs:
     seeds: int = 4
     #: object set
     objects: str = "paper10"
+    #: a tier of the suite: its shipped bank's piles (of ``split``, the first ``seeds``) instead
+    #: of seeded ``objects`` piles, restored exactly, with the tier's objects, layout and cell
+    suite: str | None = None
+    #: the bank's split with ``suite``; train, so that timing never touches the test piles
+    split: str = "train"
     #: candidates tried per interaction before giving up
     max_candidates: int = 4
     #: pin the process to one CPU core
@@ -143,7 +149,16 @@ def _session(args: BenchArgs):
     kw = {} if args.solver_iterations == 20 else dict(solver_position_iterations=args.solver_iterations)
     if args.contact_offset_m != 0.02:  # (older code has no such option; its offset is 0.02)
         kw["contact_offset_m"] = args.contact_offset_m
-    s = SimSession(SessionConfig(objects=args.objects, depth_noise=True, **kw))
+    if args.suite is not None:  # (older code has no banks)
+        from pile_task.banks import load_bank
+        from pile_task.banks.tiers import shipped_bank_path
+
+        path = shipped_bank_path(args.suite, args.split)
+        env = load_bank(path).env
+        kw.update(objects=env["objects"], num_objects=env["num_objects"], layout=env["layout"], bank=str(path))
+    else:
+        kw["objects"] = args.objects
+    s = SimSession(SessionConfig(depth_noise=True, **kw))
     try:  # as the package's runs do; a checkout from before pile_task.runtime froze in the env
         from pile_task.runtime import freeze_long_lived_objects
     except ImportError:
@@ -151,6 +166,19 @@ def _session(args: BenchArgs):
     else:
         freeze_long_lived_objects()
     return s
+
+
+def _seeds(args: BenchArgs) -> list[int]:
+    """The pile seeds timed: ``0 .. seeds-1``, or the first ``seeds`` of the tier's bank."""
+    if args.suite is None:
+        return list(range(args.seeds))
+    from pile_task.banks import load_bank
+    from pile_task.banks.tiers import shipped_bank_path
+
+    bank_seeds = load_bank(shipped_bank_path(args.suite, args.split)).seeds()
+    if not 1 <= args.seeds <= len(bank_seeds):
+        raise ValueError(f"expected --seeds in [1, {len(bank_seeds)}] (the bank's piles), got {args.seeds}")
+    return bank_seeds[: args.seeds]
 
 
 def _wrap_timers(s) -> _Timers:
@@ -313,10 +341,11 @@ def main(args: BenchArgs) -> dict:
 
         prof = cProfile.Profile()
     rows = []
+    seeds = _seeds(args)
     # Warm-up (shader compilation, first planner use): not timed.
-    s.reset(0)
+    s.reset(seeds[0])
     s.observe()
-    for seed in range(args.seeds):
+    for seed in seeds:
         s.reset(seed)
         snap = snapshot(s.env)
         for action in ACTIONS:

@@ -5,12 +5,13 @@ One core: ``OMP/OPENBLAS/MKL_NUM_THREADS=1`` and ``cv2.setNumThreads(1)``. The f
 with the Kinect v1 noise model applied (its own time printed apart). Usage::
 
     .venv/bin/python bench/bench_perception.py [--frames 20] [--given-plane]
-    .venv/bin/python bench/bench_perception.py --sim-piles 6 [--frames 20]
+    .venv/bin/python bench/bench_perception.py --sim-piles 6 [--frames 20] [--suite dense-30]
 
 ``--sim-piles N`` times the robot's own path instead: the first frames of N simulated piles
 (``paper10``, seeds 0.., Kinect noise; rendered once, before the timing), perceived as the
 session perceives them: RGB for the colour edges, the support plane given, the scene cloud at
-stride 2. The compiled kernels are loaded (or compiled, once per checkout) by the first,
+stride 2; with ``--suite TIER`` the first N piles of the tier's train bank (its objects,
+layout and cell) instead of paper10 seeds. The compiled kernels are loaded (or compiled, once per checkout) by the first,
 uncounted frame.
 """
 
@@ -48,10 +49,12 @@ def main() -> None:
                          "session uses 2)")
     ap.add_argument("--sim-piles", type=int, default=0,
                     help="time the robot's path on the first frames of this many simulated piles")
+    ap.add_argument("--suite", default=None,
+                    help="with --sim-piles: the first piles of this tier's train bank")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     if args.sim_piles > 0:
-        return sim_path(args.sim_piles, args.frames)
+        return sim_path(args.sim_piles, args.frames, args.suite)
     K, T = KINECT_K, top_down_camera(1.0, np.deg2rad(25))
     shapes = cluttered_scene(np.random.default_rng(0), n_boxes=14, n_cylinders=8)
     ideal, _, _ = render_depth(shapes, K, T)
@@ -93,15 +96,31 @@ def main() -> None:
     print(f"Kinect noise    median {1e3 * np.median(t_noise):6.1f} ms/frame (rendering's side, not in the total)")
 
 
-def sim_path(piles: int, frames: int) -> None:
-    """Median time per frame of the session's perception on simulated first frames."""
+def _sim_session(piles: int, suite: str | None):
+    """The session and the pile seeds: paper10 seeds 0.., or the tier's first train piles."""
     from pile_task.interaction import SessionConfig, SimSession
+
+    if suite is None:
+        return SimSession(SessionConfig(objects="paper10", depth_noise=True)), list(range(piles))
+    from pile_task.banks import load_bank
+    from pile_task.banks.tiers import shipped_bank_path
+
+    path = shipped_bank_path(suite, "train")
+    bank = load_bank(path)
+    env = bank.env
+    sess = SimSession(SessionConfig(objects=env["objects"], num_objects=env["num_objects"], layout=env["layout"],
+                                    depth_noise=True, bank=str(path)))
+    return sess, bank.seeds()[:piles]
+
+
+def sim_path(piles: int, frames: int, suite: str | None = None) -> None:
+    """Median time per frame of the session's perception on simulated first frames."""
     from pile_task.runtime import freeze_long_lived_objects
 
-    sess = SimSession(SessionConfig(objects="paper10", depth_noise=True))
+    sess, seeds = _sim_session(piles, suite)
     freeze_long_lived_objects()  # as the package's runs do
     shots = []
-    for seed in range(piles):
+    for seed in seeds:
         sess.reset(seed)
         f = sess.observe().extra["frame"]
         depth = f.depth_m.copy()
@@ -119,7 +138,7 @@ def sim_path(piles: int, frames: int) -> None:
         if i:
             times.append(time.perf_counter() - t0)
             n_facets.append(len(F))
-    print(f"robot's path: {piles} simulated first frames (paper10, Kinect noise), RGB, plane "
+    print(f"robot's path: {piles} simulated first frames ({suite or 'paper10'}, Kinect noise), RGB, plane "
           f"given, cloud stride 2, {frames} frames, {np.mean(n_facets):.1f} facets a frame")
     print(f"total           median {1e3 * np.median(times):6.1f} ms/frame "
           f"(min {1e3 * np.min(times):.1f})")

@@ -6,6 +6,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 _SPEC = importlib.util.spec_from_file_location(
     "bench_interaction", Path(__file__).resolve().parents[2] / "bench" / "bench_interaction.py")
@@ -68,3 +69,14 @@ def test_free_moves_at_rest_end_at_the_last_waypoint_and_nothing_else_does():
     moving = D(speeds=[0.0, 0.5])
     moving.follow(path)  # the pile still moving: played
     assert len(moving.played) == 5
+
+
+def test_a_tier_times_the_first_piles_of_its_train_bank():
+    from pile_task.banks import load_bank
+    from pile_task.banks.tiers import shipped_bank_path
+
+    train = load_bank(shipped_bank_path("dense-30", "train")).seeds()
+    assert bench._seeds(bench.BenchArgs(seeds=3, suite="dense-30")) == train[:3]
+    assert bench._seeds(bench.BenchArgs(seeds=2)) == [0, 1]
+    with pytest.raises(ValueError, match="expected --seeds in"):
+        bench._seeds(bench.BenchArgs(seeds=10**6, suite="dense-30"))
