@@ -55,6 +55,7 @@ nav:
   - Evaluation and statistics: evaluation.md
   - The benchmark suite: suite.md
   - The learning loop: learning.md
+  - The decision-level dataset: offline-dataset.md
   - Scale (workers and Ray): scale.md
   - The operator page: operator.md
   - Reliability: reliability.md

@@ -11,8 +11,8 @@ with the Kinect v1 noise model applied (its own time printed apart). Usage::
 (``paper10``, seeds 0.., Kinect noise; rendered once, before the timing), perceived as the
 session perceives them: RGB for the colour edges, the support plane given, the scene cloud at
 stride 2; with ``--suite TIER`` the first N piles of the tier's train bank (its objects,
-layout and cell) instead of paper10 seeds. The compiled kernels are loaded (or compiled, once per checkout) by the first,
-uncounted frame.
+layout and cell) instead of paper10 seeds. The compiled kernels are loaded (or compiled, once
+per checkout) by the first, uncounted frame.
 """
 
 from __future__ import annotations

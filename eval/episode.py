@@ -293,8 +293,10 @@ class _Episode:
     """The running state of one episode: counters, the records so far, the stop reason."""
 
     def __init__(self, session: Any, agent: Any, config: EpisodeConfig, log: AttemptLog | None,
-                 head: dict) -> None:
+                 head: dict, decisions: Any = None) -> None:
         self.session, self.agent, self.config, self.log, self.head = session, agent, config, log, head
+        self.decisions = decisions
+        self.tried: set = set()  # the pairs tried on the frame in hand (planning failures)
         self.records: list[dict] = []
         self.actions = 0
         self.consecutive_failures = 0
@@ -321,6 +323,7 @@ class _Episode:
             return "no_ranked_actions"
         scores = getattr(self.agent, "last_scores", None)
         stop = None
+        self.tried = set()
         for attempt, (fi, action) in enumerate(ranked):
             outcome, stop = self.attempt(cands, ranked, scores, attempt, fi, action)
             if stop is not None or outcome.status != PLANNING_FAILURE:
@@ -331,6 +334,7 @@ class _Episode:
     def attempt(self, cands: CandidateSet, ranked: list, scores: Any, attempt: int, fi: int,
                 action: str) -> tuple[Outcome, str | None]:
         """Execute one ranked pair, log it; its outcome and the stop reason it causes."""
+        decision = self.decision(cands, fi, action)
         ta = time.perf_counter()
         outcome: Outcome = self.session.execute(fi, action)
         attempt_wall = time.perf_counter() - ta
@@ -340,11 +344,26 @@ class _Episode:
                 f"{outcome.status!r} for {(fi, action)}")
         self.actions += 1
         self.agent.observe(cands, fi, action, outcome)
+        if self.decisions is not None:
+            self.decisions.observe(cands, fi, action, outcome)
+        self.tried.add((fi, action))
         self.counts = _check_counts(self.session.counts())
         self.consecutive_failures = 0 if outcome.status == SUCCESS else self.consecutive_failures + 1
-        self.emit(_attempt_record(self.head, self.step, attempt, self.actions, fi, action, ranked, cands,
-                                  scores, outcome, self.counts, self.consecutive_failures, attempt_wall))
+        rec = _attempt_record(self.head, self.step, attempt, self.actions, fi, action, ranked, cands,
+                              scores, outcome, self.counts, self.consecutive_failures, attempt_wall)
+        if decision is not None:
+            rec["decision"] = decision
+        self.emit(rec)
         return outcome, _stop_after_attempt(self.counts, self.consecutive_failures, self.actions, self.config)
+
+    def decision(self, cands: CandidateSet, fi: int, action: str) -> dict | None:
+        """With ``decisions``: the decision env's observation before this attempt (rounded to
+        1e-6) and the row that holds the pair tried (-1: not among the table's rows)."""
+        if self.decisions is None:
+            return None
+        obs, pairs = self.decisions.view(cands, self.tried)
+        row = pairs.index((fi, action)) if (fi, action) in pairs else -1
+        return {"observation": np.round(obs.astype(np.float64), 6).tolist(), "row": row}
 
 
 def run_episode(
@@ -354,6 +373,7 @@ def run_episode(
     config: EpisodeConfig | None = None,
     log: AttemptLog | None = None,
     trial_meta: Mapping[str, Any] | None = None,
+    decisions: Any = None,
 ) -> TrialResult:
     """Run one episode of ``agent`` on the pile ``seed`` of ``session``.
 
@@ -376,6 +396,9 @@ def run_episode(
     trial_meta : mapping, optional
         ``"trial"`` (int, default 0) and ``"agent"`` (default ``agent.name``) label the
         records; other keys are copied into the end record under ``"meta"``.
+    decisions : pile_task.decision_env.DecisionTables, optional
+        Each attempt record also holds ``"decision"``: the observation the decision env would
+        show before it and the row of the pair tried (``pile dataset export`` reads them).
 
     Returns
     -------
@@ -396,7 +419,9 @@ def run_episode(
         agent.bind(lookahead)  # privileged agents (the oracle) look ahead in this session
     session.reset(seed)
     agent.reset(seed)
-    ep = _Episode(session, agent, config, log, head)
+    if decisions is not None:
+        decisions.reset(seed)
+    ep = _Episode(session, agent, config, log, head, decisions)
     ep.counts = _check_counts(session.counts())
     counts_start = dict(ep.counts)
     beyond_start = _start_beyond_line(session)
@@ -406,20 +431,9 @@ def run_episode(
     while stop is None:
         stop = ep.interaction()
 
-    ep.emit({
-        "kind": "episode_end",
-        **head,
-        "stop_reason": stop,
-        "actions": ep.actions,
-        "interactions": ep.step,
-        "counts_start": counts_start,
-        "start_beyond_line": beyond_start,
-        "pile_fingerprint": pile_fp,
-        "frame_fingerprint": ep.frame_fp,
-        "counts": ep.counts,
-        "action_cap": config.action_cap,
-        "stall_limit": config.stall_limit,
-        "meta": meta,
-        "wall_s": time.perf_counter() - t0,
-    })
+    ep.emit({"kind": "episode_end", **head, "stop_reason": stop, "actions": ep.actions,
+             "interactions": ep.step, "counts_start": counts_start, "start_beyond_line": beyond_start,
+             "pile_fingerprint": pile_fp, "frame_fingerprint": ep.frame_fp, "counts": ep.counts,
+             "action_cap": config.action_cap, "stall_limit": config.stall_limit, "meta": meta,
+             "wall_s": time.perf_counter() - t0})
     return TrialResult(**trial_stats(ep.records))

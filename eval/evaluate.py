@@ -97,6 +97,17 @@ def attempt_log_path(out: Path, agent: str, trial: int) -> Path:
     return Path(out) / "attempts" / f"{agent}-{int(trial):03d}.jsonl"
 
 
+def _decision_tables(args: EvalArgs) -> Any:
+    """With ``args.log_decisions``: the decision env's tables (its default ranker, the SVM
+    of ``args.model`` or the shipped one, and its 8 rows), else None."""
+    if not getattr(args, "log_decisions", False):
+        return None
+    from agents.decision import default_ranker
+    from pile_task.decision_env import DecisionTables
+
+    return DecisionTables(default_ranker(args.model), k=8)
+
+
 def run_unit(args: EvalArgs, agent_name: str, trial: int,
              session_factory: Callable[[EvalArgs], Any],
              agent_factory: Callable[[str, EvalArgs], Any], label: str | None = None) -> dict:
@@ -132,7 +143,8 @@ def run_unit(args: EvalArgs, agent_name: str, trial: int,
             result: TrialResult = run_episode(
                 session, agent, seed, config, alog,
                 {"agent": agent_name, "trial": int(trial), "objects": args.objects,
-                 "num_objects": args.num_objects, "layout": args.layout})
+                 "num_objects": args.num_objects, "layout": args.layout},
+                decisions=_decision_tables(args))
     except BaseException:
         if reuse:
             close_cached_session()  # a session that failed mid-unit is not trusted again

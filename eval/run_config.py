@@ -90,6 +90,11 @@ class EvalArgs:
         The tier's split with ``suite``: ``"test"`` (evaluation) or ``"train"``.
     bank : Path or None
         A bank file of one's own (``pile bank build``) instead of a tier's shipped one.
+    log_decisions : bool
+        Also log, with every attempt, the observation ``PileClearDecision-v0`` would show
+        (the table of the first 8 rows of the SVM ranker of ``model``) and the row of the pair
+        tried: the decision-level transitions ``pile dataset export`` writes as a Minari
+        dataset. Changes no result (the agents do not see it).
     """
 
     agents: str = "all_random,random_grasp,heuristic,svm,oracle"
@@ -113,6 +118,7 @@ class EvalArgs:
     suite: str | None = None
     split: str = "test"
     bank: Path | None = None
+    log_decisions: bool = False
 
     def agent_list(self) -> list[str]:
         """The agent names of ``agents``, stripped, in order."""

@@ -338,6 +338,9 @@ COMMANDS: dict[str, Command] = {
                        "Update the SVMs from the outcomes logged by earlier runs."),
     "train-rl": Command("train.rl:TrainRLArgs", "train.rl:main",
                         "Train the RL agent that orders the ranked candidates."),
+    "dataset": Command("train.offline_dataset:DatasetArgs", "train.offline_dataset:main",
+                       "Write the decision-level episodes of pile eval --log-decisions runs as a Minari dataset "
+                       "(dataset export).", extra="offline"),
     "grasp-bench": Command("eval.grasp_bench:GraspBenchArgs", "eval.grasp_bench:main",
                            "Grasp every object alone on the table: success per object kind and failure reasons.",
                            render="eval.grasp_bench:render"),

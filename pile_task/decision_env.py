@@ -36,13 +36,15 @@ from gymnasium import spaces
 from pile_task.config_checks import finite_number, integer_at_least
 from pile_task.types import ACTIONS, N_FEATURES, PLANNING_FAILURE, CandidateSet
 
-__all__ = ["ROW_DIM", "OBS_BOUND", "PileDecisionEnv", "squash_features", "ranked_rows",
-           "scaled_features", "candidate_table", "flat_observation"]
+__all__ = ["ROW_DIM", "OBS_BOUND", "ACTION_COST", "DROP_PENALTY", "PileDecisionEnv", "DecisionTables",
+           "squash_features", "ranked_rows", "scaled_features", "candidate_table", "flat_observation"]
 
 #: Columns of one candidate row.
 ROW_DIM = N_FEATURES + len(ACTIONS) + 3
 #: Every observation entry lies in [-OBS_BOUND, OBS_BOUND] (scaled features, clipped scores).
 OBS_BOUND = 5.0
+#: The reward terms' defaults (module docstring): per attempt, per object newly on the floor.
+ACTION_COST, DROP_PENALTY = 0.05, 0.5
 
 
 def squash_features(features: np.ndarray) -> np.ndarray:
@@ -104,6 +106,46 @@ def flat_observation(table: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.concatenate([table.reshape(-1), mask]).astype(np.float32)
 
 
+class DecisionTables:
+    """The observations :class:`PileDecisionEnv` would show, beside an episode another agent
+    plays: for a logged run, the decision-level transitions of the same attempts.
+
+    Call :meth:`reset` at the episode's start, :meth:`view` before every attempt (the table of
+    the ranker's first ``k`` rows of that frame, the pairs tried on it already left out, as the
+    env leaves out planning failures) and :meth:`observe` after it (the ranker remembers what
+    failed, as in the env).
+    """
+
+    def __init__(self, ranker: Any, k: int = 8) -> None:
+        if ranker is None or not callable(getattr(ranker, "rank", None)):
+            raise ValueError(f"expected a ranker with rank(candidates), got {type(ranker).__name__}")
+        self.ranker = ranker
+        self.k = integer_at_least("k", k, 1)
+        self._cands: CandidateSet | None = None
+
+    def reset(self, seed: int) -> None:
+        """A new episode on the pile ``seed`` (the ranker's memory is reset with it)."""
+        if callable(getattr(self.ranker, "reset", None)):
+            self.ranker.reset(int(seed))
+        self._cands = None
+
+    def view(self, cands: CandidateSet, tried: set) -> tuple[np.ndarray, list]:
+        """The flat observation of ``cands`` (ranked once per frame) without the ``tried``
+        pairs, and the (facet_index, action) of its valid rows."""
+        if cands is not self._cands:
+            self._cands = cands
+            self._ranked = ranked_rows(cands, self.ranker)
+            self._scaled = (scaled_features(self.ranker, cands.features) if len(cands)
+                            else np.zeros((0, N_FEATURES)))
+        table, mask, pairs = candidate_table(cands, self._ranked, self._scaled, self.k, tried)
+        return flat_observation(table, mask), pairs
+
+    def observe(self, cands: CandidateSet, facet_index: int, action: str, outcome: Any) -> None:
+        """Tell the ranker the attempt's outcome."""
+        if callable(getattr(self.ranker, "observe", None)):
+            self.ranker.observe(cands, facet_index, action, outcome)
+
+
 class PileDecisionEnv(gym.Env):
     """See the module docstring.
 
@@ -126,7 +168,7 @@ class PileDecisionEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, ranker=None, session=None, session_config=None, k: int = 8,
-                 action_cap: int = 50, action_cost: float = 0.05, drop_penalty: float = 0.5,
+                 action_cap: int = 50, action_cost: float = ACTION_COST, drop_penalty: float = DROP_PENALTY,
                  invalid_penalty: float = 0.1, seed_range: tuple[int, int] | None = None):
         if ranker is None or not callable(getattr(ranker, "rank", None)):
             raise ValueError("expected a ranker with rank(candidates), got "

@@ -2,7 +2,8 @@
 needs one that is not installed.
 
 ``pip install 'pile-task[operate]'`` adds the operator page's web server, ``[ray]`` the Ray
-backend, ``[docs]`` the documentation build, ``[test]`` the test suite's tools.
+backend, ``[offline]`` Minari (``pile dataset export``), ``[docs]`` the documentation build,
+``[test]`` the test suite's tools.
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ import importlib
 __all__ = ["EXTRAS", "MissingExtraError", "require_extra"]
 
 #: extra -> the modules it provides that the commands import
-EXTRAS: dict[str, tuple[str, ...]] = {"operate": ("fastapi", "uvicorn"), "ray": ("ray",), "docs": ("mkdocs",)}
+EXTRAS: dict[str, tuple[str, ...]] = {"operate": ("fastapi", "uvicorn"), "ray": ("ray",), "docs": ("mkdocs",),
+                                       "offline": ("minari", "h5py")}
 
 
 class MissingExtraError(ImportError):

@@ -74,7 +74,7 @@ if [ ! -f "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ] || [ scripts/setup.sh -n
       || "$VENV/bin/pip" install -q "torch==2.13.0"
   fi
   # The build backend's notes (editable mode, ...) go to a log; shown only when pip fails.
-  "$VENV/bin/pip" install -q -e ".[test,ray,operate,docs]" 2> "$VENV/pip-install.log" \
+  "$VENV/bin/pip" install -q -e ".[test,ray,operate,docs,offline]" 2> "$VENV/pip-install.log" \
     || { cat "$VENV/pip-install.log" >&2; exit 1; }
   touch "$STAMP"
 fi

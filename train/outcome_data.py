@@ -77,7 +77,7 @@ def run_folders(paths) -> list[Path]:
     return runs
 
 
-def _finished_logs(run: Path) -> list[Path]:
+def finished_logs(run: Path) -> list[Path]:
     """The attempt logs of a run's finished units (``trials.jsonl``), not whatever else lies
     in ``attempts/``, in file order."""
     from eval.logs import read_jsonl
@@ -102,7 +102,7 @@ def collect_outcomes(paths, cell: dict, allow_empty: bool = False) -> OutcomeDat
     for r, run in enumerate(runs):
         config = read_json_object(run / "config.json", "run config")
         check_recorded_settings(f"the run {run}", config, cell, "train on runs of the cell trained for")
-        logs = _finished_logs(run)
+        logs = finished_logs(run)
         if logs:
             X, Y, meta = read_attempts(logs, allow_empty=True)
             parts.append((X, Y, meta, r))
