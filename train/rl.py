@@ -1,6 +1,6 @@
 """Train the RL ordering agent (``pile train-rl``): sb3-contrib MaskablePPO, or DAgger.
 
-Four modes (:mod:`train.rl_envs`), same observation and action (:mod:`pile_task.decision_env`):
+Five modes (:mod:`train.rl_envs`), same observation and action (:mod:`pile_task.decision_env`):
 
 - ``sim`` (default): ``PileDecisionEnv`` on the simulator itself, whole pile-clearing
   episodes on *training* pile seeds (``train_seed``, ``train_seed + 1``, ...: episode ``j``
@@ -11,6 +11,8 @@ Four modes (:mod:`train.rl_envs`), same observation and action (:mod:`pile_task.
   that the lookahead finds to succeed, on the tables the policy itself meets.
 - ``outcomes``: the attempts earlier runs logged, each a chosen row and its immediate reward
   (:mod:`train.rl_outcomes`): the row scorer fitted to the expected reward, offline.
+- ``fqi``: decision-level datasets of ``pile dataset export`` (:mod:`train.rl_fqi`): fitted
+  Q-iteration over the rows with the discount ``gamma``, a multi-step policy fitted offline.
 - ``offline``: scenes of the self-labelled dataset, where the outcome of every (facet,
   action) from the same simulator state is known; one decision per episode (a contextual
   bandit over simulator outcomes: fast, for tests and quick experiments).
@@ -74,8 +76,8 @@ class TrainRLArgs:
     mode: str = "sim"
     """sim (MaskablePPO on whole episodes in the simulator), dagger (imitation of the
     simulator's lookahead on training piles, train/rl_imitation.py), outcomes (the expected
-    reward of a row fitted on the attempts earlier runs logged, train/rl_outcomes.py) or
-    offline (dataset scenes)"""
+    reward of a row fitted on the attempts earlier runs logged, train/rl_outcomes.py), fqi
+    (fitted Q-iteration on decision-level datasets, train/rl_fqi.py) or offline (dataset scenes)"""
     timesteps: int = 1536
     """environment steps (attempts) in all"""
     k: int = 8
@@ -148,6 +150,20 @@ class TrainRLArgs:
     """outcomes mode: the policy takes a pair remembered as failed on an unmoved facet only when no other row is left"""
     lookahead_budget: int = 8
     """dagger mode: rows the expert looks ahead on per table, in the ranker's order"""
+    dataset: tuple[Path, ...] = ()
+    """fqi mode: dataset folders of pile dataset export (decision-level episodes of train-split piles)"""
+    fqi_iterations: int = 10
+    """fqi mode: fitted Q-iterations (each a new fit of the row scorer to the bootstrapped targets)"""
+    fqi_hidden: int = 8
+    """fqi mode: hidden units of the row scorer (two tanh layers)"""
+    fqi_epochs: int = 300
+    """fqi mode: full-batch epochs of each fit"""
+    fqi_lr: float = 1e-2
+    """fqi mode: Adam learning rate"""
+    fqi_weight_decay: float = 1e-4
+    """fqi mode: weight decay"""
+    fqi_cql_alpha: float = 0.1
+    """fqi mode: weight of the conservative term (masked log-sum-exp less the logged row's value)"""
 
 
 def _quiet_logger(ppo) -> None:
@@ -420,6 +436,10 @@ def main(args: TrainRLArgs) -> dict:
         from train.rl_outcomes import train_outcomes
 
         return train_outcomes(args)
+    if args.mode == "fqi":
+        from train.rl_fqi import train_fqi
+
+        return train_fqi(args)
     if args.mode in ("sim", "dagger"):
         if int(args.train_seed) < TRAIN_SEED:
             import logging
@@ -432,7 +452,7 @@ def main(args: TrainRLArgs) -> dict:
 
             return train_dagger(args)
         return train_sim(args)
-    raise ValueError(f"expected mode 'sim', 'dagger', 'outcomes' or 'offline', got {args.mode!r}")
+    raise ValueError(f"expected mode 'sim', 'dagger', 'outcomes', 'fqi' or 'offline', got {args.mode!r}")
 
 
 if __name__ == "__main__":

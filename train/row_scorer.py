@@ -14,7 +14,8 @@ __all__ = ["row_logits", "fit_row_scorer", "check_fit_rates", "block_layers", "t
            "grouped_cv_agreement"]
 
 
-def _split_obs(obs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+def split_observations(obs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(N, k, ROW_DIM) rows and (N, k) bool validity of flat decision-env observations."""
     obs = np.asarray(obs, float)
     if obs.ndim != 2 or obs.shape[1] != k * ROW_DIM + k:
         raise ValueError(f"expected observations of shape (N, {k * ROW_DIM + k}), got {obs.shape}")
@@ -23,7 +24,7 @@ def _split_obs(obs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
 
 def row_logits(params: dict, obs: np.ndarray, k: int) -> np.ndarray:
     """(N, k) logits of the row scorer ``params`` (numpy; empty rows -inf)."""
-    rows, mask = _split_obs(np.atleast_2d(obs), k)
+    rows, mask = split_observations(np.atleast_2d(obs), k)
     h = np.tanh(rows @ np.asarray(params["W1"]).T + np.asarray(params["b1"]))
     h = np.tanh(h @ np.asarray(params["W2"]).T + np.asarray(params["b2"]))
     z = h @ np.asarray(params["w3"]) + float(params["b3"])
@@ -38,7 +39,7 @@ def fit_row_scorer(obs: np.ndarray, labels: np.ndarray, k: int, hidden: int = 8,
     b3``."""
     import torch
 
-    rows, mask = _split_obs(obs, k)
+    rows, mask = split_observations(obs, k)
     y = np.asarray(labels)
     if y.shape != (len(rows),) or not np.issubdtype(y.dtype, np.integer):
         raise ValueError(f"expected integer labels of shape ({len(rows)},), got {y.dtype} {y.shape}")
