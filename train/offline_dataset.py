@@ -52,6 +52,8 @@ class DatasetArgs:
     """reward per attempt (default: PileClearDecision-v0's)"""
     drop_penalty: float | None = None
     """reward per object newly on the floor (default: PileClearDecision-v0's)"""
+    trials: int | None = None
+    """only the trials numbered below this of each run (the rest held out); None: all"""
 
 
 def _obs_dim() -> int:
@@ -92,8 +94,10 @@ def episode_arrays(records: list[dict], action_cost: float, drop_penalty: float)
                 seed=int(end["seed"]), agent=str(end["agent"]))
 
 
-def _run_episodes(runs: list[Path], action_cost: float, drop_penalty: float) -> tuple[list[dict], dict]:
-    """The episodes of every finished trial of ``runs``, and the counts of what was left out."""
+def _run_episodes(runs: list[Path], action_cost: float, drop_penalty: float,
+                  trials: int | None = None) -> tuple[list[dict], dict]:
+    """The episodes of every finished trial of ``runs`` (numbered below ``trials``), and the
+    counts of what was left out."""
     from eval.logs import read_jsonl
     from train.outcome_data import finished_logs, run_folders
 
@@ -101,6 +105,8 @@ def _run_episodes(runs: list[Path], action_cost: float, drop_penalty: float) -> 
     for run in run_folders(runs):
         for log in finished_logs(run):
             recs = list(read_jsonl(log))
+            if trials is not None and recs and int(recs[-1].get("trial", 0)) >= trials:
+                continue
             ep = episode_arrays(recs, action_cost, drop_penalty)
             if ep is None:
                 att = [r for r in recs if r.get("kind") == "attempt"]
@@ -127,7 +133,9 @@ def export_dataset(args: DatasetArgs) -> dict:
     out = Path(args.out)
     if out.exists():
         raise FileExistsError(f"expected a new dataset folder, got {out}, which exists: choose another --out")
-    episodes, skipped = _run_episodes(list(args.runs), cost, drop)
+    if args.trials is not None and int(args.trials) < 1:
+        raise ValueError(f"expected --trials >= 1 or none, got {args.trials!r}")
+    episodes, skipped = _run_episodes(list(args.runs), cost, drop, args.trials)
     if not episodes:
         raise ValueError(f"expected trials logged with --log-decisions in {[str(r) for r in args.runs]}, got none "
                          f"with a decision step ({skipped})")
@@ -145,8 +153,8 @@ def export_dataset(args: DatasetArgs) -> dict:
     storage.update_metadata({
         "dataset_id": args.dataset_id, "minari_version": __version__, "algorithm_name": ",".join(agents_seen),
         "author": {"pile-task"},
-        "description": json.dumps({"runs": [str(r) for r in args.runs], "action_cost": cost, "drop_penalty": drop,
-                                   "skipped": skipped}),
+        "description": json.dumps({"runs": [str(r) for r in args.runs], "trials": args.trials, "action_cost": cost,
+                                   "drop_penalty": drop, "skipped": skipped}),
     })
     storage.update_episodes(buffers)
     part.rename(out)

@@ -125,3 +125,12 @@ def test_the_pile_command_exports(run, tmp_path, capsys):
 
     out = pile(["dataset", "export", "--runs", str(run), "--out", str(tmp_path / "cli")])
     assert out["episodes"] >= 3 and "wrote" in capsys.readouterr().out
+
+
+def test_trials_hold_the_later_piles_out(run, tmp_path):
+    out = main(DatasetArgs(action="export", runs=[run], out=tmp_path / "two", trials=2))
+    seeds = set(load_transitions(tmp_path / "two")["episode"])
+    full = main(DatasetArgs(action="export", runs=[run], out=tmp_path / "all"))
+    assert out["episodes"] < full["episodes"] and len(seeds) == out["episodes"]
+    with pytest.raises(ValueError, match="expected --trials >= 1"):
+        main(DatasetArgs(action="export", runs=[run], out=tmp_path / "none", trials=0))
