@@ -69,6 +69,7 @@ nav:
       - Learning curve: experiments/learning-curve.md
       - Online learner: experiments/online-learner.md
       - Outcome-fitted policy: experiments/outcome-policy.md
+      - Multi-step policy, a first try: experiments/fqi-first.md
       - Retraining: experiments/retraining.md
       - Ray identity: experiments/ray-identity.md
       - Speed: experiments/speed.md
