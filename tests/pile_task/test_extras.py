@@ -20,6 +20,9 @@ def _pile_without(modules: list[str], *argv: str) -> subprocess.CompletedProcess
 @pytest.mark.parametrize("modules, argv, line", [
     (["fastapi"], ["operate"], "pile operate: error: MissingExtraError: pile operate needs the optional extra "
                                "'operate': pip install 'pile-task[operate]' (no module named 'fastapi')"),
+    (["minari"], ["dataset", "export", "--runs", "runs/none"],
+     "pile dataset: error: MissingExtraError: pile dataset needs the optional extra 'offline': pip install "
+     "'pile-task[offline]' (no module named 'minari')"),
     (["ray"], ["eval", "--backend", "ray", "--agents", "heuristic", "--trials", "1"],
      "pile eval: error: MissingExtraError: --backend ray needs the optional extra 'ray': pip install "
      "'pile-task[ray]' (no module named 'ray')"),
@@ -37,4 +40,4 @@ def test_require_extra_knows_its_extras():
     require_extra("docs", "make docs")  # installed here
     with pytest.raises(ValueError, match="expected an extra in"):
         require_extra("gpu", "x")
-    assert set(EXTRAS) == {"operate", "ray", "docs"} and issubclass(MissingExtraError, ImportError)
+    assert set(EXTRAS) == {"operate", "ray", "docs", "offline"} and issubclass(MissingExtraError, ImportError)
