@@ -129,10 +129,11 @@ class DecisionTables:
             self.ranker.reset(int(seed))
         self._cands = None
 
-    def view(self, cands: CandidateSet, tried: set) -> tuple[np.ndarray, list]:
-        """The flat observation of ``cands`` (ranked once per frame) without the ``tried``
-        pairs, and the (facet_index, action) of its valid rows."""
-        if cands is not self._cands:
+    def view(self, cands: CandidateSet, tried: set, fresh: bool = False) -> tuple[np.ndarray, list]:
+        """The flat observation of ``cands`` (ranked once per frame: when it is another
+        candidate set than the last, or ``fresh``) without the ``tried`` pairs, and the
+        (facet_index, action) of its valid rows."""
+        if fresh or cands is not self._cands:
             self._cands = cands
             self._ranked = ranked_rows(cands, self.ranker)
             self._scaled = (scaled_features(self.ranker, cands.features) if len(cands)
@@ -190,6 +191,7 @@ class PileDecisionEnv(gym.Env):
             seed_range = (lo, hi)
         self.seed_range = seed_range
         self.ranker = ranker
+        self._tables = DecisionTables(ranker, k)
         if session is None:
             from pile_task.interaction import SessionConfig, SimSession
 
@@ -214,13 +216,9 @@ class PileDecisionEnv(gym.Env):
         if fresh:
             self._cands = self.session.observe()
             self._excluded = set()
-            self._ranked = ranked_rows(self._cands, self.ranker)
-            self._scaled = (scaled_features(self.ranker, self._cands.features)
-                            if len(self._cands) else np.zeros((0, N_FEATURES)))
-        table, mask, self._pairs = candidate_table(self._cands, self._ranked, self._scaled, self.k,
-                                                   self._excluded)
-        self._mask = mask
-        return flat_observation(table, mask)
+        obs, self._pairs = self._tables.view(self._cands, self._excluded, fresh=fresh)
+        self._mask = obs[self.k * ROW_DIM:]
+        return obs
 
     @property
     def row_pairs(self) -> list[tuple[int, str]]:
@@ -253,8 +251,7 @@ class PileDecisionEnv(gym.Env):
                 seed = int(self.np_random.integers(*self.seed_range))
         self.pile_seed = int(seed)
         self.session.reset(int(seed))
-        if callable(getattr(self.ranker, "reset", None)):
-            self.ranker.reset(int(seed))
+        self._tables.reset(int(seed))
         self._actions = 0
         self._ended = False
         self._counts = self.session.counts()
@@ -300,8 +297,7 @@ class PileDecisionEnv(gym.Env):
             a = 0
         facet_index, act = self._pairs[a]
         outcome = self.session.execute(facet_index, act)
-        if callable(getattr(self.ranker, "observe", None)):
-            self.ranker.observe(self._cands, facet_index, act, outcome)
+        self._tables.observe(self._cands, facet_index, act, outcome)
         self._actions += 1
         counts = self.session.counts()
         reward += (counts["in_bin"] - self._counts["in_bin"]) - self.action_cost
