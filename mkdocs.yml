@@ -70,6 +70,7 @@ nav:
       - Online learner: experiments/online-learner.md
       - Outcome-fitted policy: experiments/outcome-policy.md
       - Multi-step policy, a first try: experiments/fqi-first.md
+      - Table II held out: experiments/table2-heldout.md
       - Retraining: experiments/retraining.md
       - Ray identity: experiments/ray-identity.md
       - Speed: experiments/speed.md

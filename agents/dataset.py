@@ -6,7 +6,8 @@ Layout (one JSON object per line, UTF-8)::
     {"scene_seed": 7, "facet_index": 0, "features": [41 floats],
      "labels": {"actionable": 1, "push": 0, "pull": 1, "grasp_p": 0, "grasp_s": null},
      "outcomes": {"push": {...Outcome.to_dict()...}, ...}, "purity": 0.93,
-     "versions": {"pile-task": "0.1.0", ...}}
+     "versions": {"pile-task": "0.1.0", ...},
+     "target": 3, "in_graspable_zone": true, "geometry": {"cog_m": [...], "normal": [...], ...}}
     ... the other facets of scene 7 ...
     {"scene_done": 7}
     ... the next scene ...
@@ -35,6 +36,10 @@ DATASET_VERSION = 1
 
 #: Keys every facet line must have.
 RECORD_KEYS = ("scene_seed", "facet_index", "features", "labels", "outcomes", "purity", "versions")
+#: Keys a facet line may have (``pile label`` writes them): the facet's target object, whether
+#: it lies inside the graspable zone, and its pose in the cell (``cog_m``, ``normal``, ``axes``,
+#: ``lengths_m``, world frame).
+OPTIONAL_KEYS = ("target", "in_graspable_zone", "geometry")
 
 
 def _header(feature_names) -> dict:
@@ -278,6 +283,8 @@ class DatasetWriter:
                 "purity": float(rec["purity"]) if "purity" in rec else None,
                 "versions": {**self.versions, **dict(rec.get("versions", {}))},
             }
+            # kept when given: the target object, the white line and the facet's pose in the cell
+            full.update({key: rec[key] for key in OPTIONAL_KEYS if key in rec})
             validate_record(full, f"scene {scene_seed} record {k}", len(self.feature_names))
             lines.append(json.dumps(full, allow_nan=False))
         lines.append(json.dumps({"scene_done": scene_seed}))
@@ -335,6 +342,8 @@ def _scene_facets(path: Path, lineno: int, seed, pending: list[tuple[int, dict]]
             )
         meta = {"scene_seed": rec["scene_seed"], "facet_index": rec["facet_index"], "outcomes": rec["outcomes"],
                 "purity": float(rec["purity"]), "versions": rec["versions"], "line": ln}
+        if "geometry" in rec:  # written since 2026-12-25: the facet's pose in the cell
+            meta["geometry"] = rec["geometry"]
         facets.append(([float(v) for v in rec["features"]],
                        [_label_value(rec["labels"][a], f"{path}:{ln}") for a in AFFORDANCES], meta))
     return facets

@@ -14,7 +14,8 @@ from pile_task.types import AFFORDANCES
 
 from .dataset import load_dataset
 
-__all__ = ["PAPER_TRAIN", "PAPER_TEST", "first_scenes", "split_indices", "labelled_rows", "training_rows"]
+__all__ = ["PAPER_TRAIN", "PAPER_TEST", "first_scenes", "split_indices", "held_out_split", "labelled_rows",
+           "training_rows"]
 
 #: The paper's split: 450 training and 100 test facets out of 550 (section V).
 PAPER_TRAIN, PAPER_TEST = 450, 100
@@ -129,6 +130,43 @@ def split_indices(
     return train, test, desc
 
 
+def held_out_split(X: np.ndarray, Y: np.ndarray, meta: list[dict], test_data
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]:
+    """Every row of ``(X, Y)`` trains; the facets of the datasets ``test_data`` (scenes never
+    used in training) are the test set, appended after them.
+
+    Returns
+    -------
+    X, Y : the training rows followed by the test rows
+    train, test : int ndarray, the indices of each part
+    description : str
+
+    Raises
+    ------
+    ValueError
+        When a scene seed is in both parts (a scene's facets are alike: Table II would not
+        measure scenes never seen), or the test files hold no labelled facet.
+    """
+    seeds = {int(m["scene_seed"]) for m in meta}
+    Xs, Ys = [X], [Y]
+    for path in test_data:
+        Xt, Yt, mt = load_dataset(Path(path))
+        both = sorted(seeds & {int(m["scene_seed"]) for m in mt})
+        if both:
+            raise ValueError(f"expected held-out scenes never used in training, got scene seeds {both[:5]} "
+                             f"in both the training data and {path}")
+        Xs.append(Xt)
+        Ys.append(Yt)
+    n_test = sum(len(x) for x in Xs[1:])
+    if n_test == 0:
+        raise ValueError(f"expected labelled facets in the held-out data {[str(p) for p in test_data]}, got none")
+    X, Y = np.vstack(Xs), np.vstack(Ys)
+    train, test = np.arange(len(X) - n_test), np.arange(len(X) - n_test, len(X))
+    desc = (f"held-out scenes: {len(train)} train facets, {n_test} test facets of "
+            f"{', '.join(Path(p).name for p in test_data)} (scenes never used in training)")
+    return X, Y, train, test, desc
+
+
 def labelled_rows(data, extra_data=(), scenes: int | None = None) -> tuple[np.ndarray, np.ndarray, list[dict]]:
     """The labelled facets of the dataset ``data`` (its first ``scenes`` scenes when given)
     and of the datasets ``extra_data``, each facet once; the rows a split is made of."""
@@ -187,6 +225,10 @@ def training_rows(model_path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             raise ValueError(f"{model_path}: its training data {path} changed since the fit "
                              f"(expected SHA-256 {sha[:12]}..., got {file_sha256(path)[:12]}...)")
     X, Y, _ = labelled_rows(data, tuple(resolve_shipped(p) for p in stored.get("extra_data", ())), stored.get("scenes"))
+    if stored.get("test_data"):  # a held-out test set: every facet of the training files trained
+        Y = Y.astype(float)
+        Y[Y < 0] = np.nan
+        return X, Y
     train, _, _ = split_indices(Y, stored.get("test_size", PAPER_TEST), stored.get("train_size", PAPER_TRAIN),
                                 stored.get("seed", 0))
     Y = Y[train].astype(float)

@@ -12,7 +12,14 @@ from pathlib import Path
 import numpy as np
 
 from agents.svm import AffordanceSVM, save_model
-from agents.training_rows import PAPER_TRAIN, first_scenes, labelled_rows, split_indices, training_rows
+from agents.training_rows import (
+    PAPER_TRAIN,
+    first_scenes,
+    held_out_split,
+    labelled_rows,
+    split_indices,
+    training_rows,
+)
 from pile_task.files import file_sha256
 from pile_task.resources import shipped_name
 
@@ -57,6 +64,10 @@ class TrainSVMArgs:
         Use only the facets of the first ``scenes`` scenes of the dataset (lowest scene
         seeds): a deliberately weak start for the online learner (``pile learn``).
         None (default): every complete scene.
+    test_data : tuple of Path
+        Held-out datasets (scenes never used in training): when given, every facet of
+        ``data`` and ``extra_data`` trains (``test_size`` and ``train_size`` are ignored) and
+        Table II is measured on these files' facets. A scene seed on both sides is refused.
     """
 
     data: Path
@@ -70,6 +81,7 @@ class TrainSVMArgs:
     C_grid: tuple[float, ...] = (0.001, 0.01, 0.1, 1.0, 10.0)
     extra_data: tuple[Path, ...] = ()
     scenes: int | None = None
+    test_data: tuple[Path, ...] = ()
 
 
 def cross_validate_C(X: np.ndarray, Y: np.ndarray, C_grid, folds: int, seed: int = 0,
@@ -126,7 +138,10 @@ def main(args: TrainSVMArgs) -> dict:
     """
     data = Path(args.data)
     X, Y, meta = _labelled_rows(args)
-    train, test, desc = split_indices(Y, args.test_size, args.train_size, args.seed)
+    if args.test_data:
+        X, Y, train, test, desc = held_out_split(X, Y, meta, args.test_data)
+    else:
+        train, test, desc = split_indices(Y, args.test_size, args.train_size, args.seed)
     class_weight = "balanced" if args.balanced else None
     C, cv_scores = args.C, None
     if args.cv_folds:
@@ -141,6 +156,7 @@ def main(args: TrainSVMArgs) -> dict:
         "n_scenes": len({(m.get("dataset"), m["scene_seed"]) for m in meta}),
         "extra_data": [{"path": shipped_name(p), "sha256": file_sha256(p)}
                        for p in args.extra_data],
+        "test_data": [{"path": shipped_name(p), "sha256": file_sha256(p)} for p in args.test_data],
         "split": split,
         # shipped files by their name assets/..., the same wherever the package is installed
         "args": {k: (shipped_name(v) if isinstance(v, Path) else

@@ -127,6 +127,14 @@ def _disturb(session, rng: np.random.Generator) -> None:
     u.settle()
 
 
+def facet_geometry(facet) -> dict:
+    """Where a facet is and which way it faces (world frame, metres): what Table I's features
+    leave out, kept so that a label can be studied against the facet's pose in the cell."""
+    return {"cog_m": [float(v) for v in facet.cog], "normal": [float(v) for v in facet.normal],
+            "axes": [[float(v) for v in a] for a in facet.axes],
+            "lengths_m": [float(v) for v in facet.lengths]}
+
+
 def label_scene(args: dict, seed: int) -> dict:
     """Label one scene; returns {"seed", "records", "n_tries", "wall_s"}. Runs in a worker."""
     from pile_task.interaction import facet_purity, facet_target
@@ -161,6 +169,7 @@ def label_scene(args: dict, seed: int) -> dict:
             "labels": {k: labels[k] for k in AFFORDANCES}, "outcomes": outcomes,
             "purity": float(purity), "target": facet_target(facet, frame),
             "in_graspable_zone": bool(cands.in_graspable_zone[int(i)]),
+            "geometry": facet_geometry(facet),
         })
     return {"seed": int(seed), "records": records, "n_tries": n_tries,
             "wall_s": time.perf_counter() - t0}

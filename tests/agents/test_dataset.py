@@ -253,3 +253,16 @@ def test_a_label_that_is_not_0_1_or_null_is_refused_not_rounded(tmp_path, value)
         with pytest.raises(ValueError, match="expected a label 0, 1 or null"):
             w.write_scene(0, [record(0, 0, labels)])
         assert w.done_seeds() == set()
+
+
+def test_optional_keys_are_kept_and_the_pose_reaches_meta(tmp_path):
+    p = tmp_path / "data.jsonl"
+    pose = {"cog_m": [0.6, 0.1, 0.05], "normal": [0.0, 0.0, 1.0], "axes": [[1, 0, 0], [0, 1, 0]],
+            "lengths_m": [0.1, 0.05]}
+    with DatasetWriter(p) as w:
+        w.write_scene(1, [{**record(1, 0), "target": 3, "in_graspable_zone": True, "geometry": pose,
+                           "unknown_key": 1}])
+    line = json.loads(lines(p)[1])
+    assert line["target"] == 3 and line["in_graspable_zone"] is True and "unknown_key" not in line
+    _, _, meta = load_dataset(p)
+    assert meta[0]["geometry"] == pose

@@ -41,9 +41,9 @@ def synthetic(n, seed=0):
     return X, Y
 
 
-def write_dataset(path, X, Y, per_scene=10):
+def write_dataset(path, X, Y, per_scene=10, first_scene=0):
     with DatasetWriter(path) as w:
-        for s, start in enumerate(range(0, len(X), per_scene)):
+        for s, start in enumerate(range(0, len(X), per_scene), start=first_scene):
             recs = [
                 {
                     "facet_index": k,
@@ -270,3 +270,26 @@ def test_training_rows_rebuild_the_fit_of_a_model(tmp_path):
     (tmp_path / "online.json").write_text(json.dumps(doc))
     with pytest.raises(ValueError, match="written by pile train-svm"):
         training_rows(tmp_path / "online.json")
+
+
+def test_held_out_test_data_train_on_every_facet_and_refuse_shared_scenes(tmp_path):
+    from agents.training_rows import training_rows
+
+    X, Y = synthetic(600)
+    data = write_dataset(tmp_path / "data.jsonl", X[:400], Y[:400])
+    held = write_dataset(tmp_path / "held.jsonl", X[400:], Y[400:], first_scene=1000)
+    out = tmp_path / "svm.json"
+    result = main(TrainSVMArgs(data=data, out=out, test_data=(held,)))
+    assert result["split"]["n_train"] == 400 and result["split"]["n_test"] == 200
+    assert "held-out scenes" in result["markdown"]
+    rows = {r["class"]: r for r in result["rows"]}
+    assert rows["push"]["n_test"] == 200 and rows["push"]["classification_rate"] >= 95.0
+    # the majority label is the training split's, its rate measured on the held-out facets
+    assert rows["grasp_p"]["majority_label"] == 1
+    assert rows["grasp_p"]["majority_rate"] == pytest.approx(100.0 * Y[400:, 3].mean())
+    Xr, Yr = training_rows(out)  # every training facet, none of the held-out ones
+    np.testing.assert_array_equal(Xr, X[:400])
+    assert load_model(out).training_summary_["test_data"][0]["sha256"]
+    overlap = write_dataset(tmp_path / "overlap.jsonl", X[400:], Y[400:], first_scene=39)
+    with pytest.raises(ValueError, match="scene seeds \\[39\\] in both"):
+        main(TrainSVMArgs(data=data, out=out, test_data=(overlap,)))

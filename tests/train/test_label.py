@@ -68,3 +68,16 @@ def test_a_file_of_other_seeds_is_not_extended_by_a_range_far_from_them(tmp_path
     with pytest.raises(ValueError, match=r"holds scenes of seeds 0-0, none of them among the requested 1000-1001"):
         main(LabelArgs(out=out, scenes=2, progress=False))
     assert main(LabelArgs(out=out, scenes=1, seed=0, progress=False))["scenes_labelled"] == 0  # resumes
+
+
+def test_facet_geometry_is_plain_json_of_the_facets_pose():
+    from types import SimpleNamespace
+
+    from train.label import facet_geometry
+
+    f = SimpleNamespace(cog=np.array([0.6, 0.1, 0.05], np.float32), normal=np.array([0.0, 0.0, 1.0]),
+                        axes=np.eye(3)[:2], lengths=np.array([0.1, 0.05]))
+    g = facet_geometry(f)
+    assert json.loads(json.dumps(g)) == g
+    assert g["cog_m"] == pytest.approx([0.6, 0.1, 0.05]) and g["axes"] == [[1, 0, 0], [0, 1, 0]]
+    assert g["normal"] == [0.0, 0.0, 1.0] and g["lengths_m"] == [0.1, 0.05]
