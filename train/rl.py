@@ -164,6 +164,9 @@ class TrainRLArgs:
     """fqi mode: weight decay"""
     fqi_cql_alpha: float = 0.1
     """fqi mode: weight of the conservative term (masked log-sum-exp less the logged row's value)"""
+    init_policy: Path | None = None
+    """sim mode: start PPO's actor from this policy file (pile train-rl --out of any mode, e.g. an
+    fqi policy to fine-tune online) instead of the warm start; its hidden layers set PPO's"""
 
 
 def _quiet_logger(ppo) -> None:
@@ -208,6 +211,11 @@ def _resume_ppo(ppo_class, run: Path, venv, settings: dict):
     state = read_checkpoint(ckpt)
     check_same_settings(f"the training run in {run}", state["settings"], settings,
                         "choose another --run-dir or drop --resume")
+    # the init policy is recorded only when given (older runs had none): absent on both sides is the same
+    had, has = state["settings"].get("init_policy"), settings.get("init_policy")
+    if state["settings"].get("init_policy_sha256") != settings.get("init_policy_sha256"):
+        raise ValueError(f"the training run in {run} was made with other settings (init_policy: {had!r} "
+                         f"recorded, {has!r} now): choose another --run-dir or drop --resume")
     ppo = ppo_class.load(str(run / state.get("zip", "ppo.zip")), env=venv, device="cpu")
     obs = np.stack([venv.env_method("replay", e["episode"], e["actions"], indices=[i])[0]
                     for i, e in enumerate(state["envs"])])
@@ -225,19 +233,68 @@ def _resume_ppo(ppo_class, run: Path, venv, settings: dict):
     return ppo, int(state["updates"])
 
 
+def init_layers(args: TrainRLArgs) -> list | None:
+    """The layers of ``args.init_policy`` (None without one), checked to make a PPO actor over
+    the same rows: ``k`` rows, tanh hidden layers, logits out, ranked by ``args.model``."""
+    from agents.rl import load_policy
+    from pile_task.files import file_sha256
+
+    if args.init_policy is None:
+        return None
+    path = Path(args.init_policy)
+    doc = load_policy(path)
+    if doc["k"] != int(args.k):
+        raise ValueError(f"expected an init policy over k={args.k} rows, got k={doc['k']} ({path})")
+    if doc.get("avoid_remembered_failures"):
+        raise ValueError(f"expected an init policy that chooses by its logits alone, got {path} with "
+                         "avoid_remembered_failures (PPO's actor cannot express it)")
+    acts = [act for _, _, act in doc["_layers"]]
+    if len(acts) < 2 or any(a != "tanh" for a in acts[:-1]) or acts[-1] != "identity":
+        raise ValueError(f"expected an init policy of tanh hidden layers and identity logits (PPO's actor), "
+                         f"got activations {acts} ({path})")
+    own = None if args.model is None else file_sha256(args.model)
+    theirs = doc.get("proposer_model_sha256")
+    if theirs is not None and theirs != own:
+        raise ValueError(f"expected an init policy fitted on the rows of {args.model}, got {path}, whose rows "
+                         f"came from {doc.get('proposer_model')} (another SHA-256)")
+    return doc["_layers"]
+
+
+def load_actor(ppo, layers: list) -> None:
+    """Copy ``layers`` (``(W, b, act)``, as :func:`init_layers` returns them) into PPO's actor:
+    its policy network's linear layers, then the action net."""
+    import torch
+
+    linear = [m for m in ppo.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    targets = linear + [ppo.policy.action_net]
+    if len(targets) != len(layers):
+        raise ValueError(f"expected {len(targets)} layers for PPO's actor, got {len(layers)}")
+    with torch.no_grad():
+        for m, (W, b, _) in zip(targets, layers, strict=True):
+            if tuple(m.weight.shape) != W.shape:
+                raise ValueError(f"expected a layer of shape {tuple(m.weight.shape)}, got {W.shape}")
+            m.weight.copy_(torch.as_tensor(W, dtype=m.weight.dtype))
+            m.bias.copy_(torch.as_tensor(b, dtype=m.bias.dtype))
+
+
 def _new_ppo(ppo_class, args: TrainRLArgs, run: Path, venv):
-    """A fresh, warm-started PPO and an empty episode log; a run folder that holds a run
-    is refused without ``--resume``."""
+    """A fresh PPO, warm-started or with the actor of ``args.init_policy``, and an empty
+    episode log; a run folder that holds a run is refused without ``--resume``."""
     if (run / "checkpoint.json").exists() and not args.resume:
         raise ValueError(f"{run} holds a training run; pass --resume to continue it "
                          "or choose another --run-dir")
+    layers = init_layers(args)
+    net_arch = [64, 64] if layers is None else [W.shape[0] for W, _, _ in layers[:-1]]
     (run / "episodes.jsonl").write_text("", encoding="utf-8")
     ppo = ppo_class("MlpPolicy", venv, n_steps=int(args.n_steps),
                     batch_size=int(args.batch_size), n_epochs=int(args.n_epochs),
                     learning_rate=float(args.learning_rate), gamma=float(args.gamma),
                     seed=int(args.seed), verbose=0, device="cpu",
-                    policy_kwargs=dict(net_arch=[64, 64]))
-    warm_start(ppo, args.warm_logit)
+                    policy_kwargs=dict(net_arch=net_arch))  # tanh, as an init policy's layers
+    if layers is None:
+        warm_start(ppo, args.warm_logit)
+    else:
+        load_actor(ppo, layers)
     return ppo
 
 
@@ -334,6 +391,10 @@ def train_sim(args: TrainRLArgs, build=make_sim_env) -> dict:
     run.mkdir(parents=True, exist_ok=True)
     ckpt, ep_path = run / "checkpoint.json", run / "episodes.jsonl"
     settings = run_settings(args)
+    if args.init_policy is not None:  # recorded only when given: older checkpoints resume as before
+        from pile_task.files import file_sha256
+
+        settings.update(init_policy=str(args.init_policy), init_policy_sha256=file_sha256(args.init_policy))
     per_update = int(args.n_steps) * int(args.workers)
     venv = vec_env(args, build)
     try:
@@ -430,6 +491,10 @@ def main(args: TrainRLArgs) -> dict:
     rim_height("--rim-height-m", args.rim_height_m)
     if args.model is not None and not Path(args.model).is_file():
         raise FileNotFoundError(f"no SVM model at {args.model} (train one with `pile train-svm`)")
+    if args.init_policy is not None:
+        if args.mode != "sim":
+            raise ValueError(f"expected --init-policy with --mode sim (online fine-tuning), got --mode {args.mode}")
+        init_layers(args)  # a wrong or foreign file refused before any env starts
     if args.mode == "offline":
         return train_offline(args)
     if args.mode == "outcomes":

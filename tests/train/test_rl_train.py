@@ -192,3 +192,56 @@ def test_a_checkpoint_of_other_or_unrecorded_settings_is_refused_by_name():
         check_same_settings("the run", {**now, "rim_height_m": 0.031}, now, "fix")
     with pytest.raises(ValueError, match=r"\(robot_model: not recorded \(made before it was\), .*\): fix"):
         check_same_settings("the run", {k: v for k, v in now.items() if k != "robot_model"}, now, "fix")
+
+
+def test_init_policy_starts_ppo_from_an_offline_policy_and_resumes(tmp_path):
+    """Online fine-tuning from an offline policy: at a learning rate of 0 PPO's exported actor
+    is the offline policy's layers; the init file is part of the run's settings."""
+    from agents.rl import load_policy, write_policy
+    from pile_task.decision_env import ROW_DIM
+    from train.rl import train_sim
+    from train.row_scorer import block_layers
+
+    k, h = 12, 4
+    rng = np.random.default_rng(0)
+    params = {"W1": rng.normal(size=(h, ROW_DIM)) * 0.1, "b1": rng.normal(size=h),
+              "W2": rng.normal(size=(h, h)), "b2": rng.normal(size=h), "w3": rng.normal(size=h), "b3": 0.3}
+    start = write_policy(block_layers(params, k), tmp_path / "offline.json", k, None)
+    res = train_sim(_sim_args(tmp_path, "ft", init_policy=start, learning_rate=1e-9, timesteps=26), build=_fake_build)
+    assert res["finished"]
+    a, b = load_policy(start)["_layers"], load_policy(tmp_path / "ft.json")["_layers"]
+    shapes = [(k * h, k * ROW_DIM + k), (k * h, k * h), (k, k * h)]
+    assert [W.shape for W, _, _ in a] == [W.shape for W, _, _ in b] == shapes
+    for (Wa, ba, _), (Wb, bb, _) in zip(a, b, strict=True):
+        np.testing.assert_allclose(Wb, Wa, atol=1e-5)
+        np.testing.assert_allclose(bb, ba, atol=1e-5)
+    ckpt = json.loads((tmp_path / "ft" / "checkpoint.json").read_text())
+    assert ckpt["settings"]["init_policy"] == str(start) and len(ckpt["settings"]["init_policy_sha256"]) == 64
+    # resuming with another init file (or none) is another run
+    cut = _sim_args(tmp_path, "cut", init_policy=start, stop_after_updates=1)
+    assert not train_sim(cut, build=_fake_build)["finished"]
+    with pytest.raises(ValueError, match="other settings"):
+        train_sim(_sim_args(tmp_path, "cut", resume=True), build=_fake_build)
+    assert train_sim(_sim_args(tmp_path, "cut", init_policy=start, resume=True), build=_fake_build)["finished"]
+
+
+def test_a_wrong_init_policy_is_refused_before_any_env(tmp_path):
+    from agents.rl import write_policy
+    from pile_task.decision_env import ROW_DIM
+
+    k = 12
+    relu = [{"W": np.zeros((3, k * ROW_DIM + k)).tolist(), "b": [0.0] * 3, "act": "relu"},
+            {"W": np.zeros((k, 3)).tolist(), "b": [0.0] * k, "act": "identity"}]
+    bad = write_policy(relu, tmp_path / "relu.json", k, None)
+    with pytest.raises(ValueError, match="tanh hidden layers"):
+        main(_sim_args(tmp_path, "x", init_policy=bad))
+    other_k = write_policy([{"W": np.zeros((3, 4 * ROW_DIM + 4)).tolist(), "b": [0.0] * 3, "act": "tanh"},
+                            {"W": np.zeros((4, 3)).tolist(), "b": [0.0] * 4, "act": "identity"}],
+                           tmp_path / "k4.json", 4, None)
+    with pytest.raises(ValueError, match="k=12 rows, got k=4"):
+        main(_sim_args(tmp_path, "x", init_policy=other_k))
+    with pytest.raises(ValueError, match="--mode sim"):
+        main(_sim_args(tmp_path, "x", init_policy=other_k, mode="dagger"))
+    with pytest.raises(FileNotFoundError):
+        main(_sim_args(tmp_path, "x", init_policy=tmp_path / "missing.json"))
+    assert not (tmp_path / "x").exists()
