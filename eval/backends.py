@@ -34,7 +34,7 @@ from typing import Any
 from pile_task.runtime import THREAD_ENV_VARS, freeze_long_lived_objects, limit_threads
 
 __all__ = ["BACKENDS", "cached_session", "close_cached_session", "run_units", "check_backend", "worker_init",
-           "ray_py_modules"]
+           "ray_init_kwargs", "ray_py_modules"]
 
 BACKENDS: tuple[str, ...] = ("process", "ray")
 
@@ -271,27 +271,34 @@ def ray_py_modules(modules: Sequence[str]) -> list[str]:
     return out
 
 
+def ray_init_kwargs(workers: int, address: str | None, py_modules: Sequence[str] = ()) -> dict[str, Any]:
+    """The ``ray.init`` arguments of this package's jobs: a local cluster of ``workers`` CPUs
+    (or the cluster at ``address``), one BLAS thread per worker, this checkout on the workers'
+    path and ``py_modules`` shipped with the job."""
+    env = {var: "1" for var in THREAD_ENV_VARS}
+    # Workers must import this checkout's packages; on a multi-host cluster every node
+    # needs the package installed (docs/scale.md).
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)
+    runtime_env: dict[str, Any] = {"env_vars": env}
+    if py_modules:  # Ray uploads them to every node for this job only
+        runtime_env["py_modules"] = ray_py_modules(py_modules)
+    init_kw: dict[str, Any] = dict(runtime_env=runtime_env, log_to_driver=False,
+                                   include_dashboard=False, configure_logging=False)
+    if address is None:
+        init_kw["num_cpus"] = workers
+    else:
+        init_kw["address"] = address
+    return init_kw
+
+
 def _run_ray(fn: Callable[..., Any], units: Sequence[tuple], workers: int, address: str | None,
              py_modules: Sequence[str] = ()) -> Iterator[tuple[int, Any, BaseException | None]]:
     import ray
 
     started_here = not ray.is_initialized()
     if started_here:
-        env = {var: "1" for var in THREAD_ENV_VARS}
-        # Workers must import this checkout's packages; on a multi-host cluster every node
-        # needs the package installed (docs/scale.md).
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)
-        runtime_env: dict[str, Any] = {"env_vars": env}
-        if py_modules:  # Ray uploads them to every node for this job only
-            runtime_env["py_modules"] = ray_py_modules(py_modules)
-        init_kw: dict[str, Any] = dict(runtime_env=runtime_env, log_to_driver=False,
-                                       include_dashboard=False, configure_logging=False)
-        if address is None:
-            init_kw["num_cpus"] = workers
-        else:
-            init_kw["address"] = address
-        ray.init(**init_kw)
+        ray.init(**ray_init_kwargs(workers, address, py_modules))
     elif py_modules:
         log.warning("Ray was started by the caller: the workers must import %s themselves (ray.init("
                     "runtime_env={'py_modules': ...}), or the package installed on every node)", ", ".join(py_modules))

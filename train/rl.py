@@ -85,7 +85,12 @@ class TrainRLArgs:
     seed: int = 0
     """seed of the policy's initialisation and sampling"""
     workers: int = 1
-    """envs, each in its own process when > 1 (SubprocVecEnv)"""
+    """envs, each in its own process when > 1 (SubprocVecEnv), or Ray workers with --backend ray"""
+    backend: str = "process"
+    """where sim and dagger episodes run: process (spawned processes) or ray (Ray actors or tasks,
+    on a local cluster of --workers CPUs or the one at --address); the same training either way"""
+    address: str | None = None
+    """address of a running Ray cluster (only with --backend ray); None starts a local one"""
     n_steps: int = 32
     """steps per env between PPO updates"""
     batch_size: int = 32
@@ -489,6 +494,9 @@ def main(args: TrainRLArgs) -> dict:
     from pile_task.config_checks import rim_height
 
     rim_height("--rim-height-m", args.rim_height_m)
+    from eval.backends import check_backend
+
+    check_backend(args.backend, args.address)
     if args.model is not None and not Path(args.model).is_file():
         raise FileNotFoundError(f"no SVM model at {args.model} (train one with `pile train-svm`)")
     if args.init_policy is not None:

@@ -227,10 +227,15 @@ class _EnvFactory:
 
 def vec_env(args, build) -> Any:
     """The vector env of ``args.workers`` envs made by ``build(args_dict, index, stride)``:
-    each in a spawned process of its own when there are more than one."""
+    each in a Ray actor with ``args.backend == "ray"``, else in a spawned process of its own
+    when there are more than one."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     d = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(args).items()}
     n = int(args.workers)
     fns = [_EnvFactory(build, d, i, n) for i in range(n)]
+    if getattr(args, "backend", "process") == "ray":
+        from train.rl_ray import RayVecEnv
+
+        return RayVecEnv(fns, address=getattr(args, "address", None))
     return SubprocVecEnv(fns, start_method="spawn") if n > 1 else DummyVecEnv(fns)

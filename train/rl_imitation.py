@@ -244,7 +244,8 @@ def _play_iteration(args, args_dict: dict, run: Path, it: int, beta: float, stud
                disable=not args.progress)
     errors = []
     with JsonlWriter(path) as log:
-        for _, res, err in run_units(unit, units, workers=int(args.workers)):
+        for _, res, err in run_units(unit, units, workers=int(args.workers), backend=args.backend,
+                                     address=args.address):
             if err is not None:
                 errors.append(err)
                 continue

@@ -129,8 +129,8 @@ def test_a_dagger_run_resumed_equals_an_uninterrupted_one(tmp_path):
 
     calls = {"n": 0}
 
-    def dying(fn, units, workers=1):  # an interruption after 4 finished episodes
-        for out in run_units(fn, units, workers=workers):
+    def dying(fn, units, workers=1, **kw):  # an interruption after 4 finished episodes
+        for out in run_units(fn, units, workers=workers, **kw):
             calls["n"] += 1
             if calls["n"] > 4:
                 raise KeyboardInterrupt
@@ -145,9 +145,9 @@ def test_a_dagger_run_resumed_equals_an_uninterrupted_one(tmp_path):
         train_dagger(_args(tmp_path, "cut"), unit=_fake_unit)
     played = []
 
-    def counting(fn, units, workers=1):  # finishes the units in reverse order
+    def counting(fn, units, workers=1, **kw):  # finishes the units in reverse order
         played.extend(u[-1] for u in units)
-        return reversed(list(run_units(fn, units, workers=workers)))
+        return reversed(list(run_units(fn, units, workers=workers, **kw)))
 
     res = train_dagger(_args(tmp_path, "cut", resume=True), run_units=counting, unit=_fake_unit)
     # only what the interruption left: iteration 1's episodes 1 and 2, then iteration 2's
