@@ -2,6 +2,7 @@
 env, with 1 and 2 workers: what an RL run's simulator budget buys.
 
     .venv/bin/python bench/bench_decision_env.py --workers 1 2 --steps 24
+    .venv/bin/python bench/bench_decision_env.py --workers 2 --backend ray     # the envs in Ray actors
 
 Each configuration builds ``train.rl_envs.vec_env`` as ``pile train-rl --mode sim`` does
 (one simulator session per env, in spawned processes when more than one; training pile seeds
@@ -37,6 +38,8 @@ class DecisionEnvBenchArgs:
     train_seed: int | None = None
     #: seed of the random rows
     seed: int = 0
+    #: where the envs run, as pile train-rl --backend: process or ray (a local cluster)
+    backend: str = "process"
 
 
 def _rows(masks: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
@@ -52,7 +55,7 @@ def time_workers(args: DecisionEnvBenchArgs, n: int) -> dict:
     from train.rl_envs import make_sim_env, vec_env
 
     train = replace(TrainRLArgs(), workers=int(n), objects=args.objects, num_objects=args.num_objects,
-                    layout=args.layout)
+                    layout=args.layout, backend=args.backend)
     if args.train_seed is not None:
         train = replace(train, train_seed=int(args.train_seed))
     t0 = time.perf_counter()
@@ -79,8 +82,11 @@ def main(args: DecisionEnvBenchArgs) -> dict:
     """Time every worker count; returns the rows and a Markdown table."""
     if int(args.steps) < 1 or not args.workers or min(args.workers) < 1:
         raise ValueError(f"expected --steps >= 1 and worker counts >= 1, got {args.steps}, {args.workers}")
+    from eval.backends import check_backend
+
+    check_backend(args.backend)
     rows = [time_workers(args, n) for n in args.workers]
-    lines = [f"PileClearDecision-v0 in pile train-rl's vector env ({args.objects}, "
+    lines = [f"PileClearDecision-v0 in pile train-rl's vector env ({args.backend}, {args.objects}, "
              f"{'random valid rows' if args.random else 'the ranker first row'}, {args.steps} vector steps)", "",
              "| workers | env steps | wall (s) | env steps a second | episodes ended | build + reset (s) |",
              "|---:|---:|---:|---:|---:|---:|"]

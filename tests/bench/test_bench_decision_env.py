@@ -29,6 +29,8 @@ def test_bad_arguments_are_refused():
         bench.main(bench.DecisionEnvBenchArgs(steps=0))
     with pytest.raises(ValueError, match="worker counts >= 1"):
         bench.main(bench.DecisionEnvBenchArgs(workers=[0]))
+    with pytest.raises(ValueError, match="expected a backend"):
+        bench.main(bench.DecisionEnvBenchArgs(backend="slurm"))
 
 
 @pytest.mark.sim
