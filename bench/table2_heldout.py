@@ -40,6 +40,10 @@ class Table2HeldOutArgs:
     """rules for the actionable label to compare: purity, outcome, both"""
     orientation: bool = False
     """also print success by facet orientation (training facets with a stored pose)"""
+    pose_cv: bool = False
+    """also print 5-fold scene-grouped CV rates on the training facets with a stored pose, with and
+    without 4 pose features Table I lacks (the normal's parts along and across the bearing from
+    the robot, the distance and the bearing)"""
 
 
 def load(paths) -> tuple[np.ndarray, np.ndarray, list[dict]]:
@@ -168,6 +172,55 @@ def orientation_table(X, Y, meta) -> str:
     return "\n".join(lines) + "\n"
 
 
+def pose_features(meta: list[dict]) -> np.ndarray:
+    """(N, 4): the outward normal's horizontal part along the facet's bearing from the robot's
+    base (> 0: a push goes toward the robot) and across it, the horizontal distance from the
+    base and the bearing (rad)."""
+    cog = np.array([m["geometry"]["cog_m"] for m in meta])
+    nrm = np.array([m["geometry"]["normal"] for m in meta])
+    r = np.linalg.norm(cog[:, :2], axis=1)
+    radial = cog[:, :2] / np.maximum(r, 1e-9)[:, None]
+    along = np.einsum("ij,ij->i", nrm[:, :2], radial)
+    across = radial[:, 0] * nrm[:, 1] - radial[:, 1] * nrm[:, 0]
+    return np.column_stack([along, across, r, np.arctan2(cog[:, 1], cog[:, 0])])
+
+
+def pose_cv_table(X, Y, meta) -> str:
+    """Scene-grouped 5-fold CV rates of the linear SVM and the forest, Table I's features alone
+    and with :func:`pose_features`, on the facets that store their pose."""
+    from sklearn.ensemble import RandomForestClassifier
+    from sklearn.model_selection import GroupKFold, cross_val_predict
+    from sklearn.pipeline import make_pipeline
+    from sklearn.svm import LinearSVC
+
+    from agents.scaler import PaperScaler
+    from pile_task.types import AFFORDANCES
+
+    keep = np.array(["geometry" in m for m in meta])
+    if not keep.any():
+        return "no training facet stores its pose (label with pile label since 2026-12-25)\n"
+    X, Y, meta = X[keep], Y[keep], [m for m, k in zip(meta, keep, strict=True) if k]
+    g = np.array([m["scene_seed"] for m in meta])
+    Xp = np.hstack([X, pose_features(meta)])
+    makers = {"linear": lambda: make_pipeline(PaperScaler(), LinearSVC(C=1.0, dual="auto", max_iter=20000)),
+              "forest": lambda: RandomForestClassifier(300, min_samples_leaf=3, random_state=0)}
+    lines = [f"5-fold CV over the scenes of {len(X)} facets with a pose", "",
+             "| class | majority | linear | linear + pose | forest | forest + pose |", "|---|---|---|---|---|---|"]
+    for c, name in enumerate(AFFORDANCES):
+        ok = Y[:, c] != -1
+        y = Y[ok, c]
+        cells = [f"{100 * max(y.mean(), 1 - y.mean()):.1f}"]
+        if len(set(y)) < 2:  # one label: every model answers it
+            lines.append(f"| {name} | " + " | ".join(cells * 5) + " |")
+            continue
+        for mk in makers.values():
+            for XX in (X, Xp):
+                p = cross_val_predict(mk(), XX[ok], y, groups=g[ok], cv=GroupKFold(5))
+                cells.append(f"{100 * np.mean(p == y):.1f}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(args: Table2HeldOutArgs) -> str:
     """The tables as Markdown."""
     warnings.filterwarnings("ignore", category=UserWarning)
@@ -179,6 +232,8 @@ def main(args: Table2HeldOutArgs) -> str:
     out += [table(train, test, rule) for rule in args.actionable]
     if args.orientation:
         out.append(orientation_table(*train))
+    if args.pose_cv:
+        out.append(pose_cv_table(*train))
     return "\n".join(out)
 
 

@@ -55,9 +55,13 @@ def test_tables_on_synthetic_data(tmp_path):
     rng = np.random.default_rng(0)
     train = write(tmp_path / "train.jsonl", rng, 30, 0)
     test = write(tmp_path / "test.jsonl", rng, 20, 100)
-    text = t2.main(t2.Table2HeldOutArgs(train=(train,), test=(test,), actionable=("purity",), orientation=True))
+    text = t2.main(t2.Table2HeldOutArgs(train=(train,), test=(test,), actionable=("purity",), orientation=True,
+                                        pose_cv=True))
+    assert "5-fold CV over the scenes of 300 facets with a pose" in text
     assert "300 training facets, 200 held-out facets" in text
-    rows = {line.split("|")[1].strip(): line.split("|")[2:] for line in text.splitlines()
+    held_out, pose = text.split("5-fold CV over the scenes")
+    assert "| push |" in pose
+    rows = {line.split("|")[1].strip(): line.split("|")[2:] for line in held_out.splitlines()
             if line.startswith("| ") and line.split("|")[1].strip() in AFFORDANCES}
     assert float(rows["grasp_p"][2].split()[0]) > 90.0 > float(rows["grasp_p"][1])  # learnt, above its majority
     assert float(rows["grasp_p"][2].split()[1].strip("[,")) > 0  # the interval of its gain above 0
@@ -66,3 +70,11 @@ def test_tables_on_synthetic_data(tmp_path):
     assert "facing up" in text and "| 300 |" in text  # every training facet faces up
     with pytest.raises(ValueError, match="never used in training"):
         t2.main(t2.Table2HeldOutArgs(train=(train,), test=(train,)))
+
+
+def test_pose_features():
+    meta = [{"geometry": {"cog_m": [0.0, 0.5, 0.0], "normal": [0.0, 1.0, 0.0]}},
+            {"geometry": {"cog_m": [0.5, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}}]
+    P = t2.pose_features(meta)
+    np.testing.assert_allclose(P[0], [1.0, 0.0, 0.5, np.pi / 2], atol=1e-12)  # faces away: pushed toward the robot
+    np.testing.assert_allclose(P[1], [0.0, 0.0, 0.5, 0.0], atol=1e-12)  # faces up
