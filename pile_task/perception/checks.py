@@ -36,12 +36,19 @@ def check_depth(depth_m, name: str = "depth_m", allow_all_missing: bool = False)
     if min(depth_m.shape) < 3:
         raise ValueError(f"expected {name} at least 3x3 pixels, got shape {depth_m.shape}")
     d = depth_m.astype(np.float32, copy=True)
-    d[~np.isfinite(d) | (d <= 0)] = 0.0
+    bad = ~(d > 0)  # NaN and <= 0
+    bad |= d == np.inf
+    d[bad] = 0.0
     if not allow_all_missing and not d.any():
         raise ValueError(f"expected {name} with at least one valid (> 0, finite) pixel, got all missing")
     # a frame in millimetres passed every check above and came out as facets a hundred metres
-    # long, or none at all; no depth camera reads its typical pixel beyond tens of metres
-    valid = d[d > 0]
+    # long, or none at all; no depth camera reads its typical pixel beyond tens of metres. A
+    # regular subsample tells metres from millimetres as well as every pixel, at a sixteenth of
+    # the cost of the median (a sparse frame falls back to every pixel)
+    sub = d[::4, ::4]
+    valid = sub[sub > 0]
+    if valid.size < 64:
+        valid = d[d > 0]
     if valid.size and float(np.median(valid)) > MAX_MEDIAN_DEPTH_M:
         raise ValueError(f"expected {name} in metres (a median under {MAX_MEDIAN_DEPTH_M:g} m), got a median "
                          f"of {float(np.median(valid)):.4g}; millimetres? divide by 1000")

@@ -45,7 +45,8 @@ def colour_edges(rgb: np.ndarray, delta_e: float = 20.0, min_pixels: int = 60,
         raise ValueError(f"expected delta_e > 0, lightness_weight in [0, 1] and an odd median_px, "
                          f"got {delta_e}, {lightness_weight}, {median_px}")
     img = cv2.medianBlur(rgb, int(median_px)) if median_px > 1 else rgb
-    lab = cv2.cvtColor(img.astype(np.float32) * np.float32(1.0 / 255.0), cv2.COLOR_RGB2Lab)
+    # one float32 image, not two: the cast and the scaling in one pass (the same values)
+    lab = cv2.cvtColor(np.multiply(img, np.float32(1.0 / 255.0), dtype=np.float32), cv2.COLOR_RGB2Lab)
     # the differences two pixels apart, both directions, in one compiled pass (float32)
     edges = colour_steps(lab, np.float32(lightness_weight), np.float32(delta_e) ** 2)
     if min_pixels > 1 and edges.any():

@@ -443,3 +443,21 @@ def test_figures_refuse_paths_without_an_image_suffix_and_lists_of_other_things(
     with pytest.raises(ValueError, match="got dict"):
         draw_figure4(rgb, {}, K, T, tmp_path / "fig4.png")
     assert not list(tmp_path.iterdir())
+
+
+def test_the_units_check_reads_a_subsample_and_a_sparse_frame_whole():
+    from pile_task.perception.checks import check_depth
+
+    d = np.full((480, 640), 1.2, np.float32)
+    d[::4, ::4] = 0.0  # the subsample sees nothing: every pixel is read instead
+    assert check_depth(d).shape == (480, 640)
+    d[1::4, 1::4] = 1200.0  # millimetres off the subsample's grid, on a sixteenth of the pixels
+    assert check_depth(d)[1, 1] == 1200.0  # the median of every pixel is still in metres
+    mm = np.full((480, 640), 0.0, np.float32)
+    mm[5, 7] = mm[9, 9] = 900.0  # two valid readings, off the grid, in millimetres
+    with pytest.raises(ValueError, match="millimetres"):
+        check_depth(mm)
+    inf = np.full((8, 8), np.inf, np.float32)
+    inf[0, 0] = 1.0
+    out = check_depth(inf)
+    assert out[0, 0] == 1.0 and not out[1:].any()  # +inf is missing, as NaN and <= 0
