@@ -119,7 +119,42 @@ def validate_record(rec: dict, where: str, n_features: int = len(FEATURE_NAMES))
         raise ValueError(f"{where}: expected a purity in [0, 1], got {p!r}")
     if not isinstance(rec["versions"], dict):
         raise ValueError(f"{where}: expected versions to be an object, got {rec['versions']!r}")
+    _check_optional(rec, where)
     return rec
+
+
+def _plain(v):
+    """``v`` with numpy scalars and arrays turned into Python numbers and lists."""
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [_plain(x) for x in v]
+    return v.item() if isinstance(v, np.generic) else v
+
+
+#: The shape of each vector of a record's ``geometry``.
+GEOMETRY_SHAPES = {"cog_m": (3,), "normal": (3,), "axes": (2, 3), "lengths_m": (2,)}
+
+
+def _check_optional(rec: dict, where: str) -> None:
+    """The optional keys, when present: ``target`` an integer, ``in_graspable_zone`` a bool,
+    ``geometry`` finite vectors of :data:`GEOMETRY_SHAPES`."""
+    if "target" in rec and (isinstance(rec["target"], bool) or not isinstance(rec["target"], int)):
+        raise ValueError(f"{where}: expected an integer target, got {rec['target']!r}")
+    if "in_graspable_zone" in rec and not isinstance(rec["in_graspable_zone"], bool):
+        raise ValueError(f"{where}: expected in_graspable_zone true or false, got {rec['in_graspable_zone']!r}")
+    if "geometry" not in rec:
+        return
+    g = rec["geometry"]
+    if not isinstance(g, dict) or sorted(g) != sorted(GEOMETRY_SHAPES):
+        raise ValueError(f"{where}: expected geometry with {sorted(GEOMETRY_SHAPES)}, got {g!r:.80}")
+    for key, shape in GEOMETRY_SHAPES.items():
+        try:
+            v = np.asarray(g[key], dtype=float)
+        except (TypeError, ValueError):
+            v = None
+        if v is None or v.shape != shape or not np.isfinite(v).all():
+            raise ValueError(f"{where}: expected geometry {key} of {shape} finite numbers, got {g[key]!r:.80}")
 
 
 class DatasetWriter:
@@ -284,7 +319,8 @@ class DatasetWriter:
                 "versions": {**self.versions, **dict(rec.get("versions", {}))},
             }
             # kept when given: the target object, the white line and the facet's pose in the cell
-            full.update({key: rec[key] for key in OPTIONAL_KEYS if key in rec})
+            # (numpy scalars and arrays as plain JSON values)
+            full.update({key: _plain(rec[key]) for key in OPTIONAL_KEYS if key in rec})
             validate_record(full, f"scene {scene_seed} record {k}", len(self.feature_names))
             lines.append(json.dumps(full, allow_nan=False))
         lines.append(json.dumps({"scene_done": scene_seed}))

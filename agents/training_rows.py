@@ -149,17 +149,25 @@ def held_out_split(X: np.ndarray, Y: np.ndarray, meta: list[dict], test_data
     """
     seeds = {int(m["scene_seed"]) for m in meta}
     Xs, Ys = [X], [Y]
+    seen: dict[tuple, str] = {}
     for path in test_data:
         Xt, Yt, mt = load_dataset(Path(path))
         both = sorted(seeds & {int(m["scene_seed"]) for m in mt})
         if both:
             raise ValueError(f"expected held-out scenes never used in training, got scene seeds {both[:5]} "
                              f"in both the training data and {path}")
+        for m, x in zip(mt, Xt, strict=True):  # a facet twice would count twice in Table II
+            key = (m["scene_seed"], m["facet_index"], x.tobytes())
+            if key in seen:
+                raise ValueError(f"expected each held-out facet once, got facet {m['facet_index']} of scene "
+                                 f"{m['scene_seed']} in both {seen[key]} and {path}")
+            seen[key] = str(path)
         Xs.append(Xt)
         Ys.append(Yt)
     n_test = sum(len(x) for x in Xs[1:])
-    if n_test == 0:
-        raise ValueError(f"expected labelled facets in the held-out data {[str(p) for p in test_data]}, got none")
+    if n_test == 0 or not any(np.any(y >= 0) for y in Ys[1:]):
+        raise ValueError(f"expected labelled facets in the held-out data {[str(p) for p in test_data]}, "
+                         "got none (no complete scene, or every label null)")
     X, Y = np.vstack(Xs), np.vstack(Ys)
     train, test = np.arange(len(X) - n_test), np.arange(len(X) - n_test, len(X))
     desc = (f"held-out scenes: {len(train)} train facets, {n_test} test facets of "

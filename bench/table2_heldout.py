@@ -67,11 +67,23 @@ def actionable_labels(Y: np.ndarray, meta: list[dict], rule: str) -> np.ndarray:
     return some.astype(int) if rule == "outcome" else (some & (stored == 1)).astype(int)
 
 
-def cv_threshold(X: np.ndarray, y: np.ndarray, groups: np.ndarray, make) -> float:
-    """The decision threshold that maximises the accuracy over 5 folds of whole scenes."""
+def grouped_cv(make, X: np.ndarray, y: np.ndarray, groups: np.ndarray, method: str = "predict"):
+    """Out-of-fold predictions over 5 folds of whole scenes, or None where they cannot be made
+    (fewer than 5 scenes, or a fold whose training part holds one label)."""
     from sklearn.model_selection import GroupKFold, cross_val_predict
 
-    s = cross_val_predict(make(), X, y, groups=groups, cv=GroupKFold(5), method="decision_function")
+    cv = GroupKFold(5)
+    if len(np.unique(groups)) < 5 or any(len(set(y[tr])) < 2 for tr, _ in cv.split(X, y, groups)):
+        return None
+    return cross_val_predict(make(), X, y, groups=groups, cv=cv, method=method)
+
+
+def cv_threshold(X: np.ndarray, y: np.ndarray, groups: np.ndarray, make) -> float:
+    """The decision threshold that maximises the accuracy over 5 folds of whole scenes (0, the
+    SVM's own, where the folds cannot be made)."""
+    s = grouped_cv(make, X, y, groups, method="decision_function")
+    if s is None:
+        return 0.0
     cand = np.concatenate([[-np.inf], np.sort(s)])
     acc = [np.mean((s > c) == y) for c in cand]
     return float(cand[int(np.argmax(acc))])
@@ -189,7 +201,6 @@ def pose_cv_table(X, Y, meta) -> str:
     """Scene-grouped 5-fold CV rates of the linear SVM and the forest, Table I's features alone
     and with :func:`pose_features`, on the facets that store their pose."""
     from sklearn.ensemble import RandomForestClassifier
-    from sklearn.model_selection import GroupKFold, cross_val_predict
     from sklearn.pipeline import make_pipeline
     from sklearn.svm import LinearSVC
 
@@ -215,8 +226,8 @@ def pose_cv_table(X, Y, meta) -> str:
             continue
         for mk in makers.values():
             for XX in (X, Xp):
-                p = cross_val_predict(mk(), XX[ok], y, groups=g[ok], cv=GroupKFold(5))
-                cells.append(f"{100 * np.mean(p == y):.1f}")
+                p = grouped_cv(mk, XX[ok], y, g[ok])
+                cells.append("n/a" if p is None else f"{100 * np.mean(p == y):.1f}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -259,9 +259,12 @@ def init_layers(args: TrainRLArgs) -> list | None:
                          f"got activations {acts} ({path})")
     own = None if args.model is None else file_sha256(args.model)
     theirs = doc.get("proposer_model_sha256")
-    if theirs is not None and theirs != own:
-        raise ValueError(f"expected an init policy fitted on the rows of {args.model}, got {path}, whose rows "
-                         f"came from {doc.get('proposer_model')} (another SHA-256)")
+    ours_name = "the heuristic ranker" if args.model is None else str(args.model)
+    their_name = "the heuristic ranker" if doc.get("proposer_model") is None else doc.get("proposer_model")
+    if (doc.get("proposer_model") is None) != (args.model is None) or (theirs is not None and theirs != own):
+        raise ValueError(f"expected an init policy fitted on the rows of {ours_name}, got {path}, whose rows "
+                         f"came from {their_name}" + ("" if (theirs is None or args.model is None) else
+                                                      " (another SHA-256)"))
     return doc["_layers"]
 
 

@@ -1,7 +1,8 @@
 """A stable-baselines3 ``VecEnv`` whose environments live in Ray actors: ``pile train-rl
 --backend ray`` steps its decision envs on the workers of a local or remote Ray cluster, as
 ``SubprocVecEnv`` steps them in spawned processes (the same calls, the same auto-reset, so
-the same training on the CPU)."""
+the same training on the CPU). Observations are stacked arrays (Box spaces, as the decision
+env's); a step's reset info is the reset's when the episode ended there, else empty."""
 
 from __future__ import annotations
 
@@ -18,9 +19,7 @@ class EnvActor:
     """One environment in a Ray actor: SubprocVecEnv's worker loop as methods."""
 
     def __init__(self, env_fn: Callable[[], Any]) -> None:
-        from stable_baselines3.common.vec_env.patch_gym import _patch_env
-
-        self.env = _patch_env(env_fn())
+        self.env = env_fn()  # a gymnasium env (this package's envs are)
 
     def spaces(self) -> tuple[Any, Any]:
         """The env's observation and action spaces."""
@@ -93,11 +92,20 @@ class RayVecEnv(VecEnv):
         self._started_here = not ray.is_initialized()
         if self._started_here:
             ray.init(**ray_init_kwargs(len(env_fns), address))
-        actor = ray.remote(num_cpus=1)(EnvActor)
-        self.actors = [actor.remote(fn) for fn in env_fns]
+        self.actors: list = []
         self._pending: list | None = None
         self.closed = False
-        obs_space, act_space = ray.get(self.actors[0].spaces.remote())
+        try:
+            cpus = float(ray.cluster_resources().get("CPU", 0.0))
+            if cpus < len(env_fns):  # one-CPU actors beyond the cluster's CPUs would wait forever
+                raise ValueError(f"expected a Ray cluster with at least {len(env_fns)} CPUs for {len(env_fns)} "
+                                 f"envs, got {cpus:g}")
+            actor = ray.remote(num_cpus=1)(EnvActor)
+            self.actors = [actor.remote(fn) for fn in env_fns]
+            obs_space, act_space = ray.get(self.actors[0].spaces.remote())
+        except BaseException:
+            self._release()
+            raise
         super().__init__(len(env_fns), obs_space, act_space)
 
     def _on(self, indices) -> list:
@@ -156,16 +164,27 @@ class RayVecEnv(VecEnv):
         return ray.get([a.is_wrapped.remote(wrapper_class) for a in self._on(indices)])
 
     def close(self) -> None:
-        """Close the envs, end the actors and the local cluster this started."""
+        """Close the envs, end the actors and the local cluster this started (also after a
+        failed step: what cannot be closed is killed)."""
         import ray
 
         if self.closed:
             return
-        if self._pending is not None:
-            ray.get(self._pending)
-        ray.get([a.close.remote() for a in self.actors])
+        try:
+            if self._pending is not None:
+                ray.wait(self._pending, num_returns=len(self._pending))
+            ray.get([a.close.remote() for a in self.actors])
+        except ray.exceptions.RayError:
+            pass  # a dead actor or a failed step: the actors are killed below all the same
+        finally:
+            self._release()
+
+    def _release(self) -> None:
+        import ray
+
         for a in self.actors:
             ray.kill(a)
+        self._pending = None
         if self._started_here:
             ray.shutdown()
         self.closed = True

@@ -266,3 +266,28 @@ def test_optional_keys_are_kept_and_the_pose_reaches_meta(tmp_path):
     assert line["target"] == 3 and line["in_graspable_zone"] is True and "unknown_key" not in line
     _, _, meta = load_dataset(p)
     assert meta[0]["geometry"] == pose
+
+
+@pytest.mark.parametrize("extra, match", [
+    ({"target": 1.5}, "integer target"),
+    ({"in_graspable_zone": 1}, "in_graspable_zone true or false"),
+    ({"geometry": {"cog_m": [0, 0, 0]}}, "expected geometry with"),
+    ({"geometry": {"cog_m": [0, 0], "normal": [0, 0, 1], "axes": [[1, 0, 0], [0, 1, 0]], "lengths_m": [1, 1]}},
+     "geometry cog_m of \\(3,\\)"),
+    ({"geometry": {"cog_m": [0, 0, float("nan")], "normal": [0, 0, 1], "axes": [[1, 0, 0], [0, 1, 0]],
+                   "lengths_m": [1, 1]}}, "finite"),
+])
+def test_malformed_optional_keys_are_refused_with_the_record(tmp_path, extra, match):
+    with DatasetWriter(tmp_path / "d.jsonl") as w, pytest.raises(ValueError, match=match):
+        w.write_scene(1, [{**record(1, 0), **extra}])
+
+
+def test_numpy_values_in_optional_keys_are_written_as_json(tmp_path):
+    p = tmp_path / "d.jsonl"
+    pose = {"cog_m": np.array([0.6, 0.1, 0.05]), "normal": np.array([0.0, 0.0, 1.0], np.float32),
+            "axes": np.eye(3)[:2], "lengths_m": (np.float64(0.1), np.float32(0.05))}
+    with DatasetWriter(p) as w:
+        w.write_scene(1, [{**record(1, 0), "target": np.int64(2), "in_graspable_zone": np.bool_(True),
+                           "geometry": pose}])
+    line = json.loads(lines(p)[1])
+    assert line["target"] == 2 and line["in_graspable_zone"] is True and line["geometry"]["axes"][1] == [0, 1, 0]

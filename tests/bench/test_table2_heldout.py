@@ -78,3 +78,14 @@ def test_pose_features():
     P = t2.pose_features(meta)
     np.testing.assert_allclose(P[0], [1.0, 0.0, 0.5, np.pi / 2], atol=1e-12)  # faces away: pushed toward the robot
     np.testing.assert_allclose(P[1], [0.0, 0.0, 0.5, 0.0], atol=1e-12)  # faces up
+
+
+def test_grouped_cv_that_cannot_be_made_is_none():
+    from sklearn.linear_model import LogisticRegression
+
+    X = np.random.default_rng(0).normal(size=(40, 3))
+    y = np.r_[np.zeros(39), 1].astype(int)  # the one positive: some fold trains on zeros only
+    g = np.repeat(np.arange(10), 4)
+    assert t2.grouped_cv(LogisticRegression, X, y, g) is None
+    assert t2.grouped_cv(LogisticRegression, X, (X[:, 0] > 0).astype(int), g[:40] % 3) is None  # 3 scenes
+    assert t2.grouped_cv(LogisticRegression, X, (X[:, 0] > 0).astype(int), g).shape == (40,)

@@ -48,7 +48,8 @@ def write_dataset(path, X, Y, per_scene=10, first_scene=0):
                 {
                     "facet_index": k,
                     "features": X[start + k],
-                    "labels": {a: int(Y[start + k, c]) for c, a in enumerate(AFFORDANCES)},
+                    "labels": {a: (None if Y[start + k, c] < 0 else int(Y[start + k, c]))
+                               for c, a in enumerate(AFFORDANCES)},
                     "outcomes": {},
                     "purity": 1.0,
                 }
@@ -293,3 +294,8 @@ def test_held_out_test_data_train_on_every_facet_and_refuse_shared_scenes(tmp_pa
     overlap = write_dataset(tmp_path / "overlap.jsonl", X[400:], Y[400:], first_scene=39)
     with pytest.raises(ValueError, match="scene seeds \\[39\\] in both"):
         main(TrainSVMArgs(data=data, out=out, test_data=(overlap,)))
+    with pytest.raises(ValueError, match="each held-out facet once"):  # the same file twice
+        main(TrainSVMArgs(data=data, out=out, test_data=(held, held)))
+    empty = write_dataset(tmp_path / "nolabels.jsonl", X[400:410], -np.ones((10, 5), int), first_scene=2000)
+    with pytest.raises(ValueError, match="every label null"):
+        main(TrainSVMArgs(data=data, out=out, test_data=(empty,)))

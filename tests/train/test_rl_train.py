@@ -244,4 +244,11 @@ def test_a_wrong_init_policy_is_refused_before_any_env(tmp_path):
         main(_sim_args(tmp_path, "x", init_policy=other_k, mode="dagger"))
     with pytest.raises(FileNotFoundError):
         main(_sim_args(tmp_path, "x", init_policy=tmp_path / "missing.json"))
+    good = write_policy([{"W": np.zeros((3, k * ROW_DIM + k)).tolist(), "b": [0.0] * 3, "act": "tanh"},
+                         {"W": np.zeros((k, 3)).tolist(), "b": [0.0] * k, "act": "identity"}],
+                        tmp_path / "heuristic.json", k, None)
+    ranker = tmp_path / "ranker.json"
+    ranker.write_text('{"a": 1}')
+    with pytest.raises(ValueError, match="whose rows came from the heuristic ranker"):
+        main(_sim_args(tmp_path, "x", init_policy=good, model=ranker))
     assert not (tmp_path / "x").exists()
