@@ -145,30 +145,19 @@ def held_out_split(X: np.ndarray, Y: np.ndarray, meta: list[dict], test_data
     ------
     ValueError
         When a scene seed is in both parts (a scene's facets are alike: Table II would not
-        measure scenes never seen), or the test files hold no labelled facet.
+        measure scenes never seen), or the test files hold no labelled facet or one facet
+        twice (:func:`labelled_rows`).
     """
-    seeds = {int(m["scene_seed"]) for m in meta}
-    Xs, Ys = [X], [Y]
-    seen: dict[tuple, str] = {}
-    for path in test_data:
-        Xt, Yt, mt = load_dataset(Path(path))
-        both = sorted(seeds & {int(m["scene_seed"]) for m in mt})
-        if both:
-            raise ValueError(f"expected held-out scenes never used in training, got scene seeds {both[:5]} "
-                             f"in both the training data and {path}")
-        for m, x in zip(mt, Xt, strict=True):  # a facet twice would count twice in Table II
-            key = (m["scene_seed"], m["facet_index"], x.tobytes())
-            if key in seen:
-                raise ValueError(f"expected each held-out facet once, got facet {m['facet_index']} of scene "
-                                 f"{m['scene_seed']} in both {seen[key]} and {path}")
-            seen[key] = str(path)
-        Xs.append(Xt)
-        Ys.append(Yt)
-    n_test = sum(len(x) for x in Xs[1:])
-    if n_test == 0 or not any(np.any(y >= 0) for y in Ys[1:]):
-        raise ValueError(f"expected labelled facets in the held-out data {[str(p) for p in test_data]}, "
-                         "got none (no complete scene, or every label null)")
-    X, Y = np.vstack(Xs), np.vstack(Ys)
+    if not test_data:
+        raise ValueError("expected at least one held-out dataset, got none")
+    # the test files are read as training files are: each facet once, some label set
+    Xt, Yt, mt = labelled_rows(test_data[0], tuple(test_data[1:]))
+    both = sorted({int(m["scene_seed"]) for m in meta} & {int(m["scene_seed"]) for m in mt})
+    if both:
+        raise ValueError(f"expected held-out scenes never used in training, got scene seeds {both[:5]} "
+                         f"in both the training data and the held-out data")
+    n_test = len(Xt)
+    X, Y = np.vstack([X, Xt]), np.vstack([Y, Yt])
     train, test = np.arange(len(X) - n_test), np.arange(len(X) - n_test, len(X))
     desc = (f"held-out scenes: {len(train)} train facets, {n_test} test facets of "
             f"{', '.join(Path(p).name for p in test_data)} (scenes never used in training)")

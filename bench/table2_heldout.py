@@ -47,12 +47,10 @@ class Table2HeldOutArgs:
 
 
 def load(paths) -> tuple[np.ndarray, np.ndarray, list[dict]]:
-    """The facets of several dataset files, stacked."""
-    from agents.dataset import load_dataset
+    """The facets of several dataset files, each once (:func:`agents.training_rows.labelled_rows`)."""
+    from agents.training_rows import labelled_rows
 
-    parts = [load_dataset(Path(p)) for p in paths]
-    return (np.vstack([p[0] for p in parts]), np.vstack([p[1] for p in parts]),
-            [m for p in parts for m in p[2]])
+    return labelled_rows(paths[0], tuple(paths[1:]))
 
 
 def actionable_labels(Y: np.ndarray, meta: list[dict], rule: str) -> np.ndarray:

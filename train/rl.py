@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from pile_task.constants import RIM_HEIGHT_M
+from pile_task.files import file_sha256
 from pile_task.resources import SHIPPED_AFFORDANCES, SHIPPED_SVM
 from pile_task.types import ACTIONS, GRASPS
 from train.rl_envs import LabelledSceneEnv, SeedSchedule, make_sim_env, vec_env
@@ -214,13 +215,9 @@ def _resume_ppo(ppo_class, run: Path, venv, settings: dict):
     Returns the PPO and its number of updates."""
     ckpt, ep_path = run / "checkpoint.json", run / "episodes.jsonl"
     state = read_checkpoint(ckpt)
-    check_same_settings(f"the training run in {run}", state["settings"], settings,
-                        "choose another --run-dir or drop --resume")
-    # the init policy is recorded only when given (older runs had none): absent on both sides is the same
-    had, has = state["settings"].get("init_policy"), settings.get("init_policy")
-    if state["settings"].get("init_policy_sha256") != settings.get("init_policy_sha256"):
-        raise ValueError(f"the training run in {run} was made with other settings (init_policy: {had!r} "
-                         f"recorded, {has!r} now): choose another --run-dir or drop --resume")
+    # checkpoints from before --init-policy started from the warm start: none, as recorded
+    saved = {"init_policy": None, "init_policy_sha256": None, **state["settings"]}
+    check_same_settings(f"the training run in {run}", saved, settings, "choose another --run-dir or drop --resume")
     ppo = ppo_class.load(str(run / state.get("zip", "ppo.zip")), env=venv, device="cpu")
     obs = np.stack([venv.env_method("replay", e["episode"], e["actions"], indices=[i])[0]
                     for i, e in enumerate(state["envs"])])
@@ -242,7 +239,6 @@ def init_layers(args: TrainRLArgs) -> list | None:
     """The layers of ``args.init_policy`` (None without one), checked to make a PPO actor over
     the same rows: ``k`` rows, tanh hidden layers, logits out, ranked by ``args.model``."""
     from agents.rl import load_policy
-    from pile_task.files import file_sha256
 
     if args.init_policy is None:
         return None
@@ -257,14 +253,13 @@ def init_layers(args: TrainRLArgs) -> list | None:
     if len(acts) < 2 or any(a != "tanh" for a in acts[:-1]) or acts[-1] != "identity":
         raise ValueError(f"expected an init policy of tanh hidden layers and identity logits (PPO's actor), "
                          f"got activations {acts} ({path})")
-    own = None if args.model is None else file_sha256(args.model)
-    theirs = doc.get("proposer_model_sha256")
-    ours_name = "the heuristic ranker" if args.model is None else str(args.model)
-    their_name = "the heuristic ranker" if doc.get("proposer_model") is None else doc.get("proposer_model")
-    if (doc.get("proposer_model") is None) != (args.model is None) or (theirs is not None and theirs != own):
-        raise ValueError(f"expected an init policy fitted on the rows of {ours_name}, got {path}, whose rows "
-                         f"came from {their_name}" + ("" if (theirs is None or args.model is None) else
-                                                      " (another SHA-256)"))
+    theirs, digest = doc.get("proposer_model"), doc.get("proposer_model_sha256")
+    same = (theirs is None) == (args.model is None) and (
+        digest is None or args.model is None or digest == file_sha256(args.model))
+    if not same:
+        name = {None: "the heuristic ranker"}
+        raise ValueError(f"expected an init policy fitted on the rows of {name.get(args.model, args.model)}, got "
+                         f"{path}, whose rows came from {name.get(theirs, theirs)} (by path and SHA-256)")
     return doc["_layers"]
 
 
@@ -399,10 +394,8 @@ def train_sim(args: TrainRLArgs, build=make_sim_env) -> dict:
     run.mkdir(parents=True, exist_ok=True)
     ckpt, ep_path = run / "checkpoint.json", run / "episodes.jsonl"
     settings = run_settings(args)
-    if args.init_policy is not None:  # recorded only when given: older checkpoints resume as before
-        from pile_task.files import file_sha256
-
-        settings.update(init_policy=str(args.init_policy), init_policy_sha256=file_sha256(args.init_policy))
+    settings.update(init_policy=None if args.init_policy is None else str(args.init_policy),
+                    init_policy_sha256=None if args.init_policy is None else file_sha256(args.init_policy))
     per_update = int(args.n_steps) * int(args.workers)
     venv = vec_env(args, build)
     try:

@@ -234,8 +234,8 @@ def vec_env(args, build) -> Any:
     d = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(args).items()}
     n = int(args.workers)
     fns = [_EnvFactory(build, d, i, n) for i in range(n)]
-    if getattr(args, "backend", "process") == "ray":
+    if args.backend == "ray":
         from train.rl_ray import RayVecEnv
 
-        return RayVecEnv(fns, address=getattr(args, "address", None))
+        return RayVecEnv(fns, address=args.address)
     return SubprocVecEnv(fns, start_method="spawn") if n > 1 else DummyVecEnv(fns)

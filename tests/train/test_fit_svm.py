@@ -294,8 +294,8 @@ def test_held_out_test_data_train_on_every_facet_and_refuse_shared_scenes(tmp_pa
     overlap = write_dataset(tmp_path / "overlap.jsonl", X[400:], Y[400:], first_scene=39)
     with pytest.raises(ValueError, match="scene seeds \\[39\\] in both"):
         main(TrainSVMArgs(data=data, out=out, test_data=(overlap,)))
-    with pytest.raises(ValueError, match="each held-out facet once"):  # the same file twice
+    with pytest.raises(ValueError, match="each labelled facet once"):  # the same file twice
         main(TrainSVMArgs(data=data, out=out, test_data=(held, held)))
     empty = write_dataset(tmp_path / "nolabels.jsonl", X[400:410], -np.ones((10, 5), int), first_scene=2000)
-    with pytest.raises(ValueError, match="every label null"):
+    with pytest.raises(ValueError, match="every label is null"):
         main(TrainSVMArgs(data=data, out=out, test_data=(empty,)))
