@@ -13,7 +13,8 @@ Counting rules (paper section VII-A):
 Stopping rules, checked after every attempt in this order:
 
 1. ``"cleared"``: no object is left on the table (``counts()["on_table"] == 0``); objects
-   dropped to the floor count as off the table but not as in the bin;
+   dropped to the floor, or beyond a workspace that ends at the outer rim (the dense
+   cells'), count as off the table but not as in the bin;
 2. ``"stalled"``: more than ``stall_limit`` consecutive failed attempts (planning or
    execution failures; any success resets the run). With the default 10 this is the
    completion rule of VPG (Zeng et al. 2018): a run fails once it has more than 10
@@ -112,7 +113,8 @@ class TrialResult:
     cleared : bool
         No object left on the table at the end.
     objects_in_bin, objects_dropped, objects_on_table, objects_total : int
-        Final counts (``objects_dropped`` = on the floor).
+        Final counts (``objects_dropped``: left the workspace, on the floor or, in a cell
+        whose workspace ends at the outer rim, beyond it).
     interactions : int
         Observations acted upon.
     stop_reason : str
@@ -124,6 +126,9 @@ class TrialResult:
         frame (mm), when the session gives them: equal digits on two machines mean the same
         pile and the same first frame; different ones say which machine-dependent step
         changed a result.
+    objects_out_of_workspace : int or None
+        Of ``objects_dropped``, those on the table beyond the cell's workspace (``None`` in
+        records written before the dense cells' workspace ended at the outer rim).
     start_beyond_line : int or None
         Objects whose centre lay beyond the graspable zone's outer radius (the white line)
         when the episode started; ``None`` when the session does not say (and in records
@@ -162,6 +167,7 @@ class TrialResult:
     start_beyond_line: int | None = None
     pile_fingerprint: str | None = None
     frame_fingerprint: str | None = None
+    objects_out_of_workspace: int | None = None
 
     def to_dict(self) -> dict:
         """The row as a plain dict (field order kept), as the results files store it."""
@@ -181,7 +187,10 @@ def _check_counts(c: Mapping[str, Any]) -> dict:
     missing = [k for k in COUNT_KEYS if k not in c]
     if missing:
         raise ValueError(f"expected session.counts() with keys {COUNT_KEYS}, missing {missing}")
-    return {k: int(c[k]) for k in COUNT_KEYS}
+    out = {k: int(c[k]) for k in COUNT_KEYS}
+    if "out_of_workspace" in c:  # optional: the simulated cells say it
+        out["out_of_workspace"] = int(c["out_of_workspace"])
+    return out
 
 
 def _start_beyond_line(session: Any) -> int | None:

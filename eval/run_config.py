@@ -11,6 +11,7 @@ from pathlib import Path
 from pile_task.config_checks import setting_differences
 from pile_task.constants import CONTACT_OFFSET_M, RIM_HEIGHT_M, ROBOT_MODEL
 from pile_task.files import file_sha256
+from pile_task.layouts import CELLS
 
 from .backends import check_backend
 from .episode import EpisodeConfig
@@ -135,6 +136,8 @@ class EvalArgs:
         d["model_sha256"] = file_sha256(self.model if self.model is not None else _default_file("model"))
         d["policy_sha256"] = file_sha256(self.policy if self.policy is not None else _default_file("policy"))
         d["robot_model"] = ROBOT_MODEL  # the simulator's, not a setting: recorded so runs never mix
+        # where each cell's workspace ends decides when a pile counts as cleared
+        d["workspace_radius_m"] = {name: c.workspace_radius_m for name, c in sorted(CELLS.items())}
         # the piles by their content: a bank rebuilt into the same path holds other piles
         d["bank_sha256"] = None if self.bank is None else file_sha256(self.bank)
         return d

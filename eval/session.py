@@ -55,7 +55,8 @@ class PileSession(Protocol):
         ...
 
     def counts(self) -> dict:
-        """Object counts now: ``{"in_bin", "on_table", "on_floor", "total"}`` (ints)."""
+        """Object counts now: ``{"in_bin", "on_table", "on_floor", "total"}`` (ints), and
+        optionally ``"out_of_workspace"`` (on the table beyond the workspace, not on it)."""
         ...
 
     def close(self) -> None:

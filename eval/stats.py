@@ -165,7 +165,7 @@ def trial_stats(records: Iterable[Mapping[str, Any]]) -> dict:
         "max_consecutive_failures": c["max_run"],
         "cleared": int(counts["on_table"]) == 0,
         "objects_in_bin": int(counts["in_bin"]),
-        "objects_dropped": int(counts["on_floor"]),
+        "objects_dropped": int(counts["on_floor"]) + int(counts.get("out_of_workspace", 0)),
         "objects_on_table": int(counts["on_table"]),
         "objects_total": int(counts["total"]),
         "interactions": interactions,
@@ -177,6 +177,7 @@ def trial_stats(records: Iterable[Mapping[str, Any]]) -> dict:
         # what depends on the machine: the settled pile and the first depth frame
         "pile_fingerprint": None if end is None else end.get("pile_fingerprint"),
         "frame_fingerprint": None if end is None else end.get("frame_fingerprint"),
+        "objects_out_of_workspace": None if "out_of_workspace" not in counts else int(counts["out_of_workspace"]),
     }
 
 

@@ -7,8 +7,8 @@ the facet's scaled 41 features, the action one-hot, the ranker's score and rank,
 whether the facet is inside the graspable zone, followed by a validity mask. The action
 picks a row; :meth:`PileDecisionEnv.action_masks` gives the valid rows (sb3-contrib's
 ``MaskablePPO`` reads it). Reward: +1 per object newly in the bin, -``action_cost`` per
-attempt, -``drop_penalty`` per object newly on the floor, and -``invalid_penalty`` for
-picking an empty row (the first valid row is tried instead). The episode ends when the
+attempt, -``drop_penalty`` per object newly on the floor or beyond the workspace, and
+-``invalid_penalty`` for picking an empty row (the first valid row is tried instead). The episode ends when the
 table is clear (terminated) or at ``action_cap`` (truncated).
 
 The ranker is a parameter, so this ground-floor module needs nothing from the agents built
@@ -301,7 +301,7 @@ class PileDecisionEnv(gym.Env):
         self._actions += 1
         counts = self.session.counts()
         reward += (counts["in_bin"] - self._counts["in_bin"]) - self.action_cost
-        reward -= self.drop_penalty * (counts["on_floor"] - self._counts["on_floor"])
+        reward -= self.drop_penalty * (_lost(counts) - _lost(self._counts))
         self._counts = counts
         terminated = counts["on_table"] == 0
         truncated = self._actions >= self.action_cap
@@ -325,3 +325,7 @@ class PileDecisionEnv(gym.Env):
         """Close the session (and the simulator env it built)."""
         self.session.close()
 
+
+def _lost(counts: dict) -> int:
+    """Objects that left the workspace: on the floor or beyond the cell's workspace."""
+    return int(counts["on_floor"]) + int(counts.get("out_of_workspace", 0))

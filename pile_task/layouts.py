@@ -43,6 +43,13 @@ class CellLayout:
     reach_rim_height_m: float = RIM_HEIGHT_M
     reach_rim_inner_height_m: float = RIM_HEIGHT_M
     reach_rim_thickness_m: float = 0.02
+    #: where the workspace ends, m from the robot base (horizontal), or None (the table's
+    #: edge): an object on the table whose frame lies farther out has left the workspace,
+    #: as one on the floor has (``PileClear-v1``'s status "out"). The dense cells end it at
+    #: the outer rim's outer face: an object shot over the rim lies where no grasp or pull
+    #: reaches, so a pile that held it could never be cleared, for a reason that is not the
+    #: order of the actions.
+    workspace_radius_m: float | None = None
 
     def in_bin(self, p: np.ndarray) -> np.ndarray:
         """Whether points (..., 3) lie inside the bin's volume."""
@@ -59,16 +66,27 @@ class CellLayout:
         return ((p[..., 0] >= x0) & (p[..., 0] <= x1) & (p[..., 1] >= y0) & (p[..., 1] <= y1)
                 & (p[..., 2] > -0.05) & (p[..., 2] < 0.5))
 
+    def out_of_workspace(self, p: np.ndarray) -> np.ndarray:
+        """Whether points (..., 3) lie horizontally beyond ``workspace_radius_m`` from the robot
+        base (all False when the cell has no such radius), world frame, m."""
+        p = np.asarray(p, dtype=float)
+        if self.workspace_radius_m is None:
+            return np.zeros(p.shape[:-1], dtype=bool)
+        d = np.linalg.norm(p[..., :2] - np.asarray(self.robot_base_m[:2]), axis=-1)
+        return d > self.workspace_radius_m
+
     def on_floor(self, p: np.ndarray) -> np.ndarray:
         """Whether points (..., 3) lie less than 0.3 m above the floor (the table top is z = 0)."""
         return p[..., 2] < -self.table_height_m + 0.3
 
 
 #: The named cells (``PileClear-v1``'s ``cell``): "standard" is the paper's; "large-bin" has
-#: a bin twice the volume, a little further out, for the dense tiers' 20 and 30 objects.
+#: a bin twice the volume, a little further out, for the dense tiers' 20 and 30 objects, and
+#: its workspace ends at the outer rim's outer face (``workspace_radius_m``).
 CELLS: dict[str, CellLayout] = {
     "standard": CellLayout(),
-    "large-bin": CellLayout(bin_center_xy_m=(0.40, -0.72), bin_inner_m=(0.50, 0.40), bin_wall_height_m=0.20),
+    "large-bin": CellLayout(bin_center_xy_m=(0.40, -0.72), bin_inner_m=(0.50, 0.40), bin_wall_height_m=0.20,
+                            workspace_radius_m=0.94),
 }
 
 

@@ -105,8 +105,9 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
     seed, same pile.
     Kinect depth noise (``pile_task.sensor``) is seeded per episode and frame.
 
-    **Success:** every object lies in the bin. **Fail:** an object fell to the floor (it has
-    left the workspace for good).
+    **Success:** every object lies in the bin. **Fail:** an object fell to the floor, or (a
+    cell with ``workspace_radius_m``, the dense tiers') lies on the table beyond the outer
+    rim, where no primitive reaches: it has left the workspace for good.
 
     Options (constructor keyword arguments): ``objects`` ("paper10", "manmade", "natural",
     "all", or a folder of meshes), ``num_objects``, ``object_seed``, ``depth_noise``,
@@ -332,8 +333,9 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
         return np.linalg.norm(v, axis=1)
 
     def object_status(self) -> list[str]:
-        """Per object: "bin", "table", "floor", "other" (held, or on the robot) or "parked"
-        (left out of play by the reset option ``objects_in_play``)."""
+        """Per object: "bin", "table", "floor", "out" (on the table beyond the cell's
+        ``workspace_radius_m``: left the workspace), "other" (held, or on the robot) or
+        "parked" (left out of play by the reset option ``objects_in_play``)."""
         p = self.object_positions()
         L = self.layout
         in_play = set(self._in_play)
@@ -346,16 +348,17 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
             elif L.on_floor(pi):
                 out.append("floor")
             elif L.on_table(pi):
-                out.append("table")
+                out.append("out" if L.out_of_workspace(pi) else "table")
             else:
                 out.append("other")
         return out
 
     def counts(self) -> dict[str, int]:
-        """Objects in play by place (parked ones count nowhere, not even in ``total``)."""
+        """Objects in play by place (parked ones count nowhere, not even in ``total``);
+        ``out_of_workspace``: on the table beyond the cell's workspace (not ``on_table``)."""
         s = self.object_status()
         return dict(in_bin=s.count("bin"), on_table=s.count("table"), on_floor=s.count("floor"),
-                    other=s.count("other"), total=len(s) - s.count("parked"))
+                    out_of_workspace=s.count("out"), other=s.count("other"), total=len(s) - s.count("parked"))
 
     def object_distances_m(self) -> np.ndarray:
         """(n,) horizontal distances of the objects' frames from the robot base, m."""
@@ -445,18 +448,19 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
         """ManiSkill's per-step evaluation: ``success`` (every object in play is in the bin and
         the simulation did not blow up), ``fail`` (an object on the floor, or a blow-up),
         ``exploded`` and the counts ``objects_in_bin``, ``objects_on_table``,
-        ``objects_on_floor``, each a (1,) tensor."""
+        ``objects_on_floor``, ``objects_out_of_workspace``, each a (1,) tensor."""
         c = self.counts()
         # A simulation that blew up fails the episode instead of stepping on unnoticed.
         p = self.object_positions()
         exploded = pile_exploded(p)
         return dict(
             success=torch.tensor([c["in_bin"] == c["total"] and not exploded]),
-            fail=torch.tensor([c["on_floor"] > 0 or exploded]),
+            fail=torch.tensor([c["on_floor"] + c["out_of_workspace"] > 0 or exploded]),
             exploded=torch.tensor([exploded]),
             objects_in_bin=torch.tensor([c["in_bin"]]),
             objects_on_table=torch.tensor([c["on_table"]]),
             objects_on_floor=torch.tensor([c["on_floor"]]),
+            objects_out_of_workspace=torch.tensor([c["out_of_workspace"]]),
         )
 
     def _step_action(self, action):

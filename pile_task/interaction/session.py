@@ -250,9 +250,10 @@ class SimSession:
         return None if self._frame is None else depth_fingerprint(self._frame.depth_m)
 
     def counts(self) -> dict:
-        """Objects in play by place: ``in_bin``, ``on_table``, ``on_floor`` and ``total``."""
+        """Objects in play by place: ``in_bin``, ``on_table``, ``on_floor``,
+        ``out_of_workspace`` (beyond the cell's workspace) and ``total``."""
         c = self.u.counts()
-        return {k: int(c[k]) for k in ("in_bin", "on_table", "on_floor", "total")}
+        return {k: int(c[k]) for k in ("in_bin", "on_table", "on_floor", "out_of_workspace", "total")}
 
     def close(self) -> None:
         """Write out the recorded video, if any, and close the env."""

@@ -59,10 +59,19 @@ def test_trial_stats_hand_computed() -> None:
         "interactions": 7, "stop_reason": "cleared", "wall_s": 12.5,
         "start_beyond_line": None,  # an end record written before the field existed
         "pile_fingerprint": None, "frame_fingerprint": None,  # the same
+        "objects_out_of_workspace": None,  # counts without it: a workspace with no outer bound
     }
     assert row == pytest.approx(expected)
     # the row is exactly a TrialResult
     assert TrialResult.from_dict(row).to_dict() == row
+
+
+def test_objects_beyond_the_workspace_count_as_dropped_and_the_pile_as_cleared() -> None:
+    recs = make_log()
+    recs[-1]["counts"] = {"in_bin": 2, "on_floor": 1, "out_of_workspace": 1, "on_table": 0, "total": 4}
+    row = trial_stats(recs)
+    assert (row["cleared"], row["objects_in_bin"], row["objects_dropped"], row["objects_out_of_workspace"]) \
+        == (True, 2, 2, 1)
 
 
 def test_trial_stats_start_beyond_line_from_the_end_record() -> None:

@@ -166,3 +166,20 @@ def test_the_large_bin_cell_catches_what_the_standard_bin_would_not(make_pile_en
     assert ends == {"standard": "floor", "large-bin": "bin"}
     with pytest.raises(ValueError, match="expected a cell in"):
         make_pile_env(cell="huge")
+
+
+@pytest.mark.sim
+def test_an_object_beyond_the_large_bin_cells_outer_rim_has_left_the_workspace(make_pile_env):
+    import sapien
+
+    # Beyond the outer rim's outer face (0.94 m from the base) on the table top, at rest.
+    u = make_pile_env(cell="large-bin", num_objects=2).unwrapped
+    u.reset(seed=0, options={"objects_in_play": [0, 1]})
+    u.objs[0].set_pose(sapien.Pose(p=[1.05, 0.0, 0.06]))
+    u.objs[1].set_pose(sapien.Pose(p=[0.60, 0.0, 0.06]))
+    u._settle(max_s=2.0)
+    assert u.object_status() == ["out", "table"]
+    c = u.counts()
+    assert (c["on_table"], c["out_of_workspace"], c["on_floor"], c["total"]) == (1, 1, 0, 2)
+    info = u.evaluate()
+    assert bool(info["fail"]) and int(info["objects_out_of_workspace"]) == 1

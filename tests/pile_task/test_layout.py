@@ -427,3 +427,15 @@ def test_straddle_piles_start_within_reach(make_pile_env, report) -> None:
             assert u.start_beyond_line >= 2, seed
         beyond.append(u.start_beyond_line)
     report(f"20 'straddle' piles: {np.mean(beyond):.2f} objects beyond the line per pile")
+
+
+def test_the_dense_cells_workspace_ends_at_the_outer_rims_outer_face() -> None:
+    from pile_task.layouts import CELLS
+
+    standard, large = CELLS["standard"], CELLS["large-bin"]
+    assert standard.workspace_radius_m is None
+    assert large.workspace_radius_m == pytest.approx(large.reach_rim_radius_m + large.reach_rim_thickness_m)
+    p = np.array([[0.93, 0.0, 0.02], [0.0, 0.95, 0.02], [0.70, -0.70, 0.0], [0.5, 0.2, 0.0]])
+    np.testing.assert_array_equal(large.out_of_workspace(p), [False, True, True, False])
+    np.testing.assert_array_equal(standard.out_of_workspace(p), [False] * 4)
+    assert large.out_of_workspace(p[None]).shape == (1, 4)  # any leading shape
