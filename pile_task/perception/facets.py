@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from pile_task.perception.checks import check_cam2world, check_depth, check_K, check_plane
@@ -32,7 +33,6 @@ from pile_task.perception.regions import (
     any_in_cells,
     colour_regions,
     label_planes,
-    mean_shift_blobs,
     regrow,
     residual_regions,
     upsample_labels,
@@ -178,7 +178,9 @@ def _coarse_regions(depth, K, valid, disc, blocked, config: FacetConfig):
     )
     blocked_lo |= ~normals_valid
     img = normals_to_image(normals_cam, normals_valid, blocked_lo)
-    filtered = mean_shift_blobs(img, config.meanshift_spatial_px, config.meanshift_colour, max_level=1)
+    filtered = cv2.pyrMeanShiftFiltering(
+        img, config.meanshift_spatial_px, config.meanshift_colour, maxLevel=1
+    )
     labels_lo = colour_regions(
         filtered, blocked_lo, config.colour_edge_levels, config.sliver_pixels
     )

@@ -9,7 +9,7 @@ import numpy as np
 
 from pile_task.perception.kernels import colour_border, label_sums, regrow_candidates, regrow_labels
 
-__all__ = ["any_in_cells", "colour_regions", "mean_shift_blobs", "residual_regions", "upsample_labels",
+__all__ = ["any_in_cells", "colour_regions", "residual_regions", "upsample_labels",
            "label_planes", "regrow"]
 
 
@@ -22,36 +22,6 @@ def any_in_cells(mask: np.ndarray, scale: int) -> np.ndarray:
     m = mask[: h * scale, : w * scale].astype(np.uint8) * np.uint8(255)
     # INTER_AREA over an exact factor is the cell mean; any 255 in it makes it > 0
     return cv2.resize(m, (w, h), interpolation=cv2.INTER_AREA) > 0
-
-
-def mean_shift_blobs(img: np.ndarray, spatial_px: int, colour: float, max_level: int) -> np.ndarray:
-    """``cv2.pyrMeanShiftFiltering(img, spatial_px, colour, maxLevel=max_level)`` of a normals
-    image whose blocked pixels are black, run only on boxes round its groups of non-black
-    pixels: the same image, at a cost that follows the pile rather than the frame.
-
-    Why it is the same: a black pixel and a normal's colour lie far more than ``colour``
-    apart (no unit normal maps to a colour near black), so a pixel's mean-shift window only
-    ever averages pixels of its own group; a box holds its group with a margin wider than the
-    windows and the pyramid's blur at every level, starts on the pyramid's grid, and only its
-    own group's pixels are kept from it. Pixels farther than the margin from every group stay
-    black, as in the whole-image filter.
-    """
-    level = 1 << (int(max_level) + 1)
-    margin = (int(spatial_px) + 4) * level
-    out = np.zeros_like(img)
-    lit = img.any(axis=2).astype(np.uint8)
-    if not lit.any():
-        return out
-    grown = cv2.dilate(lit, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8))
-    n, groups, stats, _ = cv2.connectedComponentsWithStats(grown, connectivity=8, ltype=cv2.CV_32S)
-    for g in range(1, n):
-        x, y, w, h = (int(v) for v in stats[g, :4])
-        r0, c0 = y // level * level, x // level * level  # on the pyramid's grid
-        box = (slice(r0, y + h), slice(c0, x + w))
-        res = cv2.pyrMeanShiftFiltering(np.ascontiguousarray(img[box]), spatial_px, colour, maxLevel=max_level)
-        mine = groups[box] == g
-        out[box][mine] = res[mine]
-    return out
 
 
 def colour_regions(

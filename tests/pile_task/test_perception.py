@@ -461,31 +461,3 @@ def test_the_units_check_reads_a_subsample_and_a_sparse_frame_whole():
     inf[0, 0] = 1.0
     out = check_depth(inf)
     assert out[0, 0] == 1.0 and not out[1:].any()  # +inf is missing, as NaN and <= 0
-
-
-@pytest.mark.parametrize("seed", range(6))
-def test_mean_shift_on_the_blobs_is_the_whole_image_filter(seed):
-    import cv2
-
-    from pile_task.perception.regions import mean_shift_blobs
-    from pile_task.perception.surface import normals_to_image
-
-    # blobs of noisy normals, near each other, touching the borders and far apart, on black
-    rng = np.random.default_rng(seed)
-    h, w = 240, 320
-    n = np.zeros((h, w, 3))
-    n[..., 2] = -1.0
-    valid = np.zeros((h, w), bool)
-    for _ in range(int(rng.integers(1, 7))):
-        r, c = rng.integers(0, h), rng.integers(0, w)
-        rr, cc = rng.integers(5, 60, 2)
-        valid[max(0, r - rr):r + rr, max(0, c - cc):c + cc] = True
-        tilt = rng.normal(0.0, 0.6, 3)
-        n[max(0, r - rr):r + rr, max(0, c - cc):c + cc] = tilt + [0.0, 0.0, -1.0]
-    n += rng.normal(0.0, 0.08, n.shape)
-    n /= np.linalg.norm(n, axis=2, keepdims=True)
-    img = normals_to_image(n, valid, ~valid)
-    for sp, sr, level in ((4, 12.0, 1), (3, 20.0, 0), (6, 8.0, 2)):
-        whole = cv2.pyrMeanShiftFiltering(img, sp, sr, maxLevel=level)
-        np.testing.assert_array_equal(mean_shift_blobs(img, sp, sr, level), whole)
-    assert not mean_shift_blobs(np.zeros_like(img), 4, 12.0, 1).any()
