@@ -12,7 +12,9 @@ back), ``inner`` within 6.5 cm of the inner rim's outer face (less than 0.325 m)
 between. Prints, per action and band, the attempts and
 the share that succeeded; and for every uncleared pile the band of its last five attempts
 (``beyond`` when they were all at or beyond the outer rim and some beyond it, ``outer``,
-``inner``, ``both`` rims in turn, or ``other``).
+``inner``, ``both`` rims in turn, or ``other``). And per action, how many objects its
+attempts sent off the table or (logs of cells whose workspace ends at the outer rim) beyond
+the workspace: the rise of ``on_floor`` / ``out_of_workspace`` in the counts logged after it.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ def main(args: RimAttemptsArgs) -> dict:
     if not args.runs:
         raise ValueError("expected at least one run folder (--runs)")
     counts: dict[tuple[str, str], list[int]] = defaultdict(lambda: [0, 0])
+    lost: dict[str, list[int]] = defaultdict(lambda: [0, 0, 0])  # attempts, to the floor, beyond
     endings: Counter = Counter()
     for run in map(Path, args.runs):
         if not (run / "trials.jsonl").is_file():
@@ -67,6 +70,7 @@ def main(args: RimAttemptsArgs) -> dict:
         uncleared = {(t["agent"], int(t["trial"])) for t in read_jsonl(run / "trials.jsonl") if not t["cleared"]}
         for log in sorted((run / "attempts").glob("*.jsonl")):
             attempts = [a for a in read_jsonl(log) if a.get("kind") == "attempt"]
+            _count_lost(attempts, lost)
             for a in attempts:
                 if a["outcome"]["status"] == "planning_failure":
                     continue
@@ -88,8 +92,24 @@ def main(args: RimAttemptsArgs) -> dict:
     lines.append("\nUncleared piles by where their last five attempts were: "
                  + ", ".join(f"{k} {v}" for k, v in sorted(endings.items())) if endings
                  else "\nNo uncleared piles.")
+    lines += ["", "| action | attempts | objects to the floor | objects beyond the workspace |", "|---|---:|---:|---:|"]
+    lines += [f"| {act} | {n} | {f} | {o} |" for act, (n, f, o) in sorted(lost.items())]
     return dict(counts={f"{a}/{b}": v for (a, b), v in counts.items()}, endings=dict(endings),
-                markdown="\n".join(lines))
+                lost=dict(lost), markdown="\n".join(lines))
+
+
+def _count_lost(attempts: list[dict], lost: dict) -> None:
+    """Add each attempt's objects sent to the floor and beyond the workspace to ``lost``
+    (a pile starts with none lost; logs without ``out_of_workspace`` count none beyond)."""
+    floor = out = 0
+    for a in attempts:
+        c = a.get("counts") or {}
+        f, o = int(c.get("on_floor", floor)), int(c.get("out_of_workspace", out))
+        row = lost[a["action"]]
+        row[0] += 1
+        row[1] += max(0, f - floor)
+        row[2] += max(0, o - out)
+        floor, out = f, o
 
 
 if __name__ == "__main__":

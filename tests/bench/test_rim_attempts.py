@@ -54,3 +54,17 @@ def test_bad_input_is_refused(tmp_path):
         study.main(study.RimAttemptsArgs(runs=()))
     with pytest.raises(FileNotFoundError, match="no trials.jsonl"):
         study.main(study.RimAttemptsArgs(runs=(str(tmp_path),)))
+
+
+def test_objects_lost_per_action(tmp_path):
+    run = _run(tmp_path / "r", [(True, [("grasp_s", 0.6, "success"), ("pull", 0.9, "execution_failure"),
+                                        ("grasp_p", 0.8, "execution_failure"), ("grasp_p", 0.5, "success")])])
+    log = tmp_path / "r" / "attempts" / "svm-000.jsonl"
+    recs = [json.loads(line) for line in log.read_text().splitlines()]
+    counts = [{"on_floor": 0, "out_of_workspace": 0}, {"on_floor": 1, "out_of_workspace": 0},
+              {"on_floor": 1, "out_of_workspace": 2}, {"on_floor": 1}]  # the last without the key
+    log.write_text("".join(json.dumps({**r, "counts": c}) + "\n" for r, c in zip(recs, counts, strict=True)))
+    res = study.main(study.RimAttemptsArgs(runs=(run,)))
+    assert res["lost"] == {"grasp_s": [1, 0, 0], "pull": [1, 1, 0], "grasp_p": [2, 0, 2]}
+    assert "| pull | 1 | 1 | 0 |" in res["markdown"]
+
