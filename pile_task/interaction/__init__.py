@@ -13,11 +13,11 @@
 
 from .execution import PULL_MIN_TOWARD_M, PUSH_MIN_MOVE_M, ExecutionContext, execute, make_context
 from .frames import facet_purity, facet_target, frame_facets, scene_cloud
-from .session import SessionConfig, SimSession, make_session
+from .session import SessionConfig, SimSession, in_workspace, make_session
 from .state import Snapshot, restore, snapshot
 
 __all__ = [
     "PULL_MIN_TOWARD_M", "PUSH_MIN_MOVE_M", "ExecutionContext", "SessionConfig", "SimSession",
-    "Snapshot", "execute", "facet_purity", "facet_target", "frame_facets", "make_context",
+    "Snapshot", "execute", "facet_purity", "facet_target", "frame_facets", "in_workspace", "make_context",
     "make_session", "restore", "scene_cloud", "snapshot",
 ]

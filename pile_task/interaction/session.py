@@ -4,6 +4,7 @@ simulator (observe a frame into candidates, execute one of them), with the privi
 
 from __future__ import annotations
 
+import math
 import numbers
 import time
 from dataclasses import dataclass, field
@@ -21,6 +22,20 @@ from .frames import frame_facets, scene_cloud
 from .state import restore, snapshot
 
 
+def in_workspace(cog_m: np.ndarray, layout, margin_m: float = 0.0) -> bool:
+    """Whether a facet's COG (world, m) lies over the table top and, in a cell whose workspace
+    ends at the outer rim (``layout.workspace_radius_m``), within it, both grown by
+    ``margin_m``: the robot knows its table and its workspace; the bin, its own mount and
+    what was knocked out of its reach are not to be manipulated."""
+    x0, x1, y0, y1 = layout.table_xy_m
+    cx, cy = float(cog_m[0]), float(cog_m[1])
+    if not (x0 - margin_m <= cx <= x1 + margin_m and y0 - margin_m <= cy <= y1 + margin_m):
+        return False
+    r = layout.workspace_radius_m
+    bx, by = float(layout.robot_base_m[0]), float(layout.robot_base_m[1])
+    return r is None or math.hypot(cx - bx, cy - by) <= r + margin_m
+
+
 @dataclass
 class SessionConfig:
     """How a :class:`SimSession` builds its env and perceives."""
@@ -33,9 +48,10 @@ class SessionConfig:
     layout: str = "paper"
     #: back-projection stride for the scene cloud (freeSpace and planning obstacles), px
     cloud_stride: int = 2
-    #: facets whose COG is outside the table top (grown by this margin) are not candidates:
-    #: the robot knows its table; the bin and its own mount are not to be manipulated
-    #: (the robot's own pixels never reach the facets: the self-filter zeroes their depth)
+    #: facets whose COG is outside the workspace (:func:`in_workspace`: the table top and,
+    #: in the dense cells, the outer rim; grown by this margin) are not candidates: the bin,
+    #: the robot's mount and objects knocked out of reach are not to be manipulated (the
+    #: robot's own pixels never reach the facets: the self-filter zeroes their depth)
     workspace_margin_m: float = 0.0
     video_dir: str | None = None
     #: PhysX position iterations per substep (``PileClear-v1``'s ``solver_position_iterations``;
@@ -162,8 +178,8 @@ class SimSession:
         self._rebuilt = False
 
     def observe(self) -> CandidateSet:
-        """Render a Kinect frame, detect its facets on the table top (grown by
-        ``config.workspace_margin_m``) and compute their Table I features (moveMatch against
+        """Render a Kinect frame, detect its facets in the workspace (:func:`in_workspace`,
+        grown by ``config.workspace_margin_m``) and compute their Table I features (moveMatch against
         the previous observation's facets).
 
         Returns
@@ -179,14 +195,7 @@ class SimSession:
         frame = self.u.capture_frame()
         t1 = time.perf_counter()
         facets, depth = frame_facets(frame, self.config.facet_config)
-        x0, x1, y0, y1 = self.u.layout.table_xy_m
-        m = self.config.workspace_margin_m
-        keep = []
-        for f in facets:
-            cx, cy = float(f.cog[0]), float(f.cog[1])
-            if not (x0 - m <= cx <= x1 + m and y0 - m <= cy <= y1 + m):
-                continue
-            keep.append(f)
+        keep = [f for f in facets if in_workspace(f.cog, self.u.layout, self.config.workspace_margin_m)]
         for i, f in enumerate(keep):
             f.index = i
         points = scene_cloud(self.u, depth, frame, stride=self.config.cloud_stride)

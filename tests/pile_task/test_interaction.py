@@ -328,3 +328,17 @@ def test_a_bad_pile_seed_is_refused_before_the_env_resets(seed):
     s = SimSession.__new__(SimSession)  # the check comes before anything the session holds
     with pytest.raises(ValueError, match="expected a pile seed"):
         s.reset(seed)
+
+
+def test_in_workspace_crops_to_the_table_and_to_the_dense_cells_outer_rim():
+    from pile_task.interaction import in_workspace
+    from pile_task.layouts import CELLS
+
+    standard, large = CELLS["standard"], CELLS["large-bin"]
+    on_table_beyond_rim, inside, off_table = np.array([1.0, 0.0, 0.02]), np.array([0.6, 0.1, 0.03]), \
+        np.array([0.4, -0.7, -0.05])  # the last over the bin
+    assert in_workspace(inside, standard) and in_workspace(inside, large)
+    assert in_workspace(on_table_beyond_rim, standard)  # the paper's cell: the table's edge
+    assert not in_workspace(on_table_beyond_rim, large)
+    assert in_workspace(on_table_beyond_rim, large, margin_m=0.07)  # the margin grows both
+    assert not in_workspace(off_table, standard) and not in_workspace(off_table, large)
