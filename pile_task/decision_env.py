@@ -36,7 +36,7 @@ from gymnasium import spaces
 from pile_task.config_checks import finite_number, integer_at_least
 from pile_task.types import ACTIONS, N_FEATURES, PLANNING_FAILURE, CandidateSet
 
-__all__ = ["ROW_DIM", "OBS_BOUND", "ACTION_COST", "DROP_PENALTY", "PileDecisionEnv", "DecisionTables",
+__all__ = ["ROW_DIM", "OBS_BOUND", "ACTION_COST", "DROP_PENALTY", "PileDecisionEnv", "DecisionTables", "objects_lost",
            "squash_features", "ranked_rows", "scaled_features", "candidate_table", "flat_observation"]
 
 #: Columns of one candidate row.
@@ -301,7 +301,7 @@ class PileDecisionEnv(gym.Env):
         self._actions += 1
         counts = self.session.counts()
         reward += (counts["in_bin"] - self._counts["in_bin"]) - self.action_cost
-        reward -= self.drop_penalty * (_lost(counts) - _lost(self._counts))
+        reward -= self.drop_penalty * (objects_lost(counts) - objects_lost(self._counts))
         self._counts = counts
         terminated = counts["on_table"] == 0
         truncated = self._actions >= self.action_cap
@@ -326,6 +326,7 @@ class PileDecisionEnv(gym.Env):
         self.session.close()
 
 
-def _lost(counts: dict) -> int:
-    """Objects that left the workspace: on the floor or beyond the cell's workspace."""
+def objects_lost(counts: dict) -> int:
+    """Objects that left the workspace: on the floor or beyond the cell's workspace (counts
+    without ``out_of_workspace``, from sessions or logs that have none, count none there)."""
     return int(counts["on_floor"]) + int(counts.get("out_of_workspace", 0))

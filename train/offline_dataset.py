@@ -65,6 +65,8 @@ def _obs_dim() -> int:
 def episode_arrays(records: list[dict], action_cost: float, drop_penalty: float) -> dict | None:
     """One trial's attempt records (its log, ``episode_end`` last) as the arrays of an episode,
     or None when it has no decision step (module docstring)."""
+    from pile_task.decision_env import objects_lost
+
     attempts = [r for r in records if r.get("kind") == "attempt"]
     end = next((r for r in records if r.get("kind") == "episode_end"), None)
     if end is None:
@@ -81,7 +83,7 @@ def episode_arrays(records: list[dict], action_cost: float, drop_penalty: float)
     obs.append(np.asarray(attempts[n]["decision"]["observation"], np.float32) if n < len(attempts)
                else np.zeros(_obs_dim(), np.float32))
     counts = [end["counts_start"]] + [r["counts"] for r in attempts[:n]]
-    rewards = [(b["in_bin"] - a["in_bin"]) - action_cost - drop_penalty * (_lost(b) - _lost(a))
+    rewards = [(b["in_bin"] - a["in_bin"]) - action_cost - drop_penalty * (objects_lost(b) - objects_lost(a))
                for a, b in zip(counts[:-1], counts[1:], strict=True)]
     terminated = np.zeros(n, bool)
     truncated = np.zeros(n, bool)
@@ -202,9 +204,3 @@ def main(args: DatasetArgs) -> dict:
     result["markdown"] = (f"wrote {result['episodes']} episodes, {result['steps']} steps "
                           f"({', '.join(result['agents'])}) to {result['out']}; left out: {result['skipped']}")
     return result
-
-
-def _lost(counts: dict) -> int:
-    """Objects that left the workspace: on the floor or (logs of the dense cells since their
-    workspace ends at the outer rim) beyond it."""
-    return int(counts["on_floor"]) + int(counts.get("out_of_workspace", 0))

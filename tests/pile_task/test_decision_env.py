@@ -173,7 +173,7 @@ def test_bad_settings_are_refused(kw, match):
 
 
 def test_objects_beyond_the_workspace_are_lost_as_those_on_the_floor() -> None:
-    from pile_task.decision_env import _lost
+    from pile_task.decision_env import objects_lost
 
-    assert _lost({"on_floor": 1, "in_bin": 0, "on_table": 2, "total": 3}) == 1  # a session without the key
-    assert _lost({"on_floor": 1, "out_of_workspace": 2, "in_bin": 0, "on_table": 0, "total": 3}) == 3
+    assert objects_lost({"on_floor": 1, "in_bin": 0, "on_table": 2, "total": 3}) == 1  # a session without the key
+    assert objects_lost({"on_floor": 1, "out_of_workspace": 2, "in_bin": 0, "on_table": 0, "total": 3}) == 3
