@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from pile_task.types import EXECUTION_FAILURE, GRASPS, PLANNING_FAILURE, SUCCESS
+from pile_task.types import EXECUTION_FAILURE, GRASPS, PLANNING_FAILURE, SUCCESS, objects_lost
 
 __all__ = ["trial_stats", "summarize", "VPG_FAILURE_LIMIT"]
 
@@ -165,7 +165,7 @@ def trial_stats(records: Iterable[Mapping[str, Any]]) -> dict:
         "max_consecutive_failures": c["max_run"],
         "cleared": int(counts["on_table"]) == 0,
         "objects_in_bin": int(counts["in_bin"]),
-        "objects_dropped": int(counts["on_floor"]) + int(counts.get("out_of_workspace", 0)),
+        "objects_dropped": objects_lost(counts),
         "objects_on_table": int(counts["on_table"]),
         "objects_total": int(counts["total"]),
         "interactions": interactions,

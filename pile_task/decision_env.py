@@ -8,8 +8,8 @@ whether the facet is inside the graspable zone, followed by a validity mask. The
 picks a row; :meth:`PileDecisionEnv.action_masks` gives the valid rows (sb3-contrib's
 ``MaskablePPO`` reads it). Reward: +1 per object newly in the bin, -``action_cost`` per
 attempt, -``drop_penalty`` per object newly on the floor or beyond the workspace, and
--``invalid_penalty`` for picking an empty row (the first valid row is tried instead). The episode ends when the
-table is clear (terminated) or at ``action_cap`` (truncated).
+-``invalid_penalty`` for picking an empty row (the first valid row is tried instead). The
+episode ends when the table is clear (terminated) or at ``action_cap`` (truncated).
 
 The ranker is a parameter, so this ground-floor module needs nothing from the agents built
 above it. Any object with ``rank(candidates) -> [(facet_index, action), ...]`` will do; the
@@ -34,9 +34,9 @@ import numpy as np
 from gymnasium import spaces
 
 from pile_task.config_checks import finite_number, integer_at_least
-from pile_task.types import ACTIONS, N_FEATURES, PLANNING_FAILURE, CandidateSet
+from pile_task.types import ACTIONS, N_FEATURES, PLANNING_FAILURE, CandidateSet, objects_lost
 
-__all__ = ["ROW_DIM", "OBS_BOUND", "ACTION_COST", "DROP_PENALTY", "PileDecisionEnv", "DecisionTables", "objects_lost",
+__all__ = ["ROW_DIM", "OBS_BOUND", "ACTION_COST", "DROP_PENALTY", "PileDecisionEnv", "DecisionTables",
            "squash_features", "ranked_rows", "scaled_features", "candidate_table", "flat_observation"]
 
 #: Columns of one candidate row.
@@ -324,9 +324,3 @@ class PileDecisionEnv(gym.Env):
     def close(self):
         """Close the session (and the simulator env it built)."""
         self.session.close()
-
-
-def objects_lost(counts: dict) -> int:
-    """Objects that left the workspace: on the floor or beyond the cell's workspace (counts
-    without ``out_of_workspace``, from sessions or logs that have none, count none there)."""
-    return int(counts["on_floor"]) + int(counts.get("out_of_workspace", 0))

@@ -66,14 +66,15 @@ class CellLayout:
         return ((p[..., 0] >= x0) & (p[..., 0] <= x1) & (p[..., 1] >= y0) & (p[..., 1] <= y1)
                 & (p[..., 2] > -0.05) & (p[..., 2] < 0.5))
 
-    def out_of_workspace(self, p: np.ndarray) -> np.ndarray:
-        """Whether points (..., 3) lie horizontally beyond ``workspace_radius_m`` from the robot
-        base (all False when the cell has no such radius), world frame, m."""
+    def out_of_workspace(self, p: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+        """Whether points (..., 3) lie horizontally beyond ``workspace_radius_m`` (grown by
+        ``margin_m``) from the robot base (all False when the cell has no such radius), world
+        frame, m."""
         p = np.asarray(p, dtype=float)
         if self.workspace_radius_m is None:
             return np.zeros(p.shape[:-1], dtype=bool)
         d = np.linalg.norm(p[..., :2] - np.asarray(self.robot_base_m[:2]), axis=-1)
-        return d > self.workspace_radius_m
+        return d > self.workspace_radius_m + margin_m
 
     def on_floor(self, p: np.ndarray) -> np.ndarray:
         """Whether points (..., 3) lie less than 0.3 m above the floor (the table top is z = 0)."""

@@ -235,6 +235,13 @@ class Outcome:
         }
 
 
+def objects_lost(counts) -> int:
+    """Objects of a counts mapping (``PileClear-v1.counts()``, a session's, a logged one) that
+    left the workspace: on the floor or beyond the cell's workspace (counts without
+    ``out_of_workspace``, from sessions or logs that have none, count none there)."""
+    return int(counts["on_floor"]) + int(counts.get("out_of_workspace", 0))
+
+
 def pose_fingerprint(poses: np.ndarray) -> str:
     """16 hex digits of a SHA-256 of (n, 7) poses ``[x, y, z, qw, qx, qy, qz]``: positions
     rounded to 0.1 mm, quaternions (sign fixed: first nonzero component positive) to 1e-4."""

@@ -65,7 +65,7 @@ def _obs_dim() -> int:
 def episode_arrays(records: list[dict], action_cost: float, drop_penalty: float) -> dict | None:
     """One trial's attempt records (its log, ``episode_end`` last) as the arrays of an episode,
     or None when it has no decision step (module docstring)."""
-    from pile_task.decision_env import objects_lost
+    from pile_task.types import objects_lost
 
     attempts = [r for r in records if r.get("kind") == "attempt"]
     end = next((r for r in records if r.get("kind") == "episode_end"), None)

@@ -26,7 +26,7 @@ from pile_task.objects import build_actor, load_object_set
 from pile_task.robot.kinematics import graspable_radii_cached
 from pile_task.robot.wam_bhand import WamBHand  # noqa: F401  (registers the agent)
 from pile_task.sim_handles import rigid_body, sapien_object
-from pile_task.types import pose_fingerprint
+from pile_task.types import objects_lost, pose_fingerprint
 
 #: Angular damping of the objects (1/s), standing in for rolling resistance.
 ANGULAR_DAMPING = 1.0
@@ -446,7 +446,8 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
 
     def evaluate(self) -> dict[str, Any]:
         """ManiSkill's per-step evaluation: ``success`` (every object in play is in the bin and
-        the simulation did not blow up), ``fail`` (an object on the floor, or a blow-up),
+        the simulation did not blow up), ``fail`` (an object on the floor or beyond the
+        workspace, or a blow-up),
         ``exploded`` and the counts ``objects_in_bin``, ``objects_on_table``,
         ``objects_on_floor``, ``objects_out_of_workspace``, each a (1,) tensor."""
         c = self.counts()
@@ -455,7 +456,7 @@ class PileClearEnv(CellBuilding, PileBuilding, KinectFrames, BaseEnv):
         exploded = pile_exploded(p)
         return dict(
             success=torch.tensor([c["in_bin"] == c["total"] and not exploded]),
-            fail=torch.tensor([c["on_floor"] + c["out_of_workspace"] > 0 or exploded]),
+            fail=torch.tensor([objects_lost(c) > 0 or exploded]),
             exploded=torch.tensor([exploded]),
             objects_in_bin=torch.tensor([c["in_bin"]]),
             objects_on_table=torch.tensor([c["on_table"]]),

@@ -4,7 +4,6 @@ simulator (observe a frame into candidates, execute one of them), with the privi
 
 from __future__ import annotations
 
-import math
 import numbers
 import time
 from dataclasses import dataclass, field
@@ -29,11 +28,8 @@ def in_workspace(cog_m: np.ndarray, layout, margin_m: float = 0.0) -> bool:
     what was knocked out of its reach are not to be manipulated."""
     x0, x1, y0, y1 = layout.table_xy_m
     cx, cy = float(cog_m[0]), float(cog_m[1])
-    if not (x0 - margin_m <= cx <= x1 + margin_m and y0 - margin_m <= cy <= y1 + margin_m):
-        return False
-    r = layout.workspace_radius_m
-    bx, by = float(layout.robot_base_m[0]), float(layout.robot_base_m[1])
-    return r is None or math.hypot(cx - bx, cy - by) <= r + margin_m
+    on_top = x0 - margin_m <= cx <= x1 + margin_m and y0 - margin_m <= cy <= y1 + margin_m
+    return on_top and not bool(layout.out_of_workspace(cog_m, margin_m))
 
 
 @dataclass

@@ -170,10 +170,3 @@ def test_a_step_after_the_end_asks_for_a_reset():
 def test_bad_settings_are_refused(kw, match):
     with pytest.raises(ValueError, match=match):
         make(**kw)
-
-
-def test_objects_beyond_the_workspace_are_lost_as_those_on_the_floor() -> None:
-    from pile_task.decision_env import objects_lost
-
-    assert objects_lost({"on_floor": 1, "in_bin": 0, "on_table": 2, "total": 3}) == 1  # a session without the key
-    assert objects_lost({"on_floor": 1, "out_of_workspace": 2, "in_bin": 0, "on_table": 0, "total": 3}) == 3

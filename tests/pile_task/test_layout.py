@@ -439,3 +439,4 @@ def test_the_dense_cells_workspace_ends_at_the_outer_rims_outer_face() -> None:
     np.testing.assert_array_equal(large.out_of_workspace(p), [False, True, True, False])
     np.testing.assert_array_equal(standard.out_of_workspace(p), [False] * 4)
     assert large.out_of_workspace(p[None]).shape == (1, 4)  # any leading shape
+    np.testing.assert_array_equal(large.out_of_workspace(p, margin_m=0.02), [False, False, True, False])

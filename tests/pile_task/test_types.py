@@ -41,3 +41,10 @@ def test_bad_facets_and_zone_flags_are_refused(facets, zone, match):
     n = len(facets) if isinstance(facets, (list, str)) else 1
     with pytest.raises(ValueError, match=match):
         CandidateSet(facets, np.zeros((n, 41)), zone)
+
+
+def test_objects_beyond_the_workspace_are_lost_as_those_on_the_floor() -> None:
+    from pile_task.types import objects_lost
+
+    assert objects_lost({"on_floor": 1, "in_bin": 0, "on_table": 2, "total": 3}) == 1  # a session without the key
+    assert objects_lost({"on_floor": 1, "out_of_workspace": 2, "in_bin": 0, "on_table": 0, "total": 3}) == 3
